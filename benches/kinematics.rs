@@ -1,0 +1,46 @@
+//! Leg kinematics timing: IK of one leg (target at most 1 µs), FK of both legs plus the
+//! centre of mass (target at most 2 µs). Run with `cargo bench --bench kinematics`; the
+//! allocation columns must read 0.
+
+use divan::{Bencher, black_box};
+use loch_model::{JointVector, Side, leg_offset, nominal};
+
+#[global_allocator]
+static ALLOC: divan::AllocProfiler = divan::AllocProfiler::system();
+
+fn main() {
+    divan::main();
+}
+
+fn walking_posture() -> JointVector {
+    let mut q = JointVector::zeros();
+    for side in Side::BOTH {
+        let o = leg_offset(side);
+        q[o + 1] = 0.03 * side.sign();
+        q[o + 2] = -0.45;
+        q[o + 3] = 0.9;
+        q[o + 4] = -0.45;
+    }
+    q
+}
+
+#[divan::bench]
+fn leg_ik(b: Bencher) {
+    let model = nominal().expect("nominal model");
+    let pose = model.feet_fk(&walking_posture()).pv_from_lf;
+    b.bench_local(|| model.leg_ik(Side::Left, black_box(&pose)));
+}
+
+#[divan::bench]
+fn leg_ik_clamped(b: Bencher) {
+    let model = nominal().expect("nominal model");
+    let pose = model.feet_fk(&walking_posture()).pv_from_lf;
+    b.bench_local(|| model.leg_ik_clamped(Side::Left, black_box(&pose)));
+}
+
+#[divan::bench]
+fn fk_both_legs_and_com(b: Bencher) {
+    let model = nominal().expect("nominal model");
+    let q = walking_posture();
+    b.bench_local(|| model.body_fk(black_box(&q)));
+}

@@ -1,0 +1,32 @@
+#![doc = include_str!("../README.md")]
+
+pub mod kin;
+
+use anyhow::{Context, bail};
+use loch_model::RobotModel;
+use std::path::Path;
+
+/// Parses a comma-separated list of exactly `N` finite numbers; `what` names the option.
+pub fn parse_numbers<const N: usize>(text: &str, what: &str) -> anyhow::Result<[f64; N]> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != N {
+        bail!("{what}: expected {N} comma-separated numbers, got {} in `{text}`", parts.len());
+    }
+    let mut out = [0.0; N];
+    for (k, part) in parts.iter().enumerate() {
+        let v: f64 = part.parse().with_context(|| format!("{what}: value {k} `{part}` is not a number"))?;
+        if !v.is_finite() {
+            bail!("{what}: value {k} is {v}, expected a finite number");
+        }
+        out[k] = v;
+    }
+    Ok(out)
+}
+
+/// The robot model from `--urdf FILE`, or the nominal LOCH model built into the binary.
+pub fn load_model(urdf: Option<&Path>) -> anyhow::Result<RobotModel> {
+    Ok(match urdf {
+        Some(path) => RobotModel::from_urdf_file(path)?,
+        None => loch_model::nominal()?,
+    })
+}

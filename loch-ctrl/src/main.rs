@@ -1,0 +1,35 @@
+//! `loch-ctrl`: the operator's command-line tool. All logic lives in the library.
+
+use clap::Parser;
+use std::process::ExitCode;
+
+#[derive(Debug, Parser)]
+#[command(name = "loch-ctrl", version, about = "LOCH locomotion control: operator commands")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, clap::Subcommand)]
+enum Command {
+    /// Leg kinematics of the robot model.
+    #[command(subcommand)]
+    Kin(loch_ctrl::kin::KinCommand),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Kin(cmd) => loch_ctrl::kin::run(cmd),
+    };
+    match result {
+        Ok(text) => {
+            println!("{text}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("loch-ctrl: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! LOCH: workspace-level tests and benchmarks live in `tests/` and `benches/`.

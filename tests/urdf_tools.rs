@@ -8,7 +8,10 @@ fn check_urdf_accepts_the_model() {
     let out = match Command::new("check_urdf").arg(path).output() {
         Ok(out) => out,
         Err(e) => {
-            assert!(std::env::var_os("LOCH_REQUIRE_TOOLS").is_none(), "check_urdf is required but not runnable: {e}");
+            assert!(
+                std::env::var_os("LOCH_REQUIRE_TOOLS").is_none(),
+                "check_urdf is required but not runnable: {e}"
+            );
             eprintln!("skipped: check_urdf not installed ({e}); scripts/setup installs it");
             return;
         }

@@ -45,7 +45,8 @@ fn ik_then_fk_round_trip() {
 
 #[test]
 fn errors_exit_2_with_reason() {
-    let (code, out, err) = run(&["kin", "ik", "--left", "0,0.09,-0.95,0,0,0", "--right", "0,-0.09,-0.7,0,0,0"]);
+    let (code, out, err) =
+        run(&["kin", "ik", "--left", "0,0.09,-0.95,0,0,0", "--right", "0,-0.09,-0.7,0,0,0"]);
     assert_eq!(code, 2);
     assert!(out.is_empty());
     assert!(err.contains("left leg") && err.contains("reaches 0.76 m"), "{err}");
@@ -55,7 +56,8 @@ fn errors_exit_2_with_reason() {
     let (code, _, err) = run(&["kin", "fk", "--q", "0,0,0,0,0,0,0,0,0,0,0,0,0,NaN"]);
     assert_eq!(code, 2);
     assert!(err.contains("value 13 is NaN"), "{err}");
-    let (code, _, err) = run(&["kin", "fk", "--q", "0,0,0,0,0,0,0,0,0,0,0,0,0,0", "--urdf", "/nonexistent.urdf"]);
+    let (code, _, err) =
+        run(&["kin", "fk", "--q", "0,0,0,0,0,0,0,0,0,0,0,0,0,0", "--urdf", "/nonexistent.urdf"]);
     assert_eq!(code, 2);
     assert!(err.contains("/nonexistent.urdf"), "{err}");
 }

@@ -129,10 +129,7 @@ pub fn rpy_from_rot(rot: &Rotation3<f64>) -> Rpy {
 /// A pose from a position (m) and RPY angles (rad).
 #[must_use]
 pub fn iso_from_xyz_rpy(xyz: Vector3<f64>, rpy: Rpy) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::from(xyz),
-        UnitQuaternion::from_rotation_matrix(&rot_from_rpy(rpy)),
-    )
+    Isometry3::from_parts(Translation3::from(xyz), UnitQuaternion::from_rotation_matrix(&rot_from_rpy(rpy)))
 }
 
 /// The paper's 6-vector `p = (x, y, z, γ, β, α)` (Eq 1) of a pose.

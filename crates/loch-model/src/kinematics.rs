@@ -145,7 +145,11 @@ impl RobotModel {
     /// Inverse kinematics that always answers for a finite target: the hip-ankle distance is
     /// brought into the reachable range and each angle into its limits, and the report says
     /// what was changed (then the foot is not exactly at the target).
-    pub fn leg_ik_clamped(&self, side: Side, pv_from_foot: &Isometry3<f64>) -> Result<(LegAngles, IkClamp), IkError> {
+    pub fn leg_ik_clamped(
+        &self,
+        side: Side,
+        pv_from_foot: &Isometry3<f64>,
+    ) -> Result<(LegAngles, IkClamp), IkError> {
         let (mut q, mut clamp) = self.solve_leg(side, pv_from_foot, true)?;
         let base = leg_offset(side);
         for k in 0..LEG_JOINTS {
@@ -167,7 +171,12 @@ impl RobotModel {
         Ok(())
     }
 
-    fn solve_leg(&self, side: Side, pv_from_foot: &Isometry3<f64>, clamp_reach: bool) -> Result<(LegAngles, IkClamp), IkError> {
+    fn solve_leg(
+        &self,
+        side: Side,
+        pv_from_foot: &Isometry3<f64>,
+        clamp_reach: bool,
+    ) -> Result<(LegAngles, IkClamp), IkError> {
         let t = pv_from_foot.translation.vector;
         let qr = pv_from_foot.rotation.coords;
         if !(t.iter().all(|v| v.is_finite()) && qr.iter().all(|v| v.is_finite())) {
@@ -211,11 +220,7 @@ impl RobotModel {
         let hip_roll = m[(2, 1)].atan2(m[(0, 1)].hypot(m[(1, 1)]));
         let hip_pitch = (-m[(2, 0)]).atan2(m[(2, 2)]);
         let q = LegAngles::from([hip_yaw, hip_roll, hip_pitch, knee, ankle_pitch, ankle_roll]);
-        if q.iter().all(|v| v.is_finite()) {
-            Ok((q, clamp))
-        } else {
-            Err(IkError::NonFinite { side })
-        }
+        if q.iter().all(|v| v.is_finite()) { Ok((q, clamp)) } else { Err(IkError::NonFinite { side }) }
     }
 }
 

@@ -9,8 +9,8 @@ pub mod model;
 pub use error::{IkError, ModelError};
 pub use frames::{Rpy, Side, iso_from_vec6, iso_from_xyz_rpy, rot_from_rpy, rpy_from_rot, vec6_from_iso};
 pub use joints::{
-    JOINT_COUNT, JOINT_NAMES, JointVector, LEG_JOINTS, LegAngles, WAIST_PITCH, WAIST_YAW, joint_index, joint_name,
-    leg_angles, leg_offset, set_leg_angles,
+    JOINT_COUNT, JOINT_NAMES, JointVector, LEG_JOINTS, LegAngles, WAIST_PITCH, WAIST_YAW, joint_index,
+    joint_name, leg_angles, leg_offset, set_leg_angles,
 };
 pub use kinematics::{BodyState, FeetPoses, IkClamp};
 pub use model::{BodyMass, ChainJoint, JointLimits, LegModel, RobotModel, SoleModel};

@@ -129,14 +129,8 @@ pub struct RobotModel {
 pub const SENSOR_SUFFIXES: [&str; 4] = ["fsr_fl", "fsr_fr", "fsr_rl", "fsr_rr"];
 
 /// The axis each walking joint must have, by position in the leg chain.
-const LEG_AXES: [[f64; 3]; LEG_JOINTS] = [
-    [0.0, 0.0, 1.0],
-    [1.0, 0.0, 0.0],
-    [0.0, 1.0, 0.0],
-    [0.0, 1.0, 0.0],
-    [0.0, 1.0, 0.0],
-    [1.0, 0.0, 0.0],
-];
+const LEG_AXES: [[f64; 3]; LEG_JOINTS] =
+    [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]];
 const WAIST_AXES: [[f64; 3]; 2] = [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0]];
 const GEOM_TOL: f64 = 1e-9;
 
@@ -246,7 +240,9 @@ impl<'a> Builder<'a> {
                 }
             }
             if !all_finite(&j.origin.xyz.0) || !all_finite(&j.origin.rpy.0) {
-                return Err(self.err_link(&j.child.link, format!("joint `{}` has a non-finite origin", j.name)));
+                return Err(
+                    self.err_link(&j.child.link, format!("joint `{}` has a non-finite origin", j.name))
+                );
             }
         }
         for l in &self.robot.links {
@@ -265,7 +261,8 @@ impl<'a> Builder<'a> {
             }
         }
 
-        let mut limits = [JointLimits { lower_rad: 0.0, upper_rad: 0.0, velocity_rad_s: 0.0, effort_nm: 0.0 }; JOINT_COUNT];
+        let mut limits = [JointLimits { lower_rad: 0.0, upper_rad: 0.0, velocity_rad_s: 0.0, effort_nm: 0.0 };
+            JOINT_COUNT];
         for (i, &name) in JOINT_NAMES.iter().enumerate() {
             limits[i] = self.limits(name)?;
         }
@@ -275,7 +272,9 @@ impl<'a> Builder<'a> {
             return Err(self.err_link(root, "the root link `pelvis` ({PV}) is missing"));
         }
         if let Some(j) = self.parent_joint.get(root) {
-            return Err(self.err_link(root, format!("must be the root link, but joint `{}` moves it", j.name)));
+            return Err(
+                self.err_link(root, format!("must be the root link, but joint `{}` moves it", j.name))
+            );
         }
 
         let legs = [self.leg(Side::Left)?, self.leg(Side::Right)?];
@@ -303,7 +302,10 @@ impl<'a> Builder<'a> {
                 }
             }
             if name != root {
-                return Err(self.err_link(&l.name, format!("is not connected to the root `pelvis` (its root is `{name}`)")));
+                return Err(self.err_link(
+                    &l.name,
+                    format!("is not connected to the root `pelvis` (its root is `{name}`)"),
+                ));
             }
         }
         Ok(RobotModel {
@@ -347,11 +349,21 @@ impl<'a> Builder<'a> {
                 return Err(ModelError::BadLimit { file: self.file.clone(), joint: name, field, value });
             }
         }
-        Ok(JointLimits { lower_rad: l.lower, upper_rad: l.upper, velocity_rad_s: l.velocity, effort_nm: l.effort })
+        Ok(JointLimits {
+            lower_rad: l.lower,
+            upper_rad: l.upper,
+            velocity_rad_s: l.velocity,
+            effort_nm: l.effort,
+        })
     }
 
     /// A walking joint as a chain element, checking its parent, axis and origin rotation.
-    fn chain_joint(&self, name: &'static str, parent: &str, axis: [f64; 3]) -> Result<ChainJoint, ModelError> {
+    fn chain_joint(
+        &self,
+        name: &'static str,
+        parent: &str,
+        axis: [f64; 3],
+    ) -> Result<ChainJoint, ModelError> {
         let j = self.joint(name);
         if j.parent.link != parent {
             return Err(ModelError::WrongParent {
@@ -364,7 +376,12 @@ impl<'a> Builder<'a> {
         let found = j.axis.xyz.0;
         let off = (0..3).map(|k| (found[k] - axis[k]).abs()).fold(0.0, f64::max);
         if off.is_nan() || off > GEOM_TOL {
-            return Err(ModelError::WrongAxis { file: self.file.clone(), joint: name, expected: axis, found });
+            return Err(ModelError::WrongAxis {
+                file: self.file.clone(),
+                joint: name,
+                expected: axis,
+                found,
+            });
         }
         let rpy = j.origin.rpy.0;
         if rpy.iter().any(|a| a.abs() > GEOM_TOL) {
@@ -411,7 +428,8 @@ impl<'a> Builder<'a> {
 
     fn leg(&self, side: Side) -> Result<LegModel, ModelError> {
         let base = side.index() * LEG_JOINTS;
-        let mut chain = [ChainJoint { parent_from_joint: Isometry3::identity(), axis: Vector3::z_axis() }; LEG_JOINTS];
+        let mut chain =
+            [ChainJoint { parent_from_joint: Isometry3::identity(), axis: Vector3::z_axis() }; LEG_JOINTS];
         let mut bodies = [BodyMass { mass_kg: 0.0, com_m: Vector3::zeros() }; LEG_JOINTS];
         let mut parent = "pelvis".to_string();
         for k in 0..LEG_JOINTS {
@@ -472,7 +490,8 @@ impl<'a> Builder<'a> {
                 return Err(self.err_link(link, format!("must hang from `{foot}` by fixed joints")));
             };
             if j.joint_type != urdf_rs::JointType::Fixed {
-                return Err(self.err_link(link, format!("must hang from `{foot}` by fixed joints, `{}` moves", j.name)));
+                return Err(self
+                    .err_link(link, format!("must hang from `{foot}` by fixed joints, `{}` moves", j.name)));
             }
             iso = iso_from_pose(&j.origin) * iso;
             name = j.parent.link.as_str();
@@ -490,14 +509,20 @@ impl<'a> Builder<'a> {
         }
         let sole_in_foot_m = sole_iso.translation.vector;
         if sole_in_foot_m.z >= 0.0 {
-            return Err(self.err_link(&sole_name, format!("is {} m above the ankle; the sole must be below it", sole_in_foot_m.z)));
+            return Err(self.err_link(
+                &sole_name,
+                format!("is {} m above the ankle; the sole must be below it", sole_in_foot_m.z),
+            ));
         }
         let mut sensors_in_foot_m = [Vector3::zeros(); 4];
         for (k, suffix) in SENSOR_SUFFIXES.iter().enumerate() {
             let name = format!("{prefix}_{suffix}");
             let p = self.fixed_offset(&foot, &name)?.translation.vector;
             if (p.z - sole_in_foot_m.z).abs() > 1e-6 {
-                return Err(self.err_link(&name, format!("is at z = {} m, not in the sole plane z = {} m", p.z, sole_in_foot_m.z)));
+                return Err(self.err_link(
+                    &name,
+                    format!("is at z = {} m, not in the sole plane z = {} m", p.z, sole_in_foot_m.z),
+                ));
             }
             sensors_in_foot_m[k] = p;
         }

@@ -114,7 +114,8 @@ fn reach_boundary() {
         other => panic!("expected OutOfReach, got {other:?}"),
     }
     // The clamped variant answers and says by how much.
-    let (q, clamp) = m.leg_ik_clamped(Side::Left, &straight_down(&m, Side::Left, reach + 0.01)).expect("clamped");
+    let (q, clamp) =
+        m.leg_ik_clamped(Side::Left, &straight_down(&m, Side::Left, reach + 0.01)).expect("clamped");
     assert!(q.iter().all(|v| v.is_finite()));
     assert!((clamp.reach_clamped_m - 0.01).abs() < 1e-8, "{clamp:?}");
     assert!(!clamp.is_exact());

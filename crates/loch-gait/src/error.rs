@@ -140,4 +140,37 @@ pub enum GaitError {
         /// The minimum, 3.
         min: usize,
     },
+    /// A walking parameter outside its feasible range (derived from the robot model and the
+    /// other parameters).
+    #[error("{name} = {value} is outside its feasible range [{min}, {max}] {unit}")]
+    ParamOutOfRange {
+        /// The parameter's name, with its unit suffix (e.g. `"step_length_m"`).
+        name: &'static str,
+        /// The value asked for.
+        value: f64,
+        /// Lowest feasible value.
+        min: f64,
+        /// Highest feasible value.
+        max: f64,
+        /// The unit, e.g. `"m"`, `"s"`, `"rad"`.
+        unit: &'static str,
+    },
+
+    /// A planned pose the legs cannot take.
+    #[error("at t = {t_s} s: {ik}")]
+    Unreachable {
+        /// When, in walk time.
+        t_s: f64,
+        /// What the inverse kinematics said.
+        ik: loch_model::IkError,
+    },
+
+    /// A walk request that does not fit the planner's state.
+    #[error("cannot {action} while {state}")]
+    BadState {
+        /// What was asked ("start a walk", ...).
+        action: &'static str,
+        /// The planner's state ("walking", ...).
+        state: &'static str,
+    },
 }

@@ -1,0 +1,240 @@
+//! Offline evaluation of a walk (Section III.C): plan it tick by tick, turn it into joint
+//! angles and the whole-body centre of mass, then the cart-table ZMP, the costs J1..J4 and the
+//! ZMP's margin to the edge of the support polygon.
+
+use crate::error::GaitError;
+use crate::params::{GaitLimits, PlannerConfig, WalkParams};
+use crate::phase::{Phase, PhaseKind};
+use crate::planner::{GaitPlanner, GaitSample, WalkState, planar};
+use crate::support::{PlanarPose, Sole, SupportPolygon};
+use crate::zmp::{CostAccumulator, PhaseCost, ZmpSamples};
+use loch_model::{JointVector, RobotModel, Side, set_leg_angles};
+use nalgebra::{Isometry3, Point3, Vector2, Vector3};
+
+/// One control tick of a planned walk.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickRecord {
+    /// Time (s).
+    pub t_s: f64,
+    /// Phase.
+    pub phase: Phase,
+    /// Walking state.
+    pub state: WalkState,
+    /// Steps completed.
+    pub steps_done: u32,
+    /// The 14 joint angles (rad).
+    pub q: JointVector,
+    /// Pelvis in {W}.
+    pub w_from_pv: Isometry3<f64>,
+    /// Left ankle in {W}.
+    pub w_from_lf: Isometry3<f64>,
+    /// Right ankle in {W}.
+    pub w_from_rf: Isometry3<f64>,
+    /// Centre of mass in {W} (m).
+    pub com_w_m: Vector3<f64>,
+    /// Centre of mass in the plan frame (m).
+    pub com_plan_m: Vector3<f64>,
+    /// Cart-table ZMP in {W}, on the floor (m).
+    pub zmp_w_m: Vector2<f64>,
+    /// Cart-table ZMP in the plan frame (m).
+    pub zmp_plan_m: Vector2<f64>,
+    /// Signed distance of the ZMP to the support polygon's edge, positive inside (m).
+    pub margin_m: f64,
+    /// The support polygon in the plan frame.
+    pub support: SupportPolygon,
+    /// The plan frame in {W}.
+    pub w_from_plan: Isometry3<f64>,
+}
+
+/// One planned phase of a walk.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhaseReport {
+    /// Index in the walk, from 0.
+    pub index: usize,
+    /// The phase.
+    pub phase: Phase,
+    /// Start time (s).
+    pub t0_s: f64,
+    /// End time (s): the start of the next phase.
+    pub t1_s: f64,
+    /// J1..J4 of Eqs 5-7 for this phase (m² s).
+    pub cost_m2_s: f64,
+    /// Smallest ZMP margin in the phase (m).
+    pub min_margin_m: f64,
+}
+
+/// A whole walk, evaluated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WalkEvaluation {
+    /// The parameters.
+    pub params: WalkParams,
+    /// Sample period (s).
+    pub dt_s: f64,
+    /// One record per tick, evenly spaced.
+    pub ticks: Vec<TickRecord>,
+    /// The phases in order.
+    pub phases: Vec<PhaseReport>,
+    /// Smallest margin over the walk (m).
+    pub min_margin_m: f64,
+    /// The ZMP stayed strictly inside the support polygon throughout.
+    pub stable: bool,
+}
+
+/// Longest walk the evaluation plans (s): a guard against a walk that never stops.
+pub const MAX_WALK_S: f64 = 3600.0;
+
+/// Joint angles for a sample, or the reason there are none.
+pub fn joint_angles(model: &RobotModel, sample: &GaitSample) -> Result<JointVector, GaitError> {
+    let feet = sample.feet();
+    let mut q = JointVector::zeros();
+    for side in Side::BOTH {
+        let leg = model
+            .leg_ik(side, feet.pv_from_foot(side))
+            .map_err(|ik| GaitError::Unreachable { t_s: sample.t_s, ik })?;
+        set_leg_angles(&mut q, side, &leg);
+    }
+    Ok(q)
+}
+
+/// Plans a walk of `steps` swings from standing at period `dt_s` and evaluates it. Errors when
+/// a parameter is out of range or a planned pose cannot be reached.
+pub fn evaluate_walk(
+    model: &RobotModel,
+    config: PlannerConfig,
+    params: WalkParams,
+    steps: u32,
+    dt_s: f64,
+) -> Result<WalkEvaluation, GaitError> {
+    if !(dt_s > 0.0 && dt_s.is_finite()) {
+        return Err(GaitError::NonPositiveDuration { name: "dt_s", value_s: dt_s });
+    }
+    let limits = GaitLimits::from_model(model);
+    let mut planner = GaitPlanner::new(limits, config, params, 0.0)?;
+    planner.start_walk(0.0, Some(steps), None)?;
+    let mut ticks = Vec::new();
+    let mut k: u64 = 0;
+    loop {
+        let t_s = k as f64 * dt_s;
+        if t_s > MAX_WALK_S {
+            return Err(GaitError::NonPositiveDuration { name: "walk (did not stop)", value_s: t_s });
+        }
+        let sample = planner.sample(t_s);
+        ticks.push(record(model, &limits, &sample)?);
+        if sample.state == WalkState::Standing {
+            break;
+        }
+        k += 1;
+    }
+    let phases = score(model, &mut ticks, dt_s)?;
+    let min_margin_m = phases.iter().map(|p| p.min_margin_m).fold(f64::INFINITY, f64::min);
+    Ok(WalkEvaluation { params, dt_s, ticks, phases, min_margin_m, stable: min_margin_m > 0.0 })
+}
+
+fn record(model: &RobotModel, limits: &GaitLimits, sample: &GaitSample) -> Result<TickRecord, GaitError> {
+    let q = joint_angles(model, sample)?;
+    let com_pv = model.com_pv(&q);
+    let com_plan = sample.plan_from_pv * Point3::from(com_pv);
+    let w_from_pv = sample.w_from_pv();
+    let support = support_polygon(model, sample)?;
+    let _ = limits;
+    Ok(TickRecord {
+        t_s: sample.t_s,
+        phase: sample.phase,
+        state: sample.state,
+        steps_done: sample.steps_done,
+        q,
+        w_from_pv,
+        w_from_lf: sample.w_from_foot(Side::Left),
+        w_from_rf: sample.w_from_foot(Side::Right),
+        com_w_m: (w_from_pv * Point3::from(com_pv)).coords,
+        com_plan_m: com_plan.coords,
+        zmp_w_m: Vector2::zeros(),
+        zmp_plan_m: Vector2::zeros(),
+        margin_m: 0.0,
+        support,
+        w_from_plan: sample.w_from_plan,
+    })
+}
+
+/// The support polygon of a sample in its plan frame: the base sole in single support, the
+/// hull of both soles in double support.
+pub fn support_polygon(model: &RobotModel, sample: &GaitSample) -> Result<SupportPolygon, GaitError> {
+    let sole_pose = |side: Side, iso: &Isometry3<f64>| {
+        let s = model.sole(side);
+        let centre = iso * Point3::new(s.centre_in_foot_m[0], s.centre_in_foot_m[1], 0.0);
+        let (_, yaw) = planar(iso);
+        (Sole::new(s.length_m, s.width_m), PlanarPose::new(centre.x, centre.y, yaw))
+    };
+    let base = sample.base();
+    let (base_sole, base_pose) = sole_pose(base, &sample.plan_from_base);
+    match sample.phase.kind() {
+        PhaseKind::Ssp => SupportPolygon::single_support(&base_sole?, &base_pose),
+        PhaseKind::Dsp => {
+            let (other_sole, other_pose) = sole_pose(base.other(), &sample.plan_from_other);
+            SupportPolygon::double_support(&base_sole?, &base_pose, &other_sole?, &other_pose)
+        }
+    }
+}
+
+/// Fills in the ZMP and the margins of the records, phase by phase, and returns the phases
+/// with their costs.
+pub fn score(model: &RobotModel, ticks: &mut [TickRecord], dt_s: f64) -> Result<Vec<PhaseReport>, GaitError> {
+    let ankle_m = model.sole(Side::Left).ankle_height_m();
+    let mut phases = Vec::new();
+    let mut start = 0;
+    let mut com_sole = Vec::new();
+    while start < ticks.len() {
+        let phase = ticks[start].phase;
+        let mut end = start + 1;
+        while end < ticks.len()
+            && ticks[end].phase == phase
+            && ticks[end].w_from_plan == ticks[start].w_from_plan
+        {
+            end += 1;
+        }
+        let seg = &mut ticks[start..end];
+        com_sole.clear();
+        com_sole.extend(seg.iter().map(|r| r.com_plan_m + Vector3::new(0.0, 0.0, ankle_m)));
+        let cost = match phase.kind() {
+            PhaseKind::Ssp => PhaseCost::single_support(),
+            PhaseKind::Dsp => {
+                let other = if phase.base() == Side::Left { seg[0].w_from_rf } else { seg[0].w_from_lf };
+                let other_plan = seg[0].w_from_plan.inverse() * other;
+                let t = other_plan.translation.vector;
+                PhaseCost::double_support(Vector2::new(t.x, t.y))?
+            }
+        };
+        let mut acc = CostAccumulator::new(cost, dt_s)?;
+        let mut min_margin = f64::INFINITY;
+        if seg.len() > crate::zmp::MIN_DIFFERENTIATOR_SAMPLES {
+            for (r, zmp) in seg.iter_mut().zip(ZmpSamples::new(&com_sole, dt_s)?) {
+                acc.push(zmp);
+                r.zmp_plan_m = zmp;
+                let floor = r.w_from_plan * Point3::new(zmp.x, zmp.y, -ankle_m);
+                r.zmp_w_m = Vector2::new(floor.x, floor.y);
+                r.margin_m = r.support.signed_distance_m(zmp)?;
+                min_margin = min_margin.min(r.margin_m);
+            }
+        } else {
+            // Too short to differentiate (the last standing tick): the ZMP is the COM.
+            for r in seg.iter_mut() {
+                r.zmp_plan_m = r.com_plan_m.xy();
+                let w = r.com_w_m;
+                r.zmp_w_m = Vector2::new(w.x, w.y);
+                r.margin_m = r.support.signed_distance_m(r.zmp_plan_m)?;
+                min_margin = min_margin.min(r.margin_m);
+            }
+        }
+        let t1_s = if end < ticks.len() { ticks[end].t_s } else { ticks[end - 1].t_s };
+        phases.push(PhaseReport {
+            index: phases.len(),
+            phase,
+            t0_s: ticks[start].t_s,
+            t1_s,
+            cost_m2_s: acc.value_m2_s(),
+            min_margin_m: min_margin,
+        });
+        start = end;
+    }
+    Ok(phases)
+}

@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 
 pub mod kin;
+pub mod plan;
 
 use anyhow::{Context, bail};
 use loch_model::RobotModel;

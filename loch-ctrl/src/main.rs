@@ -15,12 +15,15 @@ enum Command {
     /// Leg kinematics of the robot model.
     #[command(subcommand)]
     Kin(loch_ctrl::kin::KinCommand),
+    /// Preview a walk offline: phases, costs J1..J4, ZMP margins; CSV and SVG.
+    Plan(loch_ctrl::plan::PlanArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Kin(cmd) => loch_ctrl::kin::run(cmd),
+        Command::Plan(args) => loch_ctrl::plan::run(args),
     };
     match result {
         Ok(text) => {

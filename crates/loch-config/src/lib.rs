@@ -1,0 +1,247 @@
+#![doc = include_str!("../README.md")]
+
+use loch_gait::{GaitLimits, PlannerConfig, WalkParams};
+use loch_model::RobotModel;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The shipped `configs/loch.toml`.
+pub const DEFAULT_TOML: &str = include_str!("../../../configs/loch.toml");
+
+/// A configuration error; every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{file}: cannot read: {source}")]
+    Read {
+        /// The file.
+        file: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// Not TOML, an unknown key, or a value of the wrong type (the message names the key).
+    #[error("{file}: {message}")]
+    Syntax {
+        /// The file.
+        file: PathBuf,
+        /// What the parser said, with the key and the line.
+        message: String,
+    },
+    /// A value out of its range.
+    #[error("{file}: [{section}] {key} = {value} is outside [{min}, {max}] {unit}")]
+    OutOfRange {
+        /// The file.
+        file: PathBuf,
+        /// The section.
+        section: &'static str,
+        /// The key.
+        key: &'static str,
+        /// The value.
+        value: f64,
+        /// Lowest allowed.
+        min: f64,
+        /// Highest allowed.
+        max: f64,
+        /// The unit.
+        unit: &'static str,
+    },
+    /// The robot model did not load.
+    #[error(transparent)]
+    Model(#[from] loch_model::ModelError),
+}
+
+/// `[robot]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotSection {
+    /// The URDF, relative to the configuration file.
+    pub urdf: PathBuf,
+}
+
+impl Default for RobotSection {
+    fn default() -> Self {
+        Self { urdf: PathBuf::from("loch.urdf") }
+    }
+}
+
+/// `[timing]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimingSection {
+    /// Control tick rate (Hz).
+    pub control_rate_hz: f64,
+    /// Sensor publishing rate (Hz).
+    pub sensor_rate_hz: f64,
+}
+
+impl Default for TimingSection {
+    fn default() -> Self {
+        Self { control_rate_hz: 200.0, sensor_rate_hz: 1000.0 }
+    }
+}
+
+impl TimingSection {
+    /// The control period (s).
+    #[must_use]
+    pub fn control_period_s(&self) -> f64 {
+        1.0 / self.control_rate_hz
+    }
+}
+
+/// The whole configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct LochConfig {
+    /// `[robot]`.
+    pub robot: RobotSection,
+    /// `[timing]`.
+    pub timing: TimingSection,
+    /// `[walk]`: the walking parameters.
+    pub walk: WalkParams,
+    /// `[planner]`.
+    pub planner: PlannerConfig,
+}
+
+/// A loaded configuration with the file it came from and the robot model it names.
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    /// The configuration.
+    pub config: LochConfig,
+    /// The file (`<built-in>` for the defaults).
+    pub file: PathBuf,
+    /// The robot model.
+    pub model: RobotModel,
+}
+
+impl LochConfig {
+    /// Parses and validates TOML text; `file` names it in errors. Does not load the URDF.
+    pub fn from_toml(text: &str, file: &Path) -> Result<Self, ConfigError> {
+        let config: LochConfig = toml::from_str(text).map_err(|e| ConfigError::Syntax {
+            file: file.to_path_buf(),
+            message: one_line(&e.to_string()),
+        })?;
+        config.validate_timing(file)?;
+        Ok(config)
+    }
+
+    fn validate_timing(&self, file: &Path) -> Result<(), ConfigError> {
+        let t = &self.timing;
+        let checks = [
+            ("control_rate_hz", t.control_rate_hz, 50.0, 1000.0),
+            ("sensor_rate_hz", t.sensor_rate_hz, t.control_rate_hz.max(100.0), 5000.0),
+        ];
+        for (key, value, min, max) in checks {
+            if !(min..=max).contains(&value) {
+                return Err(ConfigError::OutOfRange {
+                    file: file.to_path_buf(),
+                    section: "timing",
+                    key,
+                    value,
+                    min,
+                    max,
+                    unit: "Hz",
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks the walking parameters and the planner settings against the robot model.
+    pub fn validate_with_model(&self, model: &RobotModel, file: &Path) -> Result<(), ConfigError> {
+        let limits = GaitLimits::from_model(model);
+        let gait_err = |section: &'static str, e: loch_gait::GaitError| match e {
+            loch_gait::GaitError::ParamOutOfRange { name, value, min, max, unit } => {
+                ConfigError::OutOfRange {
+                    file: file.to_path_buf(),
+                    section,
+                    key: name,
+                    value,
+                    min,
+                    max,
+                    unit,
+                }
+            }
+            other => {
+                ConfigError::Syntax { file: file.to_path_buf(), message: format!("[{section}] {other}") }
+            }
+        };
+        self.walk.validate(&limits).map_err(|e| gait_err("walk", e))?;
+        self.planner.validate().map_err(|e| gait_err("planner", e))?;
+        Ok(())
+    }
+}
+
+fn one_line(message: &str) -> String {
+    message.lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ")
+}
+
+/// Loads a configuration file, or the built-in defaults (the shipped file) when `path` is
+/// `None`, with its robot model, and validates everything.
+pub fn load(path: Option<&Path>) -> Result<Loaded, ConfigError> {
+    let (config, file, model) = match path {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|source| ConfigError::Read { file: path.to_path_buf(), source })?;
+            let config = LochConfig::from_toml(&text, path)?;
+            let urdf = path.parent().unwrap_or(Path::new(".")).join(&config.robot.urdf);
+            let model = RobotModel::from_urdf_file(&urdf)?;
+            (config, path.to_path_buf(), model)
+        }
+        None => {
+            let file = PathBuf::from("<built-in configs/loch.toml>");
+            let config = LochConfig::from_toml(DEFAULT_TOML, &file)?;
+            (config, file, loch_model::nominal()?)
+        }
+    };
+    config.validate_with_model(&model, &file)?;
+    Ok(Loaded { config, file, model })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_file_is_the_default() {
+        let parsed = LochConfig::from_toml(DEFAULT_TOML, Path::new("loch.toml")).expect("parses");
+        assert_eq!(parsed, LochConfig::default(), "configs/loch.toml and the Default impls disagree");
+        load(None).expect("built-in loads");
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let text = DEFAULT_TOML.replace("ssp_s = 0.9", "ssp_s = 0.9\nssp_time = 1.0");
+        let err = LochConfig::from_toml(&text, Path::new("x.toml")).expect_err("unknown key").to_string();
+        assert!(err.starts_with("x.toml: ") && err.contains("ssp_time"), "{err}");
+    }
+
+    #[test]
+    fn out_of_range_names_key_value_range() {
+        let text = DEFAULT_TOML.replace("step_length_m = 0.10", "step_length_m = 0.75");
+        let c = LochConfig::from_toml(&text, Path::new("x.toml")).expect("parses");
+        let model = loch_model::nominal().expect("model");
+        let err = c.validate_with_model(&model, Path::new("x.toml")).expect_err("too long").to_string();
+        assert!(err.contains("x.toml: [walk] step_length_m = 0.75 is outside [0, 0.3"), "{err}");
+        let text = DEFAULT_TOML.replace("control_rate_hz = 200.0", "control_rate_hz = 5000.0");
+        let err = LochConfig::from_toml(&text, Path::new("x.toml")).expect_err("rate").to_string();
+        assert!(err.contains("[timing] control_rate_hz = 5000 is outside [50, 1000] Hz"), "{err}");
+        let text = DEFAULT_TOML.replace("ssp_s = 0.9", "ssp_s = \"slow\"");
+        let err = LochConfig::from_toml(&text, Path::new("x.toml")).expect_err("type").to_string();
+        assert!(err.contains("ssp_s") || err.contains("invalid type"), "{err}");
+    }
+
+    #[test]
+    fn file_paths_and_urdf_relative_to_the_file() {
+        let dir = std::env::temp_dir().join(format!("loch-config-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("tmp");
+        let cfg = dir.join("loch.toml");
+        std::fs::write(&cfg, DEFAULT_TOML).expect("write");
+        let err = load(Some(&cfg)).expect_err("no urdf beside it").to_string();
+        assert!(err.contains("loch.urdf"), "{err}");
+        std::fs::write(dir.join("loch.urdf"), loch_model::NOMINAL_URDF).expect("write");
+        load(Some(&cfg)).expect("loads with the URDF beside it");
+        std::fs::remove_dir_all(&dir).ok();
+        let err = load(Some(Path::new("/nonexistent/loch.toml"))).expect_err("missing").to_string();
+        assert!(err.contains("/nonexistent/loch.toml"), "{err}");
+    }
+}

@@ -1,0 +1,287 @@
+//! `loch-ctrl plan`: preview a walk offline: phases, costs, margins; CSV per tick; SVG.
+
+use anyhow::Context;
+use loch_gait::evaluate::TickRecord;
+use loch_gait::{PhaseKind, WalkEvaluation, WalkParams, evaluate_walk};
+use loch_model::{Side, vec6_from_iso};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+/// Options of `loch-ctrl plan`; every walking parameter defaults to the configuration.
+#[derive(Debug, clap::Args)]
+pub struct PlanArgs {
+    /// Step length l_s (m).
+    #[arg(long, allow_hyphen_values = true)]
+    pub step_length: Option<f64>,
+    /// Step width w_s (m).
+    #[arg(long, allow_hyphen_values = true)]
+    pub step_width: Option<f64>,
+    /// Step height h_s (m).
+    #[arg(long, allow_hyphen_values = true)]
+    pub step_height: Option<f64>,
+    /// Pelvis height h_p above the base ankle (m).
+    #[arg(long, allow_hyphen_values = true)]
+    pub pelvis_height: Option<f64>,
+    /// Pelvis lateral offset m_p at mid single support (m).
+    #[arg(long, allow_hyphen_values = true)]
+    pub pelvis_lateral: Option<f64>,
+    /// Single support time (s).
+    #[arg(long, allow_hyphen_values = true)]
+    pub ssp: Option<f64>,
+    /// Double support time (s).
+    #[arg(long, allow_hyphen_values = true)]
+    pub dsp: Option<f64>,
+    /// Turn per step (rad), positive to the left.
+    #[arg(long, allow_hyphen_values = true)]
+    pub turn: Option<f64>,
+    /// Number of steps (swings), the last bringing the feet together.
+    #[arg(long, default_value_t = 4)]
+    pub steps: u32,
+    /// Configuration file (default: the built-in configs/loch.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Print the plan as JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Write one CSV row per control tick, in {W}.
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Write the pelvis and ZMP paths over the footprints as SVG.
+    #[arg(long)]
+    pub svg: Option<PathBuf>,
+}
+
+/// One phase in the JSON.
+#[derive(Debug, Serialize)]
+pub struct PhaseJson {
+    /// Index in the walk.
+    pub index: usize,
+    /// 1-4, or 0 for start and stop.
+    pub phase: u8,
+    /// "dsp" or "ssp".
+    pub kind: &'static str,
+    /// "left" or "right".
+    pub base: &'static str,
+    /// Start (s).
+    pub t0_s: f64,
+    /// End (s).
+    pub t1_s: f64,
+    /// J of the phase (Eqs 5-7), m² s.
+    pub cost: f64,
+    /// Smallest ZMP margin (m).
+    pub min_margin_m: f64,
+}
+
+/// The JSON of `loch-ctrl plan --json`.
+#[derive(Debug, Serialize)]
+pub struct PlanJson {
+    /// Every walking parameter.
+    pub params: WalkParams,
+    /// Steps asked for.
+    pub steps: u32,
+    /// Control period of the samples (s).
+    pub control_period_s: f64,
+    /// Sole length (m).
+    pub sole_length_m: f64,
+    /// Sole width (m).
+    pub sole_width_m: f64,
+    /// The phases.
+    pub phases: Vec<PhaseJson>,
+    /// Smallest margin of the walk (m).
+    pub min_margin_m: f64,
+    /// The ZMP stayed inside the support polygon throughout.
+    pub stable: bool,
+}
+
+/// Runs `plan`, writes the files it was asked for and returns the text to print.
+pub fn run(args: &PlanArgs) -> anyhow::Result<String> {
+    let loaded = loch_config::load(args.config.as_deref())?;
+    let mut p = loaded.config.walk;
+    let overrides = [
+        (args.step_length, &mut p.step_length_m),
+        (args.step_width, &mut p.step_width_m),
+        (args.step_height, &mut p.step_height_m),
+        (args.pelvis_height, &mut p.pelvis_height_m),
+        (args.pelvis_lateral, &mut p.pelvis_lateral_m),
+        (args.ssp, &mut p.ssp_s),
+        (args.dsp, &mut p.dsp_s),
+        (args.turn, &mut p.turn_rad),
+    ];
+    for (value, field) in overrides {
+        if let Some(v) = value {
+            *field = v;
+        }
+    }
+    let dt = loaded.config.timing.control_period_s();
+    let eval = evaluate_walk(&loaded.model, loaded.config.planner, p, args.steps, dt)?;
+    let sole = loaded.model.sole(Side::Left);
+    if let Some(path) = &args.csv {
+        std::fs::write(path, csv(&eval)).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &args.svg {
+        std::fs::write(path, svg(&eval, sole.length_m, sole.width_m))
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    let out = PlanJson {
+        params: p,
+        steps: args.steps,
+        control_period_s: dt,
+        sole_length_m: sole.length_m,
+        sole_width_m: sole.width_m,
+        phases: eval
+            .phases
+            .iter()
+            .map(|r| PhaseJson {
+                index: r.index,
+                phase: r.phase.number(),
+                kind: r.phase.kind().name(),
+                base: r.phase.base().name(),
+                t0_s: r.t0_s,
+                t1_s: r.t1_s,
+                cost: r.cost_m2_s,
+                min_margin_m: r.min_margin_m,
+            })
+            .collect(),
+        min_margin_m: eval.min_margin_m,
+        stable: eval.stable,
+    };
+    if args.json {
+        return Ok(serde_json::to_string_pretty(&out)?);
+    }
+    let mut text = String::new();
+    let _ = writeln!(
+        text,
+        "{:>5} {:>5} {:>4} {:>5} {:>8} {:>8} {:>12} {:>10}",
+        "index", "phase", "kind", "base", "t0_s", "t1_s", "J_m2_s", "margin_m"
+    );
+    for r in &out.phases {
+        let _ = writeln!(
+            text,
+            "{:>5} {:>5} {:>4} {:>5} {:>8.3} {:>8.3} {:>12.4e} {:>10.4}",
+            r.index, r.phase, r.kind, r.base, r.t0_s, r.t1_s, r.cost, r.min_margin_m
+        );
+    }
+    let _ = write!(
+        text,
+        "min margin {:.4} m: {}",
+        out.min_margin_m,
+        if out.stable { "stable (the ZMP stays inside the support polygon)" } else { "NOT stable" }
+    );
+    Ok(text)
+}
+
+/// Full precision: the shortest text that reads back to the same number.
+fn num(out: &mut String, v: f64) {
+    let _ = write!(out, "{v:?}");
+}
+
+/// One row per tick, in {W}.
+#[must_use]
+pub fn csv(eval: &WalkEvaluation) -> String {
+    let mut out = String::from("t_s,phase,base");
+    for frame in ["pv", "lf", "rf"] {
+        for c in ["x", "y", "z", "roll", "pitch", "yaw"] {
+            let _ = write!(out, ",{frame}_{c}");
+        }
+    }
+    out.push_str(",com_x,com_y,com_z,zmp_x,zmp_y");
+    for k in 0..loch_model::JOINT_COUNT {
+        let _ = write!(out, ",q{k}");
+    }
+    out.push('\n');
+    for r in &eval.ticks {
+        row(&mut out, r);
+    }
+    out
+}
+
+fn row(out: &mut String, r: &TickRecord) {
+    num(out, r.t_s);
+    let _ = write!(out, ",{},{}", r.phase.number(), r.phase.base().name());
+    for iso in [&r.w_from_pv, &r.w_from_lf, &r.w_from_rf] {
+        for v in vec6_from_iso(iso).iter() {
+            out.push(',');
+            num(out, *v);
+        }
+    }
+    for v in r.com_w_m.iter().chain(r.zmp_w_m.iter()).chain(r.q.iter()) {
+        out.push(',');
+        num(out, *v);
+    }
+    out.push('\n');
+}
+
+/// The pelvis path (solid) and the ZMP path (dashed) over the footprints, seen from above
+/// with x to the right, as the paper's Figs 8 and 9.
+#[must_use]
+pub fn svg(eval: &WalkEvaluation, sole_length_m: f64, sole_width_m: f64) -> String {
+    // Footprints: each foot where it stands in double support.
+    let mut feet: Vec<(f64, f64, f64)> = Vec::new();
+    for r in eval.ticks.iter().filter(|r| r.phase.kind() == PhaseKind::Dsp) {
+        for iso in [&r.w_from_lf, &r.w_from_rf] {
+            let p = vec6_from_iso(iso);
+            if !feet.iter().any(|f| (f.0 - p[0]).abs() < 1e-6 && (f.1 - p[1]).abs() < 1e-6) {
+                feet.push((p[0], p[1], p[5]));
+            }
+        }
+    }
+    let pts = eval
+        .ticks
+        .iter()
+        .flat_map(|r| [(r.w_from_pv.translation.x, r.w_from_pv.translation.y), (r.zmp_w_m.x, r.zmp_w_m.y)]);
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (x, y) in pts.chain(feet.iter().map(|f| (f.0, f.1))) {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    let pad = sole_length_m;
+    let (x0, x1, y0, y1) = (x0 - pad, x1 + pad, y0 - pad, y1 + pad);
+    let scale = 2000.0;
+    let (w, h) = ((x1 - x0) * scale, (y1 - y0) * scale);
+    let sx = |x: f64| (x - x0) * scale;
+    let sy = |y: f64| (y1 - y) * scale;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" viewBox="0 0 {w:.1} {h:.1}">"#
+    );
+    let _ = writeln!(s, r##"<rect width="100%" height="100%" fill="#ffffff"/>"##);
+    for (x, y, yaw) in &feet {
+        let _ = writeln!(
+            s,
+            r##"<rect x="{:.2}" y="{:.2}" width="{:.2}" height="{:.2}" fill="none" stroke="#444" stroke-width="2" transform="rotate({:.3} {:.2} {:.2})"/>"##,
+            sx(*x) - sole_length_m * scale / 2.0,
+            sy(*y) - sole_width_m * scale / 2.0,
+            sole_length_m * scale,
+            sole_width_m * scale,
+            -yaw.to_degrees(),
+            sx(*x),
+            sy(*y)
+        );
+    }
+    let path = |f: &dyn Fn(&TickRecord) -> (f64, f64)| {
+        let mut d = String::new();
+        for (k, r) in eval.ticks.iter().enumerate() {
+            let (x, y) = f(r);
+            let _ = write!(d, "{}{:.2},{:.2} ", if k == 0 { "M" } else { "L" }, sx(x), sy(y));
+        }
+        d
+    };
+    let pelvis = path(&|r| (r.w_from_pv.translation.x, r.w_from_pv.translation.y));
+    let zmp = path(&|r| (r.zmp_w_m.x, r.zmp_w_m.y));
+    let _ = writeln!(s, r##"<path d="{pelvis}" fill="none" stroke="#1f4fd1" stroke-width="3"/>"##);
+    let _ = writeln!(
+        s,
+        r##"<path d="{zmp}" fill="none" stroke="#d1321f" stroke-width="2" stroke-dasharray="8 6"/>"##
+    );
+    let _ = writeln!(
+        s,
+        r##"<text x="10" y="24" font-family="sans-serif" font-size="18">pelvis (solid), cart-table ZMP (dashed); l_s {} m, SSP {} s, DSP {} s; min margin {:.4} m</text>"##,
+        eval.params.step_length_m, eval.params.ssp_s, eval.params.dsp_s, eval.min_margin_m
+    );
+    s.push_str("</svg>\n");
+    s
+}

@@ -184,3 +184,70 @@ fn cycle_cost_and_margin_1khz(bencher: Bencher) {
         (total, margin)
     });
 }
+
+/// A planner walking until stopped, run to just before the end of a steady phase 1.
+fn planner_before_boundary() -> (loch_gait::GaitPlanner, f64) {
+    let model = loch_model::nominal().expect("model");
+    let limits = loch_gait::GaitLimits::from_model(&model);
+    let mut p = loch_gait::GaitPlanner::new(
+        limits,
+        loch_gait::PlannerConfig::default(),
+        loch_gait::WalkParams::default(),
+        0.0,
+    )
+    .expect("planner");
+    p.start_walk(0.0, None, None).expect("walk");
+    let mut t = 0.0;
+    let mut seen_one = false;
+    loop {
+        let s = p.sample(t);
+        if s.phase == loch_gait::Phase::One {
+            seen_one = true;
+        }
+        if seen_one && s.phase_duration_s - s.phase_time_s < 0.002 {
+            return (p, s.t_s - s.phase_time_s + s.phase_duration_s + 0.0005);
+        }
+        t += 0.001;
+    }
+}
+
+/// Planning one phase: the sample that crosses a phase boundary plans the next phase
+/// (target at most 20 µs).
+#[divan::bench]
+fn plan_one_phase(bencher: Bencher) {
+    let (planner, t_after) = planner_before_boundary();
+    bencher
+        .with_inputs(|| planner.clone())
+        .bench_local_values(|mut p| black_box(p.sample(black_box(t_after))));
+}
+
+/// One control tick's worth of planning inside a phase: a sample of the current plan.
+#[divan::bench]
+fn plan_sample_in_phase(bencher: Bencher) {
+    let (mut planner, t_after) = planner_before_boundary();
+    planner.sample(t_after);
+    bencher.bench_local(|| black_box(planner.sample(black_box(t_after + 0.1))));
+}
+
+/// One steady cycle (phases 1-4, 3.2 s) sampled at 1 kHz.
+fn cycle_samples() -> (loch_model::RobotModel, Vec<loch_gait::GaitSample>) {
+    let model = loch_model::nominal().expect("model");
+    let (mut p, t0) = planner_before_boundary();
+    let cycle = loch_gait::WalkParams::default().ssp_s * 2.0 + loch_gait::WalkParams::default().dsp_s * 2.0;
+    let n = (cycle / 0.001).round() as usize;
+    let samples = (0..n).map(|k| p.sample(t0 - 0.0005 + 0.7 + k as f64 * 0.001)).collect();
+    (model, samples)
+}
+
+/// Evaluating J and the margin over one cycle sampled at 1 kHz from the planned poses: IK
+/// of both legs, whole-body COM, support polygon, cart-table ZMP, J1..J4 and the margins
+/// (target at most 2 ms).
+#[divan::bench]
+fn evaluate_cycle_1khz(bencher: Bencher) {
+    let (model, samples) = cycle_samples();
+    bencher.bench_local(|| {
+        let mut ticks: Vec<_> =
+            samples.iter().map(|s| loch_gait::evaluate::tick_record(&model, s).expect("reachable")).collect();
+        black_box(loch_gait::evaluate::score(&model, &mut ticks, 0.001).expect("scored"))
+    });
+}

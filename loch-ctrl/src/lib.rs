@@ -2,6 +2,7 @@
 
 pub mod kin;
 pub mod plan;
+pub mod tune;
 
 use anyhow::{Context, bail};
 use loch_model::RobotModel;

@@ -17,6 +17,8 @@ enum Command {
     Kin(loch_ctrl::kin::KinCommand),
     /// Preview a walk offline: phases, costs J1..J4, ZMP margins; CSV and SVG.
     Plan(loch_ctrl::plan::PlanArgs),
+    /// Search the walking parameters offline for low J and a large ZMP margin (paper III.C).
+    Tune(loch_ctrl::tune::TuneArgs),
 }
 
 fn main() -> ExitCode {
@@ -24,6 +26,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Kin(cmd) => loch_ctrl::kin::run(cmd),
         Command::Plan(args) => loch_ctrl::plan::run(args),
+        Command::Tune(args) => loch_ctrl::tune::run(args),
     };
     match result {
         Ok(text) => {

@@ -120,3 +120,36 @@ fn table_by_default() {
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("min margin") && out.contains("stable"), "{out}");
 }
+
+#[test]
+fn tune_writes_allowed_sets_with_progress() {
+    let out = tmp("sets.toml");
+    let (code, stdout, err) =
+        run(&["tune", "--step-lengths", "0.1,0.2", "--max-iters", "8", "--out", out.to_str().expect("utf8")]);
+    assert_eq!(code, 0, "{err}");
+    assert!(stdout.contains("2 sets written"), "{stdout}");
+    assert!(err.contains("[1/2]") && err.contains("[2/2]"), "progress on stderr: {err}");
+    let text = std::fs::read_to_string(&out).expect("written");
+    let sets: loch_gait::ParamSets = toml::from_str(&text).expect("reads back");
+    assert_eq!(sets.sets.len(), 2);
+    for s in &sets.sets {
+        assert!(s.min_margin_m >= 0.02, "{s:?}");
+    }
+    let (code, _, err) = run(&["tune", "--step-lengths", "0.1,abc"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("`abc` is not a number"), "{err}");
+}
+
+#[test]
+fn shipped_parameter_sets_are_allowed() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/gait_sets.toml"))
+        .expect("file");
+    let sets: loch_gait::ParamSets = toml::from_str(&text).expect("parses");
+    assert!(!sets.sets.is_empty());
+    let model = loch_model::nominal().expect("model");
+    for s in &sets.sets {
+        let e = loch_gait::evaluate_walk(&model, loch_gait::PlannerConfig::default(), s.params, 4, 0.005)
+            .expect("plans");
+        assert!(e.stable && e.min_margin_m >= 0.02, "{s:?}: {}", e.min_margin_m);
+    }
+}

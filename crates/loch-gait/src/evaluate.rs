@@ -40,8 +40,6 @@ pub struct TickRecord {
     pub zmp_plan_m: Vector2<f64>,
     /// Signed distance of the ZMP to the support polygon's edge, positive inside (m).
     pub margin_m: f64,
-    /// The support polygon in the plan frame.
-    pub support: SupportPolygon,
     /// The plan frame in {W}.
     pub w_from_plan: Isometry3<f64>,
 }
@@ -119,7 +117,7 @@ pub fn evaluate_walk(
             return Err(GaitError::NonPositiveDuration { name: "walk (did not stop)", value_s: t_s });
         }
         let sample = planner.sample(t_s);
-        ticks.push(record(model, &limits, &sample)?);
+        ticks.push(tick_record(model, &sample)?);
         if sample.state == WalkState::Standing {
             break;
         }
@@ -130,13 +128,13 @@ pub fn evaluate_walk(
     Ok(WalkEvaluation { params, dt_s, ticks, phases, min_margin_m, stable: min_margin_m > 0.0 })
 }
 
-fn record(model: &RobotModel, limits: &GaitLimits, sample: &GaitSample) -> Result<TickRecord, GaitError> {
+/// The joint angles, centre of mass and support polygon of one planned sample; the ZMP and
+/// the margin are filled in by [`score`].
+pub fn tick_record(model: &RobotModel, sample: &GaitSample) -> Result<TickRecord, GaitError> {
     let q = joint_angles(model, sample)?;
     let com_pv = model.com_pv(&q);
     let com_plan = sample.plan_from_pv * Point3::from(com_pv);
     let w_from_pv = sample.w_from_pv();
-    let support = support_polygon(model, sample)?;
-    let _ = limits;
     Ok(TickRecord {
         t_s: sample.t_s,
         phase: sample.phase,
@@ -151,7 +149,6 @@ fn record(model: &RobotModel, limits: &GaitLimits, sample: &GaitSample) -> Resul
         zmp_w_m: Vector2::zeros(),
         zmp_plan_m: Vector2::zeros(),
         margin_m: 0.0,
-        support,
         w_from_plan: sample.w_from_plan,
     })
 }
@@ -159,18 +156,27 @@ fn record(model: &RobotModel, limits: &GaitLimits, sample: &GaitSample) -> Resul
 /// The support polygon of a sample in its plan frame: the base sole in single support, the
 /// hull of both soles in double support.
 pub fn support_polygon(model: &RobotModel, sample: &GaitSample) -> Result<SupportPolygon, GaitError> {
+    support_of(model, sample.phase, &sample.plan_from_base, &sample.plan_from_other)
+}
+
+fn support_of(
+    model: &RobotModel,
+    phase: Phase,
+    plan_from_base: &Isometry3<f64>,
+    plan_from_other: &Isometry3<f64>,
+) -> Result<SupportPolygon, GaitError> {
     let sole_pose = |side: Side, iso: &Isometry3<f64>| {
         let s = model.sole(side);
         let centre = iso * Point3::new(s.centre_in_foot_m[0], s.centre_in_foot_m[1], 0.0);
         let (_, yaw) = planar(iso);
         (Sole::new(s.length_m, s.width_m), PlanarPose::new(centre.x, centre.y, yaw))
     };
-    let base = sample.base();
-    let (base_sole, base_pose) = sole_pose(base, &sample.plan_from_base);
-    match sample.phase.kind() {
+    let base = phase.base();
+    let (base_sole, base_pose) = sole_pose(base, plan_from_base);
+    match phase.kind() {
         PhaseKind::Ssp => SupportPolygon::single_support(&base_sole?, &base_pose),
         PhaseKind::Dsp => {
-            let (other_sole, other_pose) = sole_pose(base.other(), &sample.plan_from_other);
+            let (other_sole, other_pose) = sole_pose(base.other(), plan_from_other);
             SupportPolygon::double_support(&base_sole?, &base_pose, &other_sole?, &other_pose)
         }
     }
@@ -193,6 +199,13 @@ pub fn score(model: &RobotModel, ticks: &mut [TickRecord], dt_s: f64) -> Result<
             end += 1;
         }
         let seg = &mut ticks[start..end];
+        // The feet on the floor do not move within a phase: one polygon for the phase.
+        let plan_from_w = seg[0].w_from_plan.inverse();
+        let (base_w, other_w) = match phase.base() {
+            Side::Left => (seg[0].w_from_lf, seg[0].w_from_rf),
+            Side::Right => (seg[0].w_from_rf, seg[0].w_from_lf),
+        };
+        let support = support_of(model, phase, &(plan_from_w * base_w), &(plan_from_w * other_w))?;
         com_sole.clear();
         com_sole.extend(seg.iter().map(|r| r.com_plan_m + Vector3::new(0.0, 0.0, ankle_m)));
         let cost = match phase.kind() {
@@ -212,7 +225,7 @@ pub fn score(model: &RobotModel, ticks: &mut [TickRecord], dt_s: f64) -> Result<
                 r.zmp_plan_m = zmp;
                 let floor = r.w_from_plan * Point3::new(zmp.x, zmp.y, -ankle_m);
                 r.zmp_w_m = Vector2::new(floor.x, floor.y);
-                r.margin_m = r.support.signed_distance_m(zmp)?;
+                r.margin_m = support.signed_distance_m(zmp)?;
                 min_margin = min_margin.min(r.margin_m);
             }
         } else {
@@ -221,7 +234,7 @@ pub fn score(model: &RobotModel, ticks: &mut [TickRecord], dt_s: f64) -> Result<
                 r.zmp_plan_m = r.com_plan_m.xy();
                 let w = r.com_w_m;
                 r.zmp_w_m = Vector2::new(w.x, w.y);
-                r.margin_m = r.support.signed_distance_m(r.zmp_plan_m)?;
+                r.margin_m = support.signed_distance_m(r.zmp_plan_m)?;
                 min_margin = min_margin.min(r.margin_m);
             }
         }

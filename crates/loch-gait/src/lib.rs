@@ -7,6 +7,7 @@ pub mod imaginary;
 pub mod params;
 pub mod phase;
 pub mod planner;
+pub mod sets;
 pub mod spline;
 pub mod support;
 pub mod zmp;
@@ -16,6 +17,7 @@ pub use evaluate::{PhaseReport, TickRecord, WalkEvaluation, evaluate_walk};
 pub use params::{GaitLimits, ParamRange, PlannerConfig, WalkParams};
 pub use phase::{Phase, PhaseKind, Role};
 pub use planner::{GaitPlanner, GaitSample, Landing, WalkState};
+pub use sets::{ParamSet, ParamSets};
 
 /// The linear algebra crate of this API (`Vector2`, `Vector3`, `Vector6`), re-exported so a user
 /// gets the same version.

@@ -149,19 +149,22 @@ pub fn iso_from_vec6(p: &Vector6<f64>) -> Isometry3<f64> {
 /// Rotation about x by `angle_rad`.
 #[must_use]
 pub fn rot_x(angle_rad: f64) -> Rotation3<f64> {
-    rot_from_rpy(Rpy::new(angle_rad, 0.0, 0.0))
+    let (s, c) = angle_rad.sin_cos();
+    Rotation3::from_matrix_unchecked(Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c))
 }
 
 /// Rotation about y by `angle_rad`.
 #[must_use]
 pub fn rot_y(angle_rad: f64) -> Rotation3<f64> {
-    rot_from_rpy(Rpy::new(0.0, angle_rad, 0.0))
+    let (s, c) = angle_rad.sin_cos();
+    Rotation3::from_matrix_unchecked(Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c))
 }
 
 /// Rotation about z by `angle_rad`.
 #[must_use]
 pub fn rot_z(angle_rad: f64) -> Rotation3<f64> {
-    rot_from_rpy(Rpy::new(0.0, 0.0, angle_rad))
+    let (s, c) = angle_rad.sin_cos();
+    Rotation3::from_matrix_unchecked(Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0))
 }
 
 /// Wraps an angle into `(-π, π]`.
@@ -209,6 +212,15 @@ mod tests {
         let p = Vector6::new(0.1, -0.2, 0.8, 0.05, -0.1, 0.7);
         let back = vec6_from_iso(&iso_from_vec6(&p));
         assert!((back - p).abs().max() < 1e-12);
+    }
+
+    #[test]
+    fn elementary_rotations_match_rpy() {
+        for a in [-2.0, -0.3, 0.0, 0.7, 3.0] {
+            assert!(close(&rot_x(a), &rot_from_rpy(Rpy::new(a, 0.0, 0.0)), 1e-15));
+            assert!(close(&rot_y(a), &rot_from_rpy(Rpy::new(0.0, a, 0.0)), 1e-15));
+            assert!(close(&rot_z(a), &rot_from_rpy(Rpy::new(0.0, 0.0, a)), 1e-15));
+        }
     }
 
     #[test]

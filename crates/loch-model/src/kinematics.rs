@@ -211,7 +211,8 @@ impl RobotModel {
         }
         let cos_knee = ((c * c - a * a - b * b) / (2.0 * a * b)).clamp(-1.0, 1.0);
         let knee = cos_knee.acos();
-        let ankle_pitch = (-a * knee.sin()).atan2(a * knee.cos() + b) - r.x.atan2(r.y.hypot(r.z));
+        let sin_knee = (1.0 - cos_knee * cos_knee).max(0.0).sqrt();
+        let ankle_pitch = (-a * sin_knee).atan2(a * cos_knee + b) - r.x.atan2(r.y.hypot(r.z));
         let ankle_roll = r.y.atan2(r.z);
         // Rz(hip yaw) Rx(hip roll) Ry(hip pitch) = R_foot Rx(-ankle roll) Ry(-(knee + ankle pitch)).
         let hip = rot * rot_x(-ankle_roll) * rot_y(-(knee + ankle_pitch));

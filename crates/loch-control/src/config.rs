@@ -1,0 +1,114 @@
+//! `[control]`: gains, limits and switches of the controllers and the supervisor.
+
+use serde::{Deserialize, Serialize};
+
+/// Settings of the control tick. Units in the names; ranges in [`ControlConfig::validate`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlConfig {
+    /// Run the balance controller (Eqs 12-15).
+    pub balance: bool,
+    /// Run the landing controller (Eqs 16-18) and end single support on sole contact.
+    pub landing: bool,
+    /// k_p of the balance controller: pelvis offset per ZMP error (m/m), [0, 0.5].
+    pub balance_kp: f64,
+    /// k_i of the balance controller: pelvis offset rate per ZMP error (1/s), [0, 10].
+    pub balance_ki_per_s: f64,
+    /// Time constant of the low-pass filter on the measured ZMP (s), [0, 1].
+    pub zmp_filter_s: f64,
+    /// Largest pelvis offset the balance controller may command, per axis (m), [0, 0.1].
+    pub balance_max_offset_m: f64,
+    /// Fraction of single support, counted from its end, in which the landing controller is
+    /// active ("the rear part of phases 2 and 4"), [0.05, 0.9].
+    pub landing_fraction: f64,
+    /// k_γ^p, k_β^p: ankle rotation rate per swing-ankle torque (rad/(N m s)), [0, 0.1].
+    /// The sampled loop against the floor's rotational stiffness K stays stable while
+    /// `k^p K period < 1`.
+    pub landing_kp_rad_per_nm_s: f64,
+    /// k_γ^d, k_β^d: ankle rotation per torque change (rad/(N m)), [0, 0.01].
+    pub landing_kd_rad_per_nm: f64,
+    /// Time constant of the filter on the torque derivative (s), [0.001, 0.2].
+    pub landing_derivative_filter_s: f64,
+    /// Largest landing correction per axis (rad), [0, 0.35].
+    pub landing_max_rad: f64,
+    /// A sole pressure sensor reading above this is in contact (N), [1, 500].
+    pub contact_threshold_n: f64,
+    /// Sole sensors of the landing foot that must be in contact for firm contact, [1, 4].
+    pub contact_sensors: u8,
+    /// Consecutive ticks of firm contact that end the landing, [1, 50].
+    pub contact_ticks: u16,
+    /// Vertical force below which a foot carries no load for the measured ZMP (N), [1, 200].
+    pub min_foot_load_n: f64,
+    /// Sensor data older than this many control periods is stale: safe stop, [1, 100].
+    pub stale_periods: u32,
+    /// Sensor frame height above the sole: the ankle F/T sensor's origin (m), [0, 0.3].
+    pub ft_height_m: f64,
+    /// Largest trunk tilt from vertical before a safe stop (rad), [0.05, 1.0].
+    pub max_tilt_rad: f64,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        Self {
+            balance: true,
+            landing: true,
+            balance_kp: 0.005,
+            balance_ki_per_s: 0.5,
+            zmp_filter_s: 0.25,
+            balance_max_offset_m: 0.04,
+            landing_fraction: 0.4,
+            landing_kp_rad_per_nm_s: 0.01,
+            landing_kd_rad_per_nm: 0.0002,
+            landing_derivative_filter_s: 0.02,
+            landing_max_rad: 0.2,
+            contact_threshold_n: 20.0,
+            contact_sensors: 3,
+            contact_ticks: 2,
+            min_foot_load_n: 30.0,
+            stale_periods: 5,
+            ft_height_m: 0.10,
+            max_tilt_rad: 0.35,
+        }
+    }
+}
+
+/// A field out of its range: (name, value, min, max).
+pub type RangeError = (&'static str, f64, f64, f64);
+
+impl ControlConfig {
+    /// Checks every numeric field against its range; the error names the field, the value
+    /// and the range.
+    pub fn validate(&self) -> Result<(), RangeError> {
+        let checks: [(&'static str, f64, f64, f64); 17] = [
+            ("balance_kp", self.balance_kp, 0.0, 0.5),
+            ("balance_ki_per_s", self.balance_ki_per_s, 0.0, 10.0),
+            ("zmp_filter_s", self.zmp_filter_s, 0.0, 1.0),
+            ("balance_max_offset_m", self.balance_max_offset_m, 0.0, 0.1),
+            ("landing_fraction", self.landing_fraction, 0.05, 0.9),
+            ("landing_kp_rad_per_nm_s", self.landing_kp_rad_per_nm_s, 0.0, 0.1),
+            ("landing_kd_rad_per_nm", self.landing_kd_rad_per_nm, 0.0, 0.01),
+            ("landing_derivative_filter_s", self.landing_derivative_filter_s, 0.001, 0.2),
+            ("landing_max_rad", self.landing_max_rad, 0.0, 0.35),
+            ("contact_threshold_n", self.contact_threshold_n, 1.0, 500.0),
+            ("contact_sensors", f64::from(self.contact_sensors), 1.0, 4.0),
+            ("contact_ticks", f64::from(self.contact_ticks), 1.0, 50.0),
+            ("min_foot_load_n", self.min_foot_load_n, 1.0, 200.0),
+            ("stale_periods", f64::from(self.stale_periods), 1.0, 100.0),
+            ("ft_height_m", self.ft_height_m, 0.0, 0.3),
+            ("max_tilt_rad", self.max_tilt_rad, 0.05, 1.0),
+            // Stability of the integral loop through the cart-table (see `balance`).
+            (
+                "zmp_filter_s (at least balance_ki_per_s / 10 for a stable loop)",
+                self.zmp_filter_s,
+                self.balance_ki_per_s / 10.0,
+                1.0,
+            ),
+        ];
+        for (name, value, min, max) in checks {
+            if !(min..=max).contains(&value) {
+                return Err((name, value, min, max));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,451 @@
+//! The control tick: read -> update -> write, with time and period passed in.
+//!
+//! Read: the newest sensor sample and joint feedback, validated. Update: the phase clock and
+//! the planning at phase ends (loch-gait), the landing controller and the contact that ends a
+//! landing (with the imaginary-foot re-plan), the balance controller, the inverse kinematics,
+//! the limits. Write: the joint command and the status. Nothing here allocates, locks or
+//! calls the system; every buffer is part of the struct, built at start-up.
+
+use crate::balance::BalancePi;
+use crate::config::ControlConfig;
+use crate::error::{ControlError, Fault};
+use crate::landing::{ContactDetector, LandingPd, amend};
+use crate::supervisor::{JointFeedback, SensorSample, check_joints, check_sensor, limit_command};
+use crate::zmp::measured_zmp;
+use loch_gait::evaluate::{joint_angles, support_polygon};
+use loch_gait::zmp::STANDARD_GRAVITY_M_S2;
+use loch_gait::{
+    GaitLimits, GaitPlanner, GaitSample, Landing, Phase, PhaseKind, PlannerConfig, WalkParams, WalkState,
+};
+use loch_model::{JointVector, RobotModel, Rpy, Side, rot_from_rpy, rpy_from_rot};
+use nalgebra::{Isometry3, Point3, Vector2, Vector3};
+
+/// What the controller is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ControlState {
+    /// Standing still.
+    Standing,
+    /// Walking.
+    Walking,
+    /// Closing step or stop phase under way.
+    Stopping,
+    /// Safe stop: holding the last valid posture.
+    Fault,
+}
+
+impl ControlState {
+    /// "standing", "walking", "stopping" or "fault".
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            ControlState::Standing => "standing",
+            ControlState::Walking => "walking",
+            ControlState::Stopping => "stopping",
+            ControlState::Fault => "fault",
+        }
+    }
+}
+
+/// The status written every tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlStatus {
+    /// Tick time (s).
+    pub t_s: f64,
+    /// State.
+    pub state: ControlState,
+    /// Phase.
+    pub phase: Phase,
+    /// Steps done in this walk.
+    pub steps_done: u32,
+    /// Desired (cart-table) ZMP in the plan frame (m).
+    pub zmp_ref_m: Vector2<f64>,
+    /// Measured ZMP in the plan frame (m); NaN when no foot carries load.
+    pub zmp_meas_m: Vector2<f64>,
+    /// Planned centre of mass in the plan frame (m).
+    pub com_m: Vector3<f64>,
+    /// Signed distance of the measured ZMP to the support polygon's edge (m); NaN if unknown.
+    pub zmp_margin_m: f64,
+    /// Balance controller output (m).
+    pub balance_offset_m: Vector2<f64>,
+    /// Landing controller output (Δγ, Δβ) (rad).
+    pub landing_rad: [f64; 2],
+    /// Landing controller active this tick.
+    pub landing_active: bool,
+    /// Joints the limits clamped this tick (bit k = joint k).
+    pub clamped_joints: u16,
+    /// Why the controller is in safe stop.
+    pub fault: Option<Fault>,
+}
+
+/// The output of one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlOutput {
+    /// Joint command (rad): finite, inside the limits, within the velocity limits of the last.
+    pub q: JointVector,
+    /// Status.
+    pub status: ControlStatus,
+}
+
+/// The planning-and-control core.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    model: RobotModel,
+    config: ControlConfig,
+    planner_config: PlannerConfig,
+    period_s: f64,
+    planner: GaitPlanner,
+    balance: BalancePi,
+    landing: LandingPd,
+    contact: ContactDetector,
+    last_q: JointVector,
+    fault: Option<Fault>,
+    last_w_from_plan: Isometry3<f64>,
+    last_state: WalkState,
+    landing_active: bool,
+    status: ControlStatus,
+}
+
+impl Controller {
+    /// A controller standing at `now_s` in the nominal stance of `params`.
+    pub fn new(
+        model: RobotModel,
+        config: ControlConfig,
+        planner_config: PlannerConfig,
+        params: WalkParams,
+        period_s: f64,
+        now_s: f64,
+    ) -> Result<Self, ControlError> {
+        config.validate().map_err(|(name, value, min, max)| ControlError::OutOfRange {
+            name,
+            value,
+            min,
+            max,
+        })?;
+        if !(period_s > 0.0 && period_s.is_finite()) {
+            return Err(ControlError::BadPeriod { period_s });
+        }
+        let mut planner = GaitPlanner::new(GaitLimits::from_model(&model), planner_config, params, now_s)?;
+        planner.set_contact_landing(config.landing);
+        let sample = planner.sample(now_s);
+        let last_q = joint_angles(&model, &sample)?;
+        let status = ControlStatus {
+            t_s: now_s,
+            state: ControlState::Standing,
+            phase: sample.phase,
+            steps_done: 0,
+            zmp_ref_m: Vector2::zeros(),
+            zmp_meas_m: Vector2::new(f64::NAN, f64::NAN),
+            com_m: Vector3::zeros(),
+            zmp_margin_m: f64::NAN,
+            balance_offset_m: Vector2::zeros(),
+            landing_rad: [0.0; 2],
+            landing_active: false,
+            clamped_joints: 0,
+            fault: None,
+        };
+        Ok(Self {
+            balance: BalancePi::new(
+                config.balance_kp,
+                config.balance_ki_per_s,
+                config.zmp_filter_s,
+                config.balance_max_offset_m,
+            ),
+            landing: LandingPd::new(
+                config.landing_kp_rad_per_nm_s,
+                config.landing_kd_rad_per_nm,
+                config.landing_derivative_filter_s,
+                config.landing_max_rad,
+            ),
+            contact: ContactDetector::new(
+                config.contact_threshold_n,
+                config.contact_sensors,
+                config.contact_ticks,
+            ),
+            model,
+            config,
+            planner_config,
+            period_s,
+            planner,
+            last_q,
+            fault: None,
+            last_w_from_plan: sample.w_from_plan,
+            last_state: WalkState::Standing,
+            landing_active: false,
+            status,
+        })
+    }
+
+    /// The robot model.
+    #[must_use]
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    /// The planner (read-only).
+    #[must_use]
+    pub fn planner(&self) -> &GaitPlanner {
+        &self.planner
+    }
+
+    /// The control period (s).
+    #[must_use]
+    pub fn period_s(&self) -> f64 {
+        self.period_s
+    }
+
+    /// The last status.
+    #[must_use]
+    pub fn status(&self) -> &ControlStatus {
+        &self.status
+    }
+
+    /// The last command.
+    #[must_use]
+    pub fn last_command(&self) -> &JointVector {
+        &self.last_q
+    }
+
+    /// Starts a walk from standing (None: until [`Self::stop`]).
+    pub fn walk(
+        &mut self,
+        now_s: f64,
+        steps: Option<u32>,
+        params: Option<WalkParams>,
+    ) -> Result<(), ControlError> {
+        if let Some(f) = self.fault {
+            return Err(ControlError::InFault(f));
+        }
+        self.planner.start_walk(now_s, steps, params)?;
+        // The balance integrator starts afresh with each walk.
+        self.balance.reset();
+        Ok(())
+    }
+
+    /// New walking parameters from the next phase boundary on.
+    pub fn set_params(&mut self, params: WalkParams) -> Result<(), ControlError> {
+        Ok(self.planner.set_params(params)?)
+    }
+
+    /// A planned stop: the next single support becomes the closing step.
+    pub fn stop(&mut self) {
+        self.planner.request_stop();
+    }
+
+    /// Safe stop now: hold the posture.
+    pub fn emergency_stop(&mut self) {
+        self.enter_fault(Fault::Operator);
+    }
+
+    /// Leaves the safe stop: the planner starts again standing in its nominal stance; the
+    /// limits bring the joints there from the held posture at their velocity limits.
+    pub fn clear_fault(&mut self, now_s: f64) -> Result<(), ControlError> {
+        if self.fault.is_none() {
+            return Ok(());
+        }
+        let params = *self.planner.params();
+        let mut planner =
+            GaitPlanner::new(GaitLimits::from_model(&self.model), self.planner_config, params, now_s)?;
+        planner.set_contact_landing(self.config.landing);
+        self.last_w_from_plan = planner.sample(now_s).w_from_plan;
+        self.planner = planner;
+        self.balance.reset();
+        self.landing.reset();
+        self.contact.reset();
+        self.landing_active = false;
+        self.fault = None;
+        Ok(())
+    }
+
+    fn enter_fault(&mut self, fault: Fault) {
+        if self.fault.is_none() {
+            self.fault = Some(fault);
+            // On a fault the integrator resets: the held posture has no balance correction
+            // to keep up.
+            self.balance.reset();
+            self.landing_active = false;
+        }
+    }
+
+    /// One control tick at `now_s`.
+    pub fn tick(&mut self, now_s: f64, sensor: &SensorSample, joints: &JointFeedback) -> ControlOutput {
+        let max_age = self.period_s * f64::from(self.config.stale_periods);
+        if self.fault.is_none()
+            && let Err(f) =
+                check_sensor(sensor, now_s, max_age).and_then(|()| check_joints(joints, now_s, max_age))
+        {
+            self.enter_fault(f);
+        }
+        if self.fault.is_none() {
+            let tilt = sensor.gyro_rpy_rad[0].hypot(sensor.gyro_rpy_rad[1]);
+            if tilt > self.config.max_tilt_rad {
+                self.enter_fault(Fault::Tilt { tilt_rad: tilt, limit_rad: self.config.max_tilt_rad });
+            }
+        }
+        if self.fault.is_none()
+            && let Err(f) = self.update(now_s, sensor, joints)
+        {
+            self.enter_fault(f);
+        }
+        if let Some(f) = self.fault {
+            // Safe stop: the last valid command, again.
+            self.status.t_s = now_s;
+            self.status.state = ControlState::Fault;
+            self.status.fault = Some(f);
+            self.status.landing_active = false;
+            self.status.clamped_joints = 0;
+        }
+        ControlOutput { q: self.last_q, status: self.status }
+    }
+
+    fn update(&mut self, now_s: f64, sensor: &SensorSample, joints: &JointFeedback) -> Result<(), Fault> {
+        let dt = self.period_s;
+        let mut s = self.planner.sample(now_s);
+        self.on_frame_change(&s);
+
+        // Landing (Section V): in the rear part of single support, comply and watch the sole.
+        let mut correction = [0.0; 2];
+        let rear = s.phase.kind() == PhaseKind::Ssp
+            && s.phase_time_s >= (1.0 - self.config.landing_fraction) * s.phase_duration_s;
+        if self.config.landing && rear {
+            if !self.landing_active {
+                self.landing.reset();
+                self.contact.reset();
+                self.landing_active = true;
+            }
+            let swing = s.base().other().index();
+            correction = self.landing.update([sensor.ft[swing][3], sensor.ft[swing][4]], dt);
+            if self.contact.update(&sensor.sole_n[swing]) {
+                // The landed pose is where the foot is, from the measured joints.
+                let plan_from_foot = self.measured_plan_from_foot(&s, joints, s.base().other());
+                let w_rot_foot = self.w_rot_foot(sensor, joints, s.base().other());
+                self.planner.land(now_s, Landing { plan_from_foot, w_rot_foot: Some(w_rot_foot) });
+                self.landing_active = false;
+                correction = [0.0; 2];
+                s = self.planner.sample(now_s);
+                self.on_frame_change(&s);
+            } else if s.landing_overdue {
+                let overdue = s.phase_time_s - s.phase_duration_s;
+                let limit = self.planner_config.landing_max_extra_m / self.planner_config.landing_descent_m_s;
+                if overdue > limit + 10.0 * dt {
+                    return Err(Fault::NoContact { overdue_s: overdue });
+                }
+            }
+        } else {
+            self.landing_active = false;
+        }
+
+        // The plan as such: joint angles, centre of mass, desired (cart-table) ZMP.
+        let q_plan = joint_angles(&self.model, &s).map_err(|e| match e {
+            loch_gait::GaitError::Unreachable { ik, .. } => Fault::Ik(ik),
+            _ => Fault::Ik(loch_model::IkError::NonFinite { side: Side::Left }),
+        })?;
+        let ankle = self.model.sole(Side::Left).ankle_height_m();
+        let com = s.plan_from_pv * Point3::from(self.model.com_pv(&q_plan));
+        let z_h = com.z + ankle;
+        let acc = s.pelvis.acceleration;
+        let zmp_ref =
+            Vector2::new(com.x, com.y) - Vector2::new(acc[0], acc[1]) * (z_h / STANDARD_GRAVITY_M_S2);
+
+        // Measured ZMP from the ankle sensors, with the feet placed by the measured joints.
+        let body = self.model.body_fk(&joints.q);
+        let base = s.base();
+        let plan_from_pv_meas = s.plan_from_base * body.feet.pv_from_foot(base).inverse();
+        let feet = [plan_from_pv_meas * body.feet.pv_from_lf, plan_from_pv_meas * body.feet.pv_from_rf];
+        let meas = measured_zmp(
+            [&sensor.ft[0], &sensor.ft[1]],
+            [&feet[0], &feet[1]],
+            self.config.ft_height_m,
+            ankle,
+            self.config.min_foot_load_n,
+        );
+
+        // Balance (Section IV): pelvis offset from the ZMP error.
+        let mut offset = Vector2::zeros();
+        if self.config.balance
+            && let Some(m) = &meas
+        {
+            offset = self.balance.update(zmp_ref, m.zmp_m, dt);
+        }
+        let mut commanded: GaitSample = s;
+        commanded.plan_from_pv.translation.vector += Vector3::new(offset.x, offset.y, 0.0);
+        if self.landing_active {
+            commanded.plan_from_other = amend(&s.plan_from_other, correction);
+        }
+        let mut q = joint_angles(&self.model, &commanded).map_err(|e| match e {
+            loch_gait::GaitError::Unreachable { ik, .. } => Fault::Ik(ik),
+            _ => Fault::Ik(loch_model::IkError::NonFinite { side: Side::Left }),
+        })?;
+        q[loch_model::WAIST_YAW] = 0.0;
+        q[loch_model::WAIST_PITCH] = 0.0;
+        let clamped = limit_command(&mut q, &self.last_q, &self.model.limits, dt);
+        self.last_q = q;
+
+        // Status.
+        let (zmp_meas, margin) = match &meas {
+            Some(m) => {
+                let margin = support_polygon(&self.model, &s)
+                    .and_then(|p| p.signed_distance_m(m.zmp_m))
+                    .unwrap_or(f64::NAN);
+                (m.zmp_m, margin)
+            }
+            None => (Vector2::new(f64::NAN, f64::NAN), f64::NAN),
+        };
+        if self.last_state != WalkState::Standing && s.state == WalkState::Standing {
+            // Stopped: the integrator resets so the next walk starts from zero.
+            self.balance.reset();
+        }
+        self.last_state = s.state;
+        self.status = ControlStatus {
+            t_s: now_s,
+            state: match s.state {
+                WalkState::Standing => ControlState::Standing,
+                WalkState::Walking => ControlState::Walking,
+                WalkState::Stopping => ControlState::Stopping,
+            },
+            phase: s.phase,
+            steps_done: s.steps_done,
+            zmp_ref_m: zmp_ref,
+            zmp_meas_m: zmp_meas,
+            com_m: com.coords,
+            zmp_margin_m: margin,
+            balance_offset_m: offset,
+            landing_rad: correction,
+            landing_active: self.landing_active,
+            clamped_joints: clamped,
+            fault: None,
+        };
+        Ok(())
+    }
+
+    /// A new plan frame (base switch): carry the balance state into it.
+    fn on_frame_change(&mut self, s: &GaitSample) {
+        if s.w_from_plan != self.last_w_from_plan {
+            let new_from_old = s.w_from_plan.inverse() * self.last_w_from_plan;
+            let yaw = rpy_from_rot(&new_from_old.rotation.to_rotation_matrix()).yaw_rad;
+            self.balance.rotate(yaw);
+            self.last_w_from_plan = s.w_from_plan;
+        }
+    }
+
+    /// A foot's pose in the plan frame from the measured joints, the base foot held where
+    /// the plan has it.
+    fn measured_plan_from_foot(&self, s: &GaitSample, joints: &JointFeedback, side: Side) -> Isometry3<f64> {
+        let base = s.base();
+        let pv_from_base = self.model.leg_fk(base, &loch_model::leg_angles(&joints.q, base));
+        let pv_from_foot = self.model.leg_fk(side, &loch_model::leg_angles(&joints.q, side));
+        s.plan_from_base * pv_from_base.inverse() * pv_from_foot
+    }
+
+    /// Eq 8: the foot's orientation in {W} from the gyro and the measured leg kinematics.
+    fn w_rot_foot(
+        &self,
+        sensor: &SensorSample,
+        joints: &JointFeedback,
+        side: Side,
+    ) -> nalgebra::Rotation3<f64> {
+        let [r, p, y] = sensor.gyro_rpy_rad;
+        let w_rot_pv = rot_from_rpy(Rpy::new(r, p, y));
+        let pv_from_foot = self.model.leg_fk(side, &loch_model::leg_angles(&joints.q, side));
+        loch_gait::imaginary::w_rot_foot(&w_rot_pv, &pv_from_foot.rotation.to_rotation_matrix())
+    }
+}

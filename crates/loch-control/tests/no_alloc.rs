@@ -1,0 +1,66 @@
+//! The control tick allocates nothing: a counting global allocator over 10 000 ticks of
+//! walking, with every controller on and the landings ended by contact.
+
+mod common;
+
+use common::Plant;
+use loch_control::{ControlConfig, ControlState, Controller};
+use loch_gait::{PhaseKind, PlannerConfig, WalkParams};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+
+// SAFETY: forwards to the system allocator and only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn ten_thousand_ticks_of_walking_allocate_nothing() {
+    let dt = 0.005;
+    let model = loch_model::nominal().expect("model");
+    let params = WalkParams { step_length_m: 0.2, ..WalkParams::default() };
+    let mut c =
+        Controller::new(model.clone(), ControlConfig::default(), PlannerConfig::default(), params, dt, 0.0)
+            .expect("controller");
+    let mut plant = Plant::new(model, *c.last_command(), params.step_width_m);
+    c.walk(0.0, None, None).expect("walk");
+    let mut during_ticks = 0;
+    let mut landings = 0;
+    let mut last_steps = 0;
+    for k in 0..10_000u64 {
+        let t = k as f64 * dt;
+        let dsp = c.status().phase.kind() == PhaseKind::Dsp;
+        let (s, j) = plant.sense(t, dt, dsp);
+        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let out = c.tick(t, &s, &j);
+        during_ticks += ALLOCATIONS.load(Ordering::Relaxed) - before;
+        plant.apply(&out);
+        assert_eq!(out.status.state, ControlState::Walking, "at tick {k}: {:?}", out.status.fault);
+        if out.status.steps_done != last_steps {
+            landings += 1;
+            last_steps = out.status.steps_done;
+        }
+    }
+    assert!(landings >= 25, "walked {landings} steps");
+    assert_eq!(during_ticks, 0, "the control tick allocated");
+}

@@ -1,0 +1,332 @@
+//! The control tick with a kinematic plant: walking, balance, landing on a slope, faults,
+//! determinism.
+
+mod common;
+
+use common::{Floor, Plant};
+use loch_control::{ControlConfig, ControlOutput, ControlState, Controller, Fault};
+use loch_gait::{PhaseKind, PlannerConfig, WalkParams};
+use loch_model::Side;
+use nalgebra::Vector3;
+
+const DT: f64 = 0.005;
+
+fn setup(config: ControlConfig) -> (Controller, Plant) {
+    let model = loch_model::nominal().expect("model");
+    let params = WalkParams::default();
+    let c = Controller::new(model.clone(), config, PlannerConfig::default(), params, DT, 0.0)
+        .expect("controller");
+    let plant = Plant::new(model, *c.last_command(), params.step_width_m);
+    (c, plant)
+}
+
+/// One closed-loop tick at tick index `k`.
+fn step(c: &mut Controller, plant: &mut Plant, k: u64) -> ControlOutput {
+    let t = k as f64 * DT;
+    let dsp = c.status().phase.kind() == PhaseKind::Dsp;
+    let (s, j) = plant.sense(t, DT, dsp);
+    let out = c.tick(t, &s, &j);
+    plant.apply(&out);
+    out
+}
+
+#[test]
+fn walks_and_stops_with_every_controller_on() {
+    let (mut c, mut plant) = setup(ControlConfig::default());
+    let mut k = 0;
+    for _ in 0..100 {
+        step(&mut c, &mut plant, k);
+        k += 1;
+    }
+    c.walk(k as f64 * DT, Some(4), None).expect("walk");
+    let mut last = None;
+    for _ in 0..4000 {
+        let out = step(&mut c, &mut plant, k);
+        k += 1;
+        assert!(out.q.iter().all(|v| v.is_finite()));
+        assert_ne!(out.status.state, ControlState::Fault, "{:?}", out.status.fault);
+        last = Some(out);
+        if out.status.state == ControlState::Standing && out.status.steps_done == 4 {
+            break;
+        }
+    }
+    let last = last.expect("ticks");
+    assert_eq!(last.status.state, ControlState::Standing);
+    assert_eq!(last.status.steps_done, 4);
+    assert!(plant.max_penetration_m < 0.005, "foot {} m into the floor", plant.max_penetration_m);
+    let advance =
+        (plant.w_from_foot(Side::Left).translation.x + plant.w_from_foot(Side::Right).translation.x) / 2.0;
+    assert!((advance - 3.0 * WalkParams::default().step_length_m).abs() < 0.01, "advance {advance}");
+}
+
+#[test]
+fn balance_removes_a_constant_model_offset() {
+    for balance in [true, false] {
+        let config = ControlConfig { balance, ..ControlConfig::default() };
+        let (mut c, mut plant) = setup(config);
+        // The real centre of mass sits 2 cm ahead of and 1 cm left of the model's.
+        plant.com_offset_m = Vector3::new(0.02, 0.01, 0.0);
+        let mut errors = Vec::new();
+        for k in 0..4000 {
+            let out = step(&mut c, &mut plant, k);
+            assert_ne!(out.status.state, ControlState::Fault, "{:?}", out.status.fault);
+            errors.push((out.status.zmp_ref_m - out.status.zmp_meas_m).norm());
+        }
+        let steady = errors[3000..].iter().copied().fold(0.0, f64::max);
+        if balance {
+            assert!(steady < 1e-4, "steady-state ZMP error {steady} m with the balance controller");
+            assert!(c.status().balance_offset_m.x < -0.015, "{:?}", c.status().balance_offset_m);
+        } else {
+            assert!((steady - 0.02236).abs() < 1e-3, "without it the offset stays: {steady}");
+        }
+    }
+}
+
+#[test]
+fn balance_anti_windup() {
+    let config = ControlConfig { balance_max_offset_m: 0.02, ..ControlConfig::default() };
+    let (mut c, mut plant) = setup(config);
+    // An offset larger than the controller may correct: the output saturates, the integral
+    // does not wind up beyond the bound.
+    plant.com_offset_m = Vector3::new(0.05, 0.0, 0.0);
+    let mut k = 0;
+    for _ in 0..3000 {
+        step(&mut c, &mut plant, k);
+        k += 1;
+    }
+    let sat = c.status().balance_offset_m.x;
+    assert!((sat + 0.02).abs() < 1e-3, "saturated at the bound: {sat}");
+    // Remove the offset: without windup the correction leaves the bound at once and the
+    // error is back under 1 mm within 5 s.
+    let mut recovered = None;
+    for n in 0..3000 {
+        // The mismatch goes away smoothly over 2 s (a step would be an impossible COM jump).
+        let s = f64::from(n.min(400)) / 400.0;
+        plant.com_offset_m = Vector3::new(0.05 * 0.5 * (1.0 + (std::f64::consts::PI * s).cos()), 0.0, 0.0);
+        let out = step(&mut c, &mut plant, k);
+        k += 1;
+        assert_ne!(out.status.state, ControlState::Fault, "{:?}", out.status.fault);
+        if recovered.is_none() && (out.status.zmp_ref_m - out.status.zmp_meas_m).norm() < 1e-3 && n > 400 {
+            recovered = Some(n);
+        }
+    }
+    let n = recovered.expect("recovers");
+    // From the end of the ramp, ki = 0.5/s: about three time constants and the filter; a
+    // wound-up integral would first have to unwind its excess.
+    assert!((n as f64) * DT < 2.0 + 9.0, "took {} s", n as f64 * DT);
+}
+
+#[test]
+fn lands_flat_on_a_five_degree_slope() {
+    let (mut c, mut plant) = setup(ControlConfig::default());
+    // The floor under the first landing (the left foot, 0.30 m ahead) is a plane rising
+    // 5 degrees forward, level with the flat floor under the landing ankle.
+    let params = WalkParams { step_length_m: 0.30, ..WalkParams::default() };
+    let land = nalgebra::Vector2::new(params.step_length_m, params.step_width_m / 2.0);
+    let slope = 5.0f64.to_radians().tan();
+    plant.floor = Floor { from_x_m: 0.15, origin_m: land, slope: nalgebra::Vector2::new(slope, 0.0) };
+    let floor_at = plant.floor.height_m(land.x, land.y);
+    c.set_params(params).expect("params");
+    c.walk(0.0, Some(2), None).expect("walk");
+    let mut k = 0;
+    let mut landed = None;
+    while k < 2000 {
+        let before = c.status().phase;
+        let out = step(&mut c, &mut plant, k);
+        k += 1;
+        assert_ne!(out.status.state, ControlState::Fault, "{:?}", out.status.fault);
+        if before == loch_gait::Phase::Two && out.status.phase == loch_gait::Phase::Three {
+            landed = Some(out);
+            break;
+        }
+    }
+    let out = landed.expect("the left foot landed");
+    // Landing ended on contact, not on a timeout: the phase changed while the landing
+    // controller was active (the last tick of phase 2 saw contact).
+    let lf = plant.w_from_foot(Side::Left);
+    let rpy = loch_model::rpy_from_rot(&lf.rotation.to_rotation_matrix());
+    let tilt_deg = -rpy.pitch_rad.to_degrees();
+    assert!((tilt_deg - 5.0).abs() < 1.0, "sole at {tilt_deg} degrees on a 5 degree slope");
+    assert!(rpy.roll_rad.abs().to_degrees() < 1.0);
+    assert!(plant.max_penetration_m < 0.005, "{} m into the floor", plant.max_penetration_m);
+    assert!((lf.translation.z - c.model().sole(Side::Left).ankle_height_m() - floor_at).abs() < 0.01);
+    // The next phase starts from the landed pose: the base foot of phase 3 is where the
+    // plant's left foot is, and it does not move in the following ticks.
+    assert_eq!(out.status.phase.base(), Side::Left);
+    let held = plant.w_from_foot(Side::Left);
+    for _ in 0..50 {
+        step(&mut c, &mut plant, k);
+        k += 1;
+    }
+    let after = plant.w_from_foot(Side::Left);
+    assert!((held.translation.vector - after.translation.vector).norm() < 1e-9);
+}
+
+fn run_until_fault(
+    mut corrupt: impl FnMut(&mut loch_control::SensorSample, &mut loch_control::JointFeedback, u64),
+) -> (Vec<ControlOutput>, Controller) {
+    let (mut c, mut plant) = setup(ControlConfig::default());
+    c.walk(0.0, None, None).expect("walk");
+    let mut outs = Vec::new();
+    for k in 0..800u64 {
+        let t = k as f64 * DT;
+        let dsp = c.status().phase.kind() == PhaseKind::Dsp;
+        let (mut s, mut j) = plant.sense(t, DT, dsp);
+        corrupt(&mut s, &mut j, k);
+        let out = c.tick(t, &s, &j);
+        plant.apply(&out);
+        outs.push(out);
+    }
+    (outs, c)
+}
+
+fn assert_safe_stop(outs: &[ControlOutput], at: usize, expected: impl Fn(&Fault) -> bool) {
+    assert_ne!(outs[at - 1].status.state, ControlState::Fault);
+    let f = outs[at].status.fault.expect("fault reported");
+    assert!(expected(&f), "{f:?}");
+    for o in &outs[at..] {
+        assert_eq!(o.status.state, ControlState::Fault);
+        // Hold the last valid posture, exactly.
+        assert_eq!(o.q, outs[at - 1].q);
+    }
+}
+
+#[test]
+fn each_fault_ends_in_the_safe_stop() {
+    let at = 500u64;
+    let (outs, mut c) = run_until_fault(|s, _, k| {
+        if k >= at {
+            s.t_s = at as f64 * DT - 1.0;
+        }
+    });
+    assert_safe_stop(&outs, at as usize, |f| matches!(f, Fault::StaleSensor { .. }));
+    assert!(c.walk(5.0, Some(2), None).is_err(), "no walk while in safe stop");
+    c.clear_fault(5.0).expect("clears");
+
+    let (outs, _) = run_until_fault(|s, _, k| {
+        if k == at {
+            s.ft[0][2] = f64::NAN;
+        }
+    });
+    assert_safe_stop(&outs, at as usize, |f| matches!(f, Fault::InvalidSensor { field: "ft.fz", .. }));
+
+    let (outs, _) = run_until_fault(|s, _, k| {
+        if k == at {
+            s.sole_n[1][2] = 1e7;
+        }
+    });
+    assert_safe_stop(&outs, at as usize, |f| matches!(f, Fault::InvalidSensor { field: "sole", .. }));
+
+    let (outs, _) = run_until_fault(|_, j, k| {
+        if k >= at {
+            j.fault_code[3] = 0x8130;
+        }
+    });
+    assert_safe_stop(&outs, at as usize, |f| matches!(f, Fault::DriveFault { joint: 3, code: 0x8130 }));
+
+    let (outs, _) = run_until_fault(|_, j, k| {
+        if k >= at {
+            j.q[7] = f64::INFINITY;
+        }
+    });
+    assert_safe_stop(&outs, at as usize, |f| matches!(f, Fault::InvalidJointState { .. }));
+
+    let (outs, _) = run_until_fault(|s, _, k| {
+        if k >= at {
+            s.gyro_rpy_rad[0] = 0.6;
+        }
+    });
+    assert_safe_stop(&outs, at as usize, |f| matches!(f, Fault::Tilt { .. }));
+
+    // No floor where the foot comes down (a hole): the landing never finds contact.
+    let (mut c, mut plant) = setup(ControlConfig::default());
+    c.walk(0.0, Some(3), None).expect("walk");
+    let mut fault = None;
+    for k in 0..2000 {
+        // The swing sole never meets anything.
+        let t = k as f64 * DT;
+        let dsp = c.status().phase.kind() == PhaseKind::Dsp;
+        let (mut s, j) = plant.sense(t, DT, dsp);
+        if !dsp {
+            let swing = c.status().phase.base().other().index();
+            s.sole_n[swing] = [0.0; 4];
+            s.ft[swing] = nalgebra::Vector6::zeros();
+        }
+        let out = c.tick(t, &s, &j);
+        plant.apply(&out);
+        if out.status.state == ControlState::Fault {
+            fault = out.status.fault;
+            break;
+        }
+    }
+    assert!(matches!(fault, Some(Fault::NoContact { .. })), "{fault:?}");
+}
+
+#[test]
+fn ik_failure_is_a_safe_stop() {
+    // A robot whose knees bend at most 1 rad: it stands with the pelvis high, but lifting the
+    // swing foot by 8 cm needs more knee than it has.
+    let urdf = loch_model::NOMINAL_URDF.replace(
+        r#"<limit lower="0.0" upper="2.3" effort="250" velocity="8.0"/>"#,
+        r#"<limit lower="0.0" upper="1.0" effort="250" velocity="8.0"/>"#,
+    );
+    let model = loch_model::RobotModel::from_urdf_str(&urdf, "stiff-knees.urdf").expect("loads");
+    let params = WalkParams { pelvis_height_m: 0.76, step_height_m: 0.08, ..WalkParams::default() };
+    let mut c =
+        Controller::new(model.clone(), ControlConfig::default(), PlannerConfig::default(), params, DT, 0.0)
+            .expect("stands");
+    let mut plant = Plant::new(model, *c.last_command(), params.step_width_m);
+    c.walk(0.0, Some(2), None).expect("walk");
+    let mut outs = Vec::new();
+    for k in 0..2000 {
+        let out = step(&mut c, &mut plant, k);
+        outs.push(out);
+        if out.status.state == ControlState::Fault {
+            break;
+        }
+    }
+    let at = outs.len() - 1;
+    assert!(
+        matches!(
+            outs[at].status.fault,
+            Some(Fault::Ik(loch_model::IkError::JointLimit { joint: 3 | 9, .. }))
+        ),
+        "{:?}",
+        outs[at].status.fault
+    );
+    assert_eq!(outs[at].q, outs[at - 1].q, "holds the last valid posture");
+}
+
+#[test]
+fn same_inputs_give_bit_identical_outputs() {
+    let run = || {
+        let (mut c, mut plant) = setup(ControlConfig::default());
+        plant.com_offset_m = Vector3::new(0.01, -0.005, 0.0);
+        c.walk(0.0, Some(3), None).expect("walk");
+        (0..1500).map(|k| step(&mut c, &mut plant, k)).collect::<Vec<_>>()
+    };
+    let (a, b) = (run(), run());
+    for (x, y) in a.iter().zip(&b) {
+        for k in 0..14 {
+            assert_eq!(x.q[k].to_bits(), y.q[k].to_bits());
+        }
+        assert_eq!(x.status.zmp_meas_m.x.to_bits(), y.status.zmp_meas_m.x.to_bits());
+    }
+}
+
+#[test]
+fn controllers_can_be_switched_off() {
+    let config = ControlConfig { balance: false, landing: false, ..ControlConfig::default() };
+    let (mut c, mut plant) = setup(config);
+    c.walk(0.0, Some(2), None).expect("walk");
+    let mut k = 0;
+    loop {
+        let out = step(&mut c, &mut plant, k);
+        k += 1;
+        assert!(!out.status.landing_active && out.status.balance_offset_m == nalgebra::Vector2::zeros());
+        if out.status.state == ControlState::Standing && out.status.steps_done == 2 {
+            break;
+        }
+        assert!(k < 4000);
+    }
+}

@@ -41,6 +41,10 @@ pub struct PlanArgs {
     /// Configuration file (default: the built-in configs/loch.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Take the pelvis offset, pelvis height and phase times from the nearest allowed set in
+    /// this file (written by `loch-ctrl tune`), as the on-line planner does.
+    #[arg(long)]
+    pub from_sets: Option<PathBuf>,
     /// Print the plan as JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -112,6 +116,9 @@ pub fn run(args: &PlanArgs) -> anyhow::Result<String> {
         if let Some(v) = value {
             *field = v;
         }
+    }
+    if let Some(path) = &args.from_sets {
+        p = loch_config::load_param_sets(path)?.choose(&p);
     }
     let dt = loaded.config.timing.control_period_s();
     let eval = evaluate_walk(&loaded.model, loaded.config.planner, p, args.steps, dt)?;

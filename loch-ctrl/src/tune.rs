@@ -28,6 +28,10 @@ pub struct TuneArgs {
     /// Smallest ZMP margin a set must keep over the whole walk (m).
     #[arg(long, default_value_t = 0.02)]
     pub min_margin: f64,
+    /// Pelvis heights the search may use (m), `min,max`: keep the knees bent, away from the
+    /// stretched-leg singularity the cost would otherwise drift towards.
+    #[arg(long, default_value = "0.62,0.74")]
+    pub pelvis_height_range: String,
     /// Iterations of the search per set.
     #[arg(long, default_value_t = 80)]
     pub max_iters: u64,
@@ -51,6 +55,7 @@ struct Problem<'a> {
     base: WalkParams,
     search_times: bool,
     min_margin_m: f64,
+    pelvis_height_range_m: (f64, f64),
     dt_s: f64,
     evaluations: Cell<u64>,
 }
@@ -69,6 +74,10 @@ impl Problem<'_> {
 
     /// J over one steady cycle and the smallest margin of the whole walk.
     fn evaluate(&self, p: &WalkParams) -> Option<(f64, f64)> {
+        let (lo, hi) = self.pelvis_height_range_m;
+        if !(lo..=hi).contains(&p.pelvis_height_m) {
+            return None;
+        }
         p.validate(&self.limits).ok()?;
         let e = evaluate_walk(self.model, self.planner, *p, 4, self.dt_s).ok()?;
         // Four swings: start, 2, 3, 4, 1, 2, 3, 4 (closing), stop: phases 2..=5 are steady.
@@ -113,6 +122,11 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<String> {
     let limits = GaitLimits::from_model(&loaded.model);
     let lengths = numbers(&args.step_lengths, "--step-lengths")?;
     let turns = numbers(&args.turns, "--turns")?;
+    let range = numbers(&args.pelvis_height_range, "--pelvis-height-range")?;
+    let [lo, hi] = range[..] else { bail!("--pelvis-height-range: expected min,max") };
+    if lo > hi {
+        bail!("--pelvis-height-range: min {lo} > max {hi}");
+    }
     let mut sets = ParamSets::default();
     let mut refused = Vec::new();
     let total = lengths.len() * turns.len();
@@ -120,7 +134,8 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<String> {
     for &turn in &turns {
         for &length in &lengths {
             done += 1;
-            let base = WalkParams { step_length_m: length, turn_rad: turn, ..loaded.config.walk };
+            let mut base = WalkParams { step_length_m: length, turn_rad: turn, ..loaded.config.walk };
+            base.pelvis_height_m = base.pelvis_height_m.clamp(lo, hi);
             base.validate(&limits).with_context(|| format!("step length {length} m, turn {turn} rad"))?;
             let problem = Problem {
                 model: &loaded.model,
@@ -129,6 +144,7 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<String> {
                 base,
                 search_times: args.search_times,
                 min_margin_m: args.min_margin,
+                pelvis_height_range_m: (lo, hi),
                 dt_s: loaded.config.timing.control_period_s(),
                 evaluations: Cell::new(0),
             };
@@ -137,7 +153,7 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<String> {
             } else {
                 vec![base.pelvis_lateral_m, base.pelvis_height_m]
             };
-            let steps = [0.005, 0.03, 0.15, 0.1];
+            let steps = [0.005, -0.03, 0.15, 0.1];
             let mut simplex = vec![x0.clone()];
             for k in 0..x0.len() {
                 let mut v = x0.clone();

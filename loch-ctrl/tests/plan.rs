@@ -153,3 +153,18 @@ fn shipped_parameter_sets_are_allowed() {
         assert!(e.stable && e.min_margin_m >= 0.02, "{s:?}: {}", e.min_margin_m);
     }
 }
+
+#[test]
+fn plan_from_parameter_sets() {
+    let sets = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/gait_sets.toml");
+    let (code, out, err) = run(&["plan", "--step-length", "0.22", "--from-sets", sets, "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("json");
+    let text = std::fs::read_to_string(sets).expect("sets");
+    let parsed: loch_gait::ParamSets = toml::from_str(&text).expect("parses");
+    let nearest = parsed.nearest(0.22, 0.0).expect("a set");
+    assert_eq!(v["params"]["step_length_m"], 0.22);
+    assert_eq!(v["params"]["pelvis_height_m"].as_f64(), Some(nearest.params.pelvis_height_m));
+    assert_eq!(v["params"]["pelvis_lateral_m"].as_f64(), Some(nearest.params.pelvis_lateral_m));
+    assert_eq!(v["stable"], true);
+}

@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 
-use loch_gait::{GaitLimits, PlannerConfig, WalkParams};
+use loch_control::ControlConfig;
+use loch_gait::{GaitLimits, ParamSets, PlannerConfig, WalkParams};
 use loch_model::RobotModel;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -100,6 +101,16 @@ pub struct LochConfig {
     pub walk: WalkParams,
     /// `[planner]`.
     pub planner: PlannerConfig,
+    /// `[control]`: the controllers and the supervisor.
+    pub control: ControlConfig,
+}
+
+/// The parameter sets found by `loch-ctrl tune`, from a TOML file (`configs/gait_sets.toml`).
+pub fn load_param_sets(path: &Path) -> Result<ParamSets, ConfigError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| ConfigError::Read { file: path.to_path_buf(), source })?;
+    toml::from_str(&text)
+        .map_err(|e| ConfigError::Syntax { file: path.to_path_buf(), message: one_line(&e.to_string()) })
 }
 
 /// A loaded configuration with the file it came from and the robot model it names.
@@ -121,6 +132,15 @@ impl LochConfig {
             message: one_line(&e.to_string()),
         })?;
         config.validate_timing(file)?;
+        config.control.validate().map_err(|(key, value, min, max)| ConfigError::OutOfRange {
+            file: file.to_path_buf(),
+            section: "control",
+            key,
+            value,
+            min,
+            max,
+            unit: "",
+        })?;
         Ok(config)
     }
 

@@ -36,6 +36,25 @@ impl ParamSets {
     }
 }
 
+impl ParamSets {
+    /// The parameters the on-line planner uses for a request: the step length, width, height
+    /// and turn asked for, with the pelvis offset, pelvis height and phase times of the
+    /// nearest allowed set. Without sets, the request as it is.
+    #[must_use]
+    pub fn choose(&self, requested: &WalkParams) -> WalkParams {
+        match self.nearest(requested.step_length_m, requested.turn_rad) {
+            Some(set) => WalkParams {
+                pelvis_lateral_m: set.params.pelvis_lateral_m,
+                pelvis_height_m: set.params.pelvis_height_m,
+                ssp_s: set.params.ssp_s,
+                dsp_s: set.params.dsp_s,
+                ..*requested
+            },
+            None => *requested,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -51,6 +70,9 @@ mod tests {
         assert_eq!(sets.nearest(0.24, 0.0).map(|s| s.params.pelvis_lateral_m), Some(0.02));
         assert_eq!(sets.nearest(0.9, 0.0).map(|s| s.params.pelvis_lateral_m), Some(0.03));
         assert!(ParamSets::default().nearest(0.1, 0.0).is_none());
+        let chosen =
+            sets.choose(&WalkParams { step_length_m: 0.27, step_height_m: 0.05, ..WalkParams::default() });
+        assert_eq!((chosen.step_length_m, chosen.step_height_m, chosen.pelvis_lateral_m), (0.27, 0.05, 0.03));
         let text = toml::to_string(&sets).expect("toml");
         assert!(text.contains("[[set]]") && text.contains("[set.params]"), "{text}");
         assert_eq!(toml::from_str::<ParamSets>(&text).expect("reads back"), sets);

@@ -1,0 +1,427 @@
+//! An emulated CiA 402 drive ([`EmulatedDrive`]) and a set of them on one bus
+//! ([`DriveBank`]): for the loopback tests and for the simulator.
+//!
+//! The drive boots (boot-up message, NMT pre-operational, Switch on disabled), answers NMT
+//! and expedited SDO (0x1000, 0x1017, 0x6040, 0x6041, 0x6060, 0x6061, 0x6064, 0x607A),
+//! produces its heartbeat once 0x1017 is set, takes RPDO1 and acts on it at the next SYNC
+//! (synchronous RPDO), answers each SYNC with TPDO1 while operational, follows the controlword
+//! state machine, and in Operation enabled with mode 8 (CSP) tracks the target through a
+//! first-order lag. It can be told to fault (EMCY, Fault reaction active, Fault) or to go
+//! silent (a cut cable: it neither receives nor sends). Time is injected.
+
+use crate::bus::{BusError, CanBus, CanFrame, SendStatus};
+use crate::cia301::{
+    Cob, Emcy, NmtCommand, NmtState, NodeId, OD_DEVICE_TYPE, OD_HEARTBEAT_PRODUCER, SDO_ABORT_LENGTH,
+    SDO_ABORT_NO_OBJECT, SdoData, SdoRequest, SdoResponse, decode_nmt, decode_sdo_request, encode_emcy,
+    encode_heartbeat, encode_sdo_response,
+};
+use crate::cia402::{
+    CONTROLWORD_FAULT_RESET, Command, DEVICE_TYPE_SERVO, DriveState, MODE_CSP, OD_CONTROLWORD,
+    OD_MODES_OF_OPERATION, OD_MODES_OF_OPERATION_DISPLAY, OD_POSITION_ACTUAL, OD_STATUSWORD,
+    OD_TARGET_POSITION, PdoLayout, Rpdo1, STATUSWORD_FOLLOWING, STATUSWORD_REMOTE, Tpdo1, decode_rpdo1,
+    encode_tpdo1,
+};
+use crate::config::CanSetup;
+
+/// Parameters of an emulated drive.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DriveParams {
+    /// Time constant of the first-order lag from target to position (s); 0 follows at once.
+    pub lag_tau_s: f64,
+    /// PDO layout (must match the master's).
+    pub pdo: PdoLayout,
+    /// Send TPDO1 as a CAN FD frame with bit rate switch.
+    pub fd: bool,
+    /// Position at power-on (counts).
+    pub initial_position_counts: i32,
+}
+
+impl Default for DriveParams {
+    fn default() -> Self {
+        Self { lag_tau_s: 0.01, pdo: PdoLayout::default(), fd: false, initial_position_counts: 0 }
+    }
+}
+
+/// One emulated CiA 402 drive. See the [module docs](self).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmulatedDrive {
+    node: NodeId,
+    params: DriveParams,
+    booted: bool,
+    nmt: NmtState,
+    state: DriveState,
+    last_controlword: u16,
+    pending_rpdo: Option<Rpdo1>,
+    target_counts: f64,
+    position_counts: f64,
+    mode: i8,
+    heartbeat_ms: u16,
+    last_heartbeat_s: f64,
+    last_tick_s: Option<f64>,
+    silent: bool,
+    fault_pending: Option<u16>,
+    syncs: u64,
+}
+
+impl EmulatedDrive {
+    /// A drive at power-on: it boots at its first [`tick`](Self::tick).
+    #[must_use]
+    pub fn new(node: NodeId, params: DriveParams) -> Self {
+        let p = f64::from(params.initial_position_counts);
+        Self {
+            node,
+            params,
+            booted: false,
+            nmt: NmtState::BootUp,
+            state: DriveState::NotReadyToSwitchOn,
+            last_controlword: 0,
+            pending_rpdo: None,
+            target_counts: p,
+            position_counts: p,
+            mode: 0,
+            heartbeat_ms: 0,
+            last_heartbeat_s: 0.0,
+            last_tick_s: None,
+            silent: false,
+            fault_pending: None,
+            syncs: 0,
+        }
+    }
+
+    /// Its node ID.
+    #[must_use]
+    pub const fn node(&self) -> NodeId {
+        self.node
+    }
+
+    /// CiA 402 state.
+    #[must_use]
+    pub const fn state(&self) -> DriveState {
+        self.state
+    }
+
+    /// NMT state.
+    #[must_use]
+    pub const fn nmt(&self) -> NmtState {
+        self.nmt
+    }
+
+    /// Position (counts, rounded and saturated).
+    #[must_use]
+    pub fn position_counts(&self) -> i32 {
+        saturate(self.position_counts)
+    }
+
+    /// The target it is following (counts).
+    #[must_use]
+    pub fn target_counts(&self) -> i32 {
+        saturate(self.target_counts)
+    }
+
+    /// Modes of operation (0x6060).
+    #[must_use]
+    pub const fn mode(&self) -> i8 {
+        self.mode
+    }
+
+    /// Heartbeat producer time (0x1017, ms).
+    #[must_use]
+    pub const fn heartbeat_ms(&self) -> u16 {
+        self.heartbeat_ms
+    }
+
+    /// SYNCs seen while operational.
+    #[must_use]
+    pub const fn syncs(&self) -> u64 {
+        self.syncs
+    }
+
+    /// Faults at the next tick with EMCY `code` (e.g. 0x2310 continuous over-current).
+    pub fn inject_fault(&mut self, code: u16) {
+        self.fault_pending = Some(code);
+    }
+
+    /// Goes silent (`true`: neither receives nor sends) or comes back.
+    pub fn set_silent(&mut self, silent: bool) {
+        self.silent = silent;
+    }
+
+    /// Power cycle: boots again at the next tick, keeping its position.
+    pub fn power_cycle(&mut self) {
+        let position = self.position_counts;
+        *self =
+            Self { position_counts: position, target_counts: position, ..Self::new(self.node, self.params) };
+    }
+
+    fn statusword(&self) -> u16 {
+        let mut sw = self.state.statusword_bits() | STATUSWORD_REMOTE;
+        if self.state == DriveState::OperationEnabled && self.mode == MODE_CSP {
+            sw |= STATUSWORD_FOLLOWING;
+        }
+        sw
+    }
+
+    fn emit(&self, out: &mut dyn FnMut(CanFrame), frame: CanFrame) {
+        if !self.silent {
+            out(frame);
+        }
+    }
+
+    /// Handles one frame from the bus; replies go to `out`.
+    pub fn handle(&mut self, frame: &CanFrame, out: &mut dyn FnMut(CanFrame)) {
+        if self.silent || !self.booted {
+            return;
+        }
+        match Cob::of(frame.id()) {
+            Cob::Nmt => {
+                if let Ok((command, target)) = decode_nmt(frame)
+                    && target.is_none_or(|n| n == self.node)
+                {
+                    self.nmt_command(command, out);
+                }
+            }
+            Cob::Sync if self.nmt == NmtState::Operational => self.sync(out),
+            Cob::Rpdo1(n) if n == self.node && self.nmt == NmtState::Operational => {
+                if let Ok((_, pdo)) = decode_rpdo1(frame, &self.params.pdo) {
+                    self.pending_rpdo = Some(pdo);
+                }
+            }
+            Cob::SdoRx(n) if n == self.node && self.nmt != NmtState::Stopped => {
+                if let Ok((_, request)) = decode_sdo_request(frame)
+                    && let Some(response) = self.sdo(&request)
+                {
+                    self.emit(out, encode_sdo_response(self.node, &response));
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn nmt_command(&mut self, command: NmtCommand, out: &mut dyn FnMut(CanFrame)) {
+        match command {
+            NmtCommand::Start => self.nmt = NmtState::Operational,
+            NmtCommand::Stop => self.nmt = NmtState::Stopped,
+            NmtCommand::EnterPreOperational => self.nmt = NmtState::PreOperational,
+            NmtCommand::ResetNode => {
+                self.power_cycle();
+            }
+            NmtCommand::ResetCommunication => {
+                self.heartbeat_ms = 0;
+                self.nmt = NmtState::PreOperational;
+                self.emit(out, encode_heartbeat(self.node, NmtState::BootUp));
+            }
+        }
+    }
+
+    fn sync(&mut self, out: &mut dyn FnMut(CanFrame)) {
+        self.syncs += 1;
+        if let Some(pdo) = self.pending_rpdo.take() {
+            let cw = pdo.controlword;
+            let reset_edge =
+                cw & CONTROLWORD_FAULT_RESET != 0 && self.last_controlword & CONTROLWORD_FAULT_RESET == 0;
+            self.last_controlword = cw;
+            let before = self.state;
+            if reset_edge {
+                self.state = self.state.after(Command::FaultReset);
+            } else if !before.is_fault() {
+                self.state = self.state.after(Command::from_controlword(cw));
+            }
+            match self.state {
+                DriveState::OperationEnabled if self.mode == MODE_CSP => {
+                    self.target_counts = f64::from(pdo.target_position);
+                }
+                _ => self.target_counts = self.position_counts,
+            }
+        }
+        let tpdo = Tpdo1 { statusword: self.statusword(), position_actual: self.position_counts() };
+        self.emit(out, encode_tpdo1(self.node, &self.params.pdo, &tpdo, self.params.fd));
+    }
+
+    fn sdo(&mut self, request: &SdoRequest) -> Option<SdoResponse> {
+        match *request {
+            SdoRequest::Download { addr, data } => {
+                let abort = |code| Some(SdoResponse::Abort { addr, code });
+                match (addr.index, addr.sub, data.len()) {
+                    (OD_MODES_OF_OPERATION, 0, 1) => {
+                        self.mode = i8::from_le_bytes([data.bytes().first().copied().unwrap_or(0)]);
+                    }
+                    (OD_HEARTBEAT_PRODUCER, 0, 2) => {
+                        self.heartbeat_ms = u16::try_from(data.as_u32()).unwrap_or(u16::MAX);
+                    }
+                    (OD_CONTROLWORD, 0, 2) => {
+                        self.pending_rpdo = Some(Rpdo1 {
+                            controlword: u16::try_from(data.as_u32()).unwrap_or(0),
+                            target_position: self.position_counts(),
+                        });
+                    }
+                    (OD_MODES_OF_OPERATION | OD_HEARTBEAT_PRODUCER | OD_CONTROLWORD, 0, _) => {
+                        return abort(SDO_ABORT_LENGTH);
+                    }
+                    _ => return abort(SDO_ABORT_NO_OBJECT),
+                }
+                Some(SdoResponse::DownloadAck { addr })
+            }
+            SdoRequest::Upload { addr } => {
+                let data = match (addr.index, addr.sub) {
+                    (OD_DEVICE_TYPE, 0) => SdoData::u32(DEVICE_TYPE_SERVO),
+                    (OD_HEARTBEAT_PRODUCER, 0) => SdoData::u16(self.heartbeat_ms),
+                    (OD_CONTROLWORD, 0) => SdoData::u16(self.last_controlword),
+                    (OD_STATUSWORD, 0) => SdoData::u16(self.statusword()),
+                    (OD_MODES_OF_OPERATION | OD_MODES_OF_OPERATION_DISPLAY, 0) => SdoData::i8(self.mode),
+                    (OD_POSITION_ACTUAL, 0) => {
+                        SdoData::u32(u32::from_le_bytes(self.position_counts().to_le_bytes()))
+                    }
+                    (OD_TARGET_POSITION, 0) => {
+                        SdoData::u32(u32::from_le_bytes(self.target_counts().to_le_bytes()))
+                    }
+                    _ => return Some(SdoResponse::Abort { addr, code: SDO_ABORT_NO_OBJECT }),
+                };
+                Some(SdoResponse::Upload { addr, data })
+            }
+            SdoRequest::Abort { .. } => None,
+        }
+    }
+
+    /// Advances the drive to `now_s`: boot, fault reaction, motion, heartbeat.
+    pub fn tick(&mut self, now_s: f64, out: &mut dyn FnMut(CanFrame)) {
+        if !now_s.is_finite() {
+            return;
+        }
+        let dt = self.last_tick_s.map_or(0.0, |t| (now_s - t).max(0.0));
+        self.last_tick_s = Some(now_s);
+        if !self.booted {
+            self.booted = true;
+            self.nmt = NmtState::PreOperational;
+            self.state = DriveState::SwitchOnDisabled;
+            self.last_heartbeat_s = now_s;
+            self.emit(out, encode_heartbeat(self.node, NmtState::BootUp));
+            return;
+        }
+        if self.state == DriveState::FaultReactionActive {
+            self.state = DriveState::Fault;
+        }
+        if let Some(code) = self.fault_pending.take() {
+            self.state = DriveState::FaultReactionActive;
+            self.target_counts = self.position_counts;
+            let emcy = Emcy { code, register: 0x01, manufacturer: [0; 5] };
+            self.emit(out, encode_emcy(self.node, &emcy));
+        }
+        if self.state == DriveState::OperationEnabled && self.mode == MODE_CSP {
+            let tau = self.params.lag_tau_s;
+            let alpha = if tau > 0.0 { 1.0 - (-dt / tau).exp() } else { 1.0 };
+            self.position_counts += (self.target_counts - self.position_counts) * alpha;
+        }
+        if self.heartbeat_ms > 0 && now_s - self.last_heartbeat_s >= f64::from(self.heartbeat_ms) / 1000.0 {
+            self.last_heartbeat_s = now_s;
+            self.emit(out, encode_heartbeat(self.node, self.nmt));
+        }
+    }
+}
+
+fn saturate(counts: f64) -> i32 {
+    if counts.is_nan() {
+        return 0;
+    }
+    // `as` saturates at the i32 range.
+    #[allow(clippy::cast_possible_truncation)]
+    let c = counts.round() as i32;
+    c
+}
+
+/// The emulated drives of one bus, stepped together against a bus endpoint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DriveBank {
+    drives: Vec<EmulatedDrive>,
+    tx_queue_full: u64,
+    tx_errors: u64,
+}
+
+/// Frames read per [`DriveBank::step`] at most.
+const BANK_RX_BUDGET: usize = 1024;
+
+impl DriveBank {
+    /// A bank of the given drives.
+    #[must_use]
+    pub fn new(drives: Vec<EmulatedDrive>) -> Self {
+        Self { drives, tx_queue_full: 0, tx_errors: 0 }
+    }
+
+    /// The drives of bus `bus` of a validated config, with `params` (the layout and the FD
+    /// flag are taken from the config) and each drive's power-on position from
+    /// `initial_counts(joint index)`.
+    #[must_use]
+    pub fn for_bus(
+        setup: &CanSetup,
+        bus: usize,
+        params: DriveParams,
+        initial_counts: impl Fn(usize) -> i32,
+    ) -> Self {
+        let fd = setup.buses.get(bus).is_some_and(|b| b.fd);
+        let drives = setup
+            .joints
+            .iter()
+            .enumerate()
+            .filter(|(_, j)| j.bus == bus)
+            .map(|(i, j)| {
+                EmulatedDrive::new(
+                    j.node,
+                    DriveParams { pdo: setup.pdo, fd, initial_position_counts: initial_counts(i), ..params },
+                )
+            })
+            .collect();
+        Self::new(drives)
+    }
+
+    /// The drives.
+    #[must_use]
+    pub fn drives(&self) -> &[EmulatedDrive] {
+        &self.drives
+    }
+
+    /// The drive of `node`.
+    pub fn drive_mut(&mut self, node: NodeId) -> Option<&mut EmulatedDrive> {
+        self.drives.iter_mut().find(|d| d.node == node)
+    }
+
+    /// The drive of `node`.
+    #[must_use]
+    pub fn drive(&self, node: NodeId) -> Option<&EmulatedDrive> {
+        self.drives.iter().find(|d| d.node == node)
+    }
+
+    /// Replies that did not fit the bus's transmit queue, and send errors, so far.
+    #[must_use]
+    pub const fn tx_lost(&self) -> (u64, u64) {
+        (self.tx_queue_full, self.tx_errors)
+    }
+
+    /// Reads every pending frame and hands it to every drive (a CAN bus is a broadcast
+    /// medium), then ticks every drive to `now_s`. Replies are sent on `bus` at once.
+    pub fn step<B: CanBus + ?Sized>(&mut self, now_s: f64, bus: &mut B) {
+        let Self { drives, tx_queue_full, tx_errors } = self;
+        for _ in 0..BANK_RX_BUDGET {
+            let frame = match bus.try_recv() {
+                Ok(Some(f)) => f,
+                Ok(None) => break,
+                Err(BusError::ErrorPassive | BusError::InvalidFrame) => continue,
+                Err(_) => break,
+            };
+            let mut send = |f: CanFrame| send_counted(bus, tx_queue_full, tx_errors, &f);
+            for d in drives.iter_mut() {
+                d.handle(&frame, &mut send);
+            }
+        }
+        let mut send = |f: CanFrame| send_counted(bus, tx_queue_full, tx_errors, &f);
+        for d in drives.iter_mut() {
+            d.tick(now_s, &mut send);
+        }
+    }
+}
+
+fn send_counted<B: CanBus + ?Sized>(bus: &mut B, queue_full: &mut u64, errors: &mut u64, frame: &CanFrame) {
+    match bus.try_send(frame) {
+        Ok(SendStatus::Sent) => {}
+        Ok(SendStatus::QueueFull) => *queue_full += 1,
+        Err(_) => *errors += 1,
+    }
+}

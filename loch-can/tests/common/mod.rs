@@ -1,0 +1,111 @@
+//! Shared rig: a master and emulated drives over loopback buses, stepped in lockstep.
+
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
+#![allow(dead_code)]
+
+use loch_can::cia301::NodeId;
+use loch_can::drive::{DriveBank, DriveParams};
+use loch_can::master::{CycleReport, Master};
+use loch_can::{BusSplit, CanConfig, CanSetup, JOINTS, JointLimit, Loopback};
+
+/// The joint limits of the nominal LOCH URDF, as the daemon passes them.
+pub fn urdf_limits() -> [JointLimit; JOINTS] {
+    let model = loch_model::RobotModel::from_urdf_str(loch_model::NOMINAL_URDF, "loch.urdf").unwrap();
+    model.limits.map(|l| JointLimit::new(l.lower_rad, l.upper_rad))
+}
+
+/// Midpoint of each joint's range (rad): where the emulated drives start.
+pub fn mid_positions(limits: &[JointLimit; JOINTS]) -> [f64; JOINTS] {
+    limits.map(|l| 0.5 * (l.lower_rad + l.upper_rad))
+}
+
+pub struct Rig {
+    pub master: Master,
+    pub master_ends: Vec<Loopback>,
+    pub drive_ends: Vec<Loopback>,
+    pub banks: Vec<DriveBank>,
+    pub setup: CanSetup,
+    pub limits: [JointLimit; JOINTS],
+    pub t: f64,
+    pub dt: f64,
+}
+
+impl Rig {
+    pub fn new(split: BusSplit, fd: bool) -> Self {
+        Self::with_config(CanConfig::loch(split, fd))
+    }
+
+    pub fn with_config(config: CanConfig) -> Self {
+        let setup = config.validate().unwrap();
+        let limits = urdf_limits();
+        let start = mid_positions(&limits);
+        let master = Master::new(setup, limits).unwrap();
+        let mut master_ends = Vec::new();
+        let mut drive_ends = Vec::new();
+        let mut banks = Vec::new();
+        for b in 0..setup.bus_count {
+            let (m, d) = if setup.buses[b].fd { Loopback::pair(256) } else { Loopback::pair_classic(256) };
+            master_ends.push(m);
+            drive_ends.push(d);
+            let params = DriveParams { lag_tau_s: 0.01, ..DriveParams::default() };
+            banks.push(DriveBank::for_bus(&setup, b, params, |j| {
+                setup.joints[j].transmission.to_counts(start[j]).unwrap()
+            }));
+        }
+        Self { master, master_ends, drive_ends, banks, setup, limits, t: 0.0, dt: 0.005 }
+    }
+
+    /// One control cycle: the master, then the drives (which answer its SYNC).
+    pub fn step(&mut self, targets: Option<&[f64; JOINTS]>) -> CycleReport {
+        let report = self.master.cycle(self.t, targets, &mut self.master_ends);
+        for (bank, end) in self.banks.iter_mut().zip(self.drive_ends.iter_mut()) {
+            bank.step(self.t, end);
+        }
+        self.t += self.dt;
+        report
+    }
+
+    /// Steps until `done(report)` or `max` cycles; returns the last report.
+    pub fn run_until(
+        &mut self,
+        max: usize,
+        targets: Option<&[f64; JOINTS]>,
+        mut done: impl FnMut(&CycleReport) -> bool,
+    ) -> (usize, CycleReport) {
+        let mut last = self.step(targets);
+        for i in 1..=max {
+            if done(&last) {
+                return (i, last);
+            }
+            last = self.step(targets);
+        }
+        (max + 1, last)
+    }
+
+    /// Enables every drive and returns the first report with all of them enabled.
+    pub fn enable_all(&mut self) -> CycleReport {
+        self.master.request_enable();
+        let (n, r) = self.run_until(50, None, |r| r.all_enabled);
+        assert!(r.all_enabled, "not all enabled after {n} cycles: {:#?}", r.joints.map(|j| j.drive_state));
+        r
+    }
+
+    pub fn drive(&self, joint: usize) -> &loch_can::EmulatedDrive {
+        let j = self.setup.joints[joint];
+        self.banks[j.bus].drive(j.node).unwrap()
+    }
+
+    pub fn drive_mut(&mut self, joint: usize) -> &mut loch_can::EmulatedDrive {
+        let j = self.setup.joints[joint];
+        self.banks[j.bus].drive_mut(j.node).unwrap()
+    }
+
+    pub fn node(&self, joint: usize) -> NodeId {
+        self.setup.joints[joint].node
+    }
+
+    /// Positions reported now (rad).
+    pub fn positions(report: &CycleReport) -> [f64; JOINTS] {
+        report.joints.map(|j| j.position_rad.unwrap())
+    }
+}

@@ -1,0 +1,344 @@
+//! The master against 14 emulated CiA 402 drives over loopback buses.
+
+#![allow(clippy::unwrap_used, clippy::needless_range_loop)] // test helpers; index loops over joints read best
+
+mod common;
+
+use common::{Rig, mid_positions};
+use loch_can::cia301::{
+    COB_SDO_RX, Cob, NmtState, OdAddress, SDO_ABORT_NO_OBJECT, SDO_ABORT_TIMEOUT, SdoResponse,
+    decode_sdo_request, encode_sdo_response,
+};
+use loch_can::cia402::{DriveState, MODE_CSP};
+use loch_can::master::{CommandStatus, Master, NodePhase, QuickStopReason, SdoFailure};
+use loch_can::{BusError, BusSplit, CanBus, CanConfig, JOINT_NAMES, JOINTS, Loopback, TargetError};
+
+#[test]
+fn joint_order_matches_loch_model() {
+    assert_eq!(JOINTS, loch_model::JOINT_COUNT);
+    assert_eq!(JOINT_NAMES, loch_model::JOINT_NAMES);
+}
+
+#[test]
+fn start_up_configures_enables_and_tracks() {
+    let mut rig = Rig::new(BusSplit::OneBus, false);
+    // Not enabled until asked: the drives are configured and started, no torque.
+    let (_, r) = rig.run_until(20, None, |r| r.joints.iter().all(|j| j.drive_state.is_some()));
+    for (j, js) in r.joints.iter().enumerate() {
+        assert_eq!(js.phase, NodePhase::Operational, "joint {j}");
+        assert_eq!(js.drive_state, Some(DriveState::SwitchOnDisabled), "joint {j}");
+        assert!(!js.flags.needs_safe_stop(), "joint {j}: {:?}", js.flags);
+        assert_eq!(rig.drive(j).mode(), MODE_CSP);
+        assert_eq!(rig.drive(j).heartbeat_ms(), 100);
+        assert_eq!(rig.drive(j).nmt(), NmtState::Operational);
+    }
+    assert!(r.buses[0].sync_sent);
+
+    let r = rig.enable_all();
+    // Bumpless: the first target is where each drive stands.
+    let start = mid_positions(&rig.limits);
+    for j in 0..JOINTS {
+        let p = r.joints[j].position_rad.unwrap();
+        assert!((p - start[j]).abs() < 1e-4, "joint {j}: {p} vs {}", start[j]);
+    }
+
+    // Track a small offset on every joint through the drives' first-order lag.
+    let targets = start.map(|q| q + 0.05);
+    let mut last = r;
+    for _ in 0..60 {
+        last = rig.step(Some(&targets));
+        assert_eq!(last.command, CommandStatus::Applied);
+    }
+    for j in 0..JOINTS {
+        let p = last.joints[j].position_rad.unwrap();
+        assert!((p - targets[j]).abs() < 1e-3, "joint {j}: {p} vs {}", targets[j]);
+        assert_eq!(last.joints[j].target_rad.map(|t| (t - targets[j]).abs() < 1e-5), Some(true));
+    }
+    assert!(!last.safe_stop_required);
+    assert!(last.all_enabled);
+    // Per cycle: 14 RPDO1 + SYNC.
+    assert_eq!(last.buses[0].tx_frames, 15);
+}
+
+#[test]
+fn silenced_drive_loses_its_heartbeat_and_the_bus_stays_alive() {
+    let mut rig = Rig::new(BusSplit::OneBus, false);
+    rig.enable_all();
+    let targets = mid_positions(&rig.limits);
+    rig.drive_mut(4).set_silent(true);
+    let mut lost_at = None;
+    for i in 0..120 {
+        let r = rig.step(Some(&targets));
+        assert!(r.buses[0].sync_sent, "SYNC must go out every cycle");
+        if r.joints[4].flags.heartbeat_lost && lost_at.is_none() {
+            lost_at = Some(i);
+            assert!(r.safe_stop_required);
+            assert!(r.joints[4].flags.pdo_stale);
+            for (j, js) in r.joints.iter().enumerate().filter(|(j, _)| *j != 4) {
+                assert!(!js.flags.needs_safe_stop(), "joint {j}: {:?}", js.flags);
+            }
+        }
+    }
+    // Silent from a heartbeat just before: lost within 0.3 s + one producer period.
+    let lost_at = lost_at.expect("heartbeat loss not detected");
+    assert!(lost_at as f64 * rig.dt <= 0.3 + 0.1 + 2.0 * rig.dt, "detected after {lost_at} cycles");
+    // Back on the bus: the flags clear.
+    rig.drive_mut(4).set_silent(false);
+    let (_, r) = rig
+        .run_until(60, Some(&targets), |r| !r.joints[4].flags.heartbeat_lost && !r.joints[4].flags.pdo_stale);
+    assert!(!r.safe_stop_required, "{:?}", r.joints[4].flags);
+}
+
+#[test]
+fn drive_fault_is_flagged_and_cleared_by_fault_reset() {
+    let mut rig = Rig::new(BusSplit::OneBus, false);
+    rig.enable_all();
+    let targets = mid_positions(&rig.limits);
+    rig.drive_mut(2).inject_fault(0x2310);
+    let (_, r) = rig.run_until(10, Some(&targets), |r| r.joints[2].drive_state == Some(DriveState::Fault));
+    let js = r.joints[2];
+    assert!(js.flags.drive_fault);
+    assert_eq!(js.flags.emcy.map(|e| e.code), Some(0x2310));
+    assert!(r.safe_stop_required);
+    assert!(!r.all_enabled);
+    // The others keep going.
+    assert_eq!(r.joints[3].drive_state, Some(DriveState::OperationEnabled));
+    // Without a reset the fault stays.
+    for _ in 0..10 {
+        let r = rig.step(Some(&targets));
+        assert_eq!(r.joints[2].drive_state, Some(DriveState::Fault));
+    }
+    rig.master.request_fault_reset();
+    let (n, r) = rig.run_until(20, Some(&targets), |r| r.all_enabled);
+    assert!(r.all_enabled, "not re-enabled after {n} cycles: {:?}", r.joints[2]);
+    assert!(!r.joints[2].flags.drive_fault);
+    assert_eq!(r.joints[2].flags.emcy, None);
+    assert!(!r.safe_stop_required);
+}
+
+#[test]
+fn stale_commands_hold_then_quick_stop_and_sync_never_stops() {
+    let mut rig = Rig::new(BusSplit::OneBus, false);
+    rig.enable_all();
+    let targets = mid_positions(&rig.limits).map(|q| q + 0.02);
+    for _ in 0..40 {
+        rig.step(Some(&targets));
+    }
+    let held = rig.drive(0).target_counts();
+    // No fresh targets: hold for hold_timeout_s (0.1 s = 20 cycles), then quick stop.
+    let mut quick_stop_at = None;
+    for i in 0..60 {
+        let r = rig.step(None);
+        assert!(r.buses[0].sync_sent);
+        assert!(matches!(r.command, CommandStatus::Held { .. }));
+        if r.quick_stop.is_some() && quick_stop_at.is_none() {
+            quick_stop_at = Some(i);
+            assert_eq!(r.quick_stop, Some(QuickStopReason::CommandTimeout));
+        }
+        if quick_stop_at.is_none() {
+            assert_eq!(rig.drive(0).target_counts(), held, "holds the last target");
+        }
+    }
+    let at = quick_stop_at.expect("no quick stop");
+    assert!((19..=22).contains(&at), "quick stop after {at} cycles");
+    for j in 0..JOINTS {
+        assert_eq!(rig.drive(j).state(), DriveState::QuickStopActive, "joint {j}");
+    }
+    // Fresh targets alone do not re-enable: the latch needs request_enable.
+    let r = rig.step(Some(&targets));
+    assert!(r.quick_stop.is_some());
+    rig.master.request_enable();
+    let (_, r) = rig.run_until(10, Some(&targets), |r| r.all_enabled);
+    assert!(r.all_enabled);
+    assert_eq!(r.quick_stop, None);
+}
+
+#[test]
+fn nan_and_out_of_limit_targets_never_reach_the_bus() {
+    let mut rig = Rig::new(BusSplit::OneBus, false);
+    rig.enable_all();
+    let good = mid_positions(&rig.limits).map(|q| q + 0.01);
+    for _ in 0..5 {
+        rig.step(Some(&good));
+    }
+    let before: Vec<i32> = (0..JOINTS).map(|j| rig.drive(j).target_counts()).collect();
+
+    let mut bad = good;
+    bad[2] = f64::NAN;
+    let r = rig.step(Some(&bad));
+    assert!(matches!(r.command, CommandStatus::Rejected { joint: 2, error: TargetError::NotFinite(_) }));
+    assert!(matches!(r.joints[2].flags.target_rejected, Some(TargetError::NotFinite(_))));
+    assert!(r.joints[3].flags.target_rejected.is_none());
+
+    let mut bad = good;
+    bad[7] = rig.limits[7].upper_rad + 0.01;
+    let r = rig.step(Some(&bad));
+    assert!(matches!(r.command, CommandStatus::Rejected { joint: 7, error: TargetError::AboveUpper { .. } }));
+    let mut bad = good;
+    bad[3] = f64::NEG_INFINITY;
+    bad[9] = rig.limits[9].lower_rad - 1.0;
+    let r = rig.step(Some(&bad));
+    assert!(matches!(r.command, CommandStatus::Rejected { joint: 3, .. }));
+    assert!(matches!(r.joints[9].flags.target_rejected, Some(TargetError::BelowLower { .. })));
+    rig.step(None);
+    // Nothing moved: every drive still follows the last good vector.
+    let after: Vec<i32> = (0..JOINTS).map(|j| rig.drive(j).target_counts()).collect();
+    assert_eq!(before, after);
+    let r = rig.step(Some(&good));
+    assert_eq!(r.command, CommandStatus::Applied);
+    assert!(r.joints.iter().all(|j| j.flags.target_rejected.is_none()));
+}
+
+#[test]
+fn bus_off_is_flagged_and_clears_when_frames_flow_again() {
+    let mut rig = Rig::new(BusSplit::OneBus, false);
+    rig.enable_all();
+    let targets = mid_positions(&rig.limits);
+    rig.master_ends[0].set_bus_off(true);
+    let r = rig.step(Some(&targets));
+    assert!(r.buses[0].bus_off);
+    assert_eq!(r.buses[0].last_error, Some(BusError::BusOff));
+    assert!(r.joints.iter().all(|j| j.flags.bus_off));
+    assert!(r.safe_stop_required);
+    rig.master_ends[0].set_bus_off(false);
+    rig.step(Some(&targets));
+    let r = rig.step(Some(&targets));
+    assert!(!r.buses[0].bus_off, "{:?}", r.buses[0]);
+    assert!(r.joints.iter().all(|j| !j.flags.bus_off));
+
+    // A one-shot error-passive report is a warning, not a stop.
+    rig.master_ends[0].inject_error(BusError::ErrorPassive);
+    let r = rig.step(Some(&targets));
+    assert!(r.buses[0].error_passive);
+    assert!(r.joints[0].flags.bus_error_passive);
+    assert!(!r.safe_stop_required);
+}
+
+#[test]
+fn two_buses_one_per_leg() {
+    let mut rig = Rig::new(BusSplit::TwoBuses, false);
+    let r = rig.enable_all();
+    assert_eq!(r.bus_count, 2);
+    assert_eq!(rig.banks[0].drives().len(), 7);
+    assert_eq!(rig.banks[1].drives().len(), 7);
+    let targets = mid_positions(&rig.limits).map(|q| q - 0.03);
+    let mut r = r;
+    for _ in 0..60 {
+        r = rig.step(Some(&targets));
+    }
+    for j in 0..JOINTS {
+        assert!((r.joints[j].position_rad.unwrap() - targets[j]).abs() < 1e-3, "joint {j}");
+    }
+    assert_eq!((r.buses[0].tx_frames, r.buses[1].tx_frames), (8, 8));
+    // Bus-off on can1 flags the right leg and waist pitch only.
+    rig.master_ends[1].set_bus_off(true);
+    let r = rig.step(Some(&targets));
+    for (j, js) in r.joints.iter().enumerate() {
+        assert_eq!(js.flags.bus_off, rig.setup.joints[j].bus == 1, "joint {j}");
+    }
+    assert!(r.buses[0].sync_sent);
+}
+
+#[test]
+fn can_fd_buses_work_end_to_end() {
+    let mut rig = Rig::new(BusSplit::TwoBuses, true);
+    rig.enable_all();
+    let targets = mid_positions(&rig.limits).map(|q| q + 0.01);
+    let mut r = rig.step(Some(&targets));
+    for _ in 0..60 {
+        r = rig.step(Some(&targets));
+    }
+    assert!((r.joints[13].position_rad.unwrap() - targets[13]).abs() < 1e-3);
+}
+
+#[test]
+fn rebooted_drive_is_flagged_and_set_up_again() {
+    let mut rig = Rig::new(BusSplit::OneBus, false);
+    rig.enable_all();
+    let targets = mid_positions(&rig.limits);
+    rig.drive_mut(0).power_cycle();
+    let (_, r) = rig.run_until(5, Some(&targets), |r| r.joints[0].flags.rebooted);
+    assert!(r.joints[0].flags.rebooted);
+    assert!(r.safe_stop_required);
+    // Configured again (mode, heartbeat) and re-enabled.
+    let (_, r) = rig.run_until(30, Some(&targets), |r| r.all_enabled);
+    assert!(r.all_enabled);
+    assert_eq!(rig.drive(0).mode(), MODE_CSP);
+    assert_eq!(rig.drive(0).heartbeat_ms(), 100);
+    // The flag stays until acknowledged by a fault reset.
+    assert!(r.joints[0].flags.rebooted);
+    rig.master.request_fault_reset();
+    let r = rig.step(Some(&targets));
+    assert!(!r.safe_stop_required, "{:?}", r.joints[0].flags);
+}
+
+#[test]
+fn sdo_abort_and_timeout_fail_the_start_up() {
+    let setup = CanConfig::default().validate().unwrap();
+    let mut master = Master::new(setup, common::urdf_limits()).unwrap();
+    let (mut m, mut d) = Loopback::pair(256);
+    let mut t = 0.0;
+    // Answer node 1's first SDO with an abort; never answer the others.
+    let mut answered = false;
+    let mut last = None;
+    for _ in 0..100 {
+        last = Some(master.cycle(t, None, std::slice::from_mut(&mut m)));
+        while let Ok(Some(f)) = d.try_recv() {
+            if let Cob::SdoRx(node) = Cob::of(f.id())
+                && node.get() == 1
+                && !answered
+            {
+                let (_, req) = decode_sdo_request(&f).unwrap();
+                let addr = match req {
+                    loch_can::cia301::SdoRequest::Download { addr, .. } => addr,
+                    _ => unreachable!(),
+                };
+                assert_eq!(f.id().raw(), u32::from(COB_SDO_RX) + 1);
+                let abort = SdoResponse::Abort { addr, code: SDO_ABORT_NO_OBJECT };
+                assert_eq!(d.try_send(&encode_sdo_response(node, &abort)), Ok(loch_can::SendStatus::Sent));
+                answered = true;
+            }
+        }
+        t += 0.005;
+    }
+    let r = last.unwrap();
+    assert_eq!(r.joints[0].phase, NodePhase::Failed);
+    assert_eq!(
+        r.joints[0].flags.sdo_failed,
+        Some(SdoFailure { addr: OdAddress::new(0x6060, 0), abort_code: SDO_ABORT_NO_OBJECT })
+    );
+    // 1 try + 3 retries of 50 ms each, then failed with the timeout code.
+    assert_eq!(r.joints[5].phase, NodePhase::Failed);
+    assert_eq!(r.joints[5].flags.sdo_failed.map(|f| f.abort_code), Some(SDO_ABORT_TIMEOUT));
+    assert!(r.safe_stop_required);
+    // SYNC kept going all along.
+    assert!(r.buses[0].sync_sent);
+}
+
+#[test]
+fn candump_log_of_the_traffic() {
+    use loch_can::candump::{LoggingBus, parse_line};
+    let setup = CanConfig::default().validate().unwrap();
+    let mut master = Master::new(setup, common::urdf_limits()).unwrap();
+    let (m, mut d) = Loopback::pair(256);
+    let mut buses = [LoggingBus::new(m, "can0", Vec::new())];
+    let mut bank = loch_can::DriveBank::for_bus(&setup, 0, loch_can::DriveParams::default(), |_| 0);
+    for i in 0..10u64 {
+        buses[0].set_time(std::time::Duration::from_millis(5 * i));
+        master.cycle(0.005 * i as f64, None, &mut buses);
+        bank.step(0.005 * i as f64, &mut d);
+    }
+    let [logged] = buses;
+    let (_, out) = logged.into_parts();
+    let text = String::from_utf8(out).unwrap();
+    let lines: Vec<_> = text.lines().collect();
+    assert!(lines.iter().any(|l| l.ends_with(" can0 080#")), "SYNC missing:\n{text}");
+    assert!(
+        lines.iter().any(|l| l.contains(" can0 601#2F60600008000000")),
+        "SDO 0x6060 = 8 missing:\n{text}"
+    );
+    assert!(lines.iter().any(|l| l.contains(" can0 701#00")), "boot-up missing:\n{text}");
+    for l in &lines {
+        parse_line(l).unwrap();
+    }
+}

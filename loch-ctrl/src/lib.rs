@@ -1,5 +1,6 @@
 #![doc = include_str!("../README.md")]
 
+pub mod demo;
 pub mod kin;
 pub mod plan;
 pub mod tune;

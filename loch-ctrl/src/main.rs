@@ -17,6 +17,8 @@ enum Command {
     Kin(loch_ctrl::kin::KinCommand),
     /// Preview a walk offline: phases, costs J1..J4, ZMP margins; CSV and SVG.
     Plan(loch_ctrl::plan::PlanArgs),
+    /// Walk the simulated robot, write summary.json and gait.svg.
+    Demo(loch_ctrl::demo::DemoArgs),
     /// Search the walking parameters offline for low J and a large ZMP margin (paper III.C).
     Tune(loch_ctrl::tune::TuneArgs),
 }
@@ -27,6 +29,7 @@ fn main() -> ExitCode {
         Command::Kin(cmd) => loch_ctrl::kin::run(cmd),
         Command::Plan(args) => loch_ctrl::plan::run(args),
         Command::Tune(args) => loch_ctrl::tune::run(args),
+        Command::Demo(args) => loch_ctrl::demo::run(args),
     };
     match result {
         Ok(text) => {

@@ -223,26 +223,53 @@ fn row(out: &mut String, r: &TickRecord) {
 /// with x to the right, as the paper's Figs 8 and 9.
 #[must_use]
 pub fn svg(eval: &WalkEvaluation, sole_length_m: f64, sole_width_m: f64) -> String {
-    // Footprints: each foot where it stands in double support.
     let mut feet: Vec<(f64, f64, f64)> = Vec::new();
     for r in eval.ticks.iter().filter(|r| r.phase.kind() == PhaseKind::Dsp) {
         for iso in [&r.w_from_lf, &r.w_from_rf] {
             let p = vec6_from_iso(iso);
-            if !feet.iter().any(|f| (f.0 - p[0]).abs() < 1e-6 && (f.1 - p[1]).abs() < 1e-6) {
-                feet.push((p[0], p[1], p[5]));
-            }
+            add_footprint(&mut feet, (p[0], p[1], p[5]));
         }
     }
-    let pts = eval
-        .ticks
-        .iter()
-        .flat_map(|r| [(r.w_from_pv.translation.x, r.w_from_pv.translation.y), (r.zmp_w_m.x, r.zmp_w_m.y)]);
+    let pelvis: Vec<(f64, f64)> =
+        eval.ticks.iter().map(|r| (r.w_from_pv.translation.x, r.w_from_pv.translation.y)).collect();
+    let zmp: Vec<(f64, f64)> = eval.ticks.iter().map(|r| (r.zmp_w_m.x, r.zmp_w_m.y)).collect();
+    let title = format!(
+        "pelvis (solid), cart-table ZMP (dashed); l_s {} m, SSP {} s, DSP {} s; min margin {:.4} m",
+        eval.params.step_length_m, eval.params.ssp_s, eval.params.dsp_s, eval.min_margin_m
+    );
+    svg_paths(&feet, &pelvis, &zmp, sole_length_m, sole_width_m, &title)
+}
+
+/// Adds a footprint (x, y, yaw) unless one stands there already.
+pub fn add_footprint(feet: &mut Vec<(f64, f64, f64)>, foot: (f64, f64, f64)) {
+    if !feet.iter().any(|f| (f.0 - foot.0).abs() < 1e-3 && (f.1 - foot.1).abs() < 1e-3) {
+        feet.push(foot);
+    }
+}
+
+/// Footprints (x, y, yaw in {W}) with a solid and a dashed path over them, seen from above.
+#[must_use]
+pub fn svg_paths(
+    feet: &[(f64, f64, f64)],
+    solid: &[(f64, f64)],
+    dashed: &[(f64, f64)],
+    sole_length_m: f64,
+    sole_width_m: f64,
+    title: &str,
+) -> String {
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for (x, y) in pts.chain(feet.iter().map(|f| (f.0, f.1))) {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
+    for &(x, y) in
+        solid.iter().chain(dashed).chain(feet.iter().map(|f| (f.0, f.1)).collect::<Vec<_>>().iter())
+    {
+        if x.is_finite() && y.is_finite() {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+    }
+    if x0 > x1 {
+        (x0, x1, y0, y1) = (0.0, 0.0, 0.0, 0.0);
     }
     let pad = sole_length_m;
     let (x0, x1, y0, y1) = (x0 - pad, x1 + pad, y0 - pad, y1 + pad);
@@ -256,7 +283,7 @@ pub fn svg(eval: &WalkEvaluation, sole_length_m: f64, sole_width_m: f64) -> Stri
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" viewBox="0 0 {w:.1} {h:.1}">"#
     );
     let _ = writeln!(s, r##"<rect width="100%" height="100%" fill="#ffffff"/>"##);
-    for (x, y, yaw) in &feet {
+    for (x, y, yaw) in feet {
         let _ = writeln!(
             s,
             r##"<rect x="{:.2}" y="{:.2}" width="{:.2}" height="{:.2}" fill="none" stroke="#444" stroke-width="2" transform="rotate({:.3} {:.2} {:.2})"/>"##,
@@ -269,26 +296,24 @@ pub fn svg(eval: &WalkEvaluation, sole_length_m: f64, sole_width_m: f64) -> Stri
             sy(*y)
         );
     }
-    let path = |f: &dyn Fn(&TickRecord) -> (f64, f64)| {
+    let path = |pts: &[(f64, f64)]| {
         let mut d = String::new();
-        for (k, r) in eval.ticks.iter().enumerate() {
-            let (x, y) = f(r);
-            let _ = write!(d, "{}{:.2},{:.2} ", if k == 0 { "M" } else { "L" }, sx(x), sy(y));
+        let mut first = true;
+        for &(x, y) in pts {
+            if x.is_finite() && y.is_finite() {
+                let _ = write!(d, "{}{:.2},{:.2} ", if first { "M" } else { "L" }, sx(x), sy(y));
+                first = false;
+            }
         }
         d
     };
-    let pelvis = path(&|r| (r.w_from_pv.translation.x, r.w_from_pv.translation.y));
-    let zmp = path(&|r| (r.zmp_w_m.x, r.zmp_w_m.y));
-    let _ = writeln!(s, r##"<path d="{pelvis}" fill="none" stroke="#1f4fd1" stroke-width="3"/>"##);
+    let _ = writeln!(s, r##"<path d="{}" fill="none" stroke="#1f4fd1" stroke-width="3"/>"##, path(solid));
     let _ = writeln!(
         s,
-        r##"<path d="{zmp}" fill="none" stroke="#d1321f" stroke-width="2" stroke-dasharray="8 6"/>"##
+        r##"<path d="{}" fill="none" stroke="#d1321f" stroke-width="2" stroke-dasharray="8 6"/>"##,
+        path(dashed)
     );
-    let _ = writeln!(
-        s,
-        r##"<text x="10" y="24" font-family="sans-serif" font-size="18">pelvis (solid), cart-table ZMP (dashed); l_s {} m, SSP {} s, DSP {} s; min margin {:.4} m</text>"##,
-        eval.params.step_length_m, eval.params.ssp_s, eval.params.dsp_s, eval.min_margin_m
-    );
+    let _ = writeln!(s, r##"<text x="10" y="24" font-family="sans-serif" font-size="18">{title}</text>"##);
     s.push_str("</svg>\n");
     s
 }

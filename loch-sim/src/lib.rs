@@ -1,1 +1,11 @@
 #![doc = include_str!("../README.md")]
+
+pub mod error;
+pub mod floor;
+pub mod lockstep;
+pub mod robot;
+
+pub use error::SimError;
+pub use floor::Floor;
+pub use lockstep::{RunOptions, Summary, TickLog, run};
+pub use robot::{Fall, SimConfig, SimRobot, Truth};

@@ -57,7 +57,7 @@ impl Default for ControlConfig {
             zmp_filter_s: 0.25,
             balance_max_offset_m: 0.04,
             landing_fraction: 0.4,
-            landing_kp_rad_per_nm_s: 0.01,
+            landing_kp_rad_per_nm_s: 0.04,
             landing_kd_rad_per_nm: 0.0002,
             landing_derivative_filter_s: 0.02,
             landing_max_rad: 0.2,

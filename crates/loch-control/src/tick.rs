@@ -55,6 +55,9 @@ pub struct ControlStatus {
     pub state: ControlState,
     /// Phase.
     pub phase: Phase,
+    /// Time into the phase over its planned duration: 0 at the start, 1 at the planned end,
+    /// above 1 while a landing waits for contact; 0 while standing.
+    pub phase_progress: f64,
     /// Steps done in this walk.
     pub steps_done: u32,
     /// Desired (cart-table) ZMP in the plan frame (m).
@@ -132,6 +135,7 @@ impl Controller {
             t_s: now_s,
             state: ControlState::Standing,
             phase: sample.phase,
+            phase_progress: 0.0,
             steps_done: 0,
             zmp_ref_m: Vector2::zeros(),
             zmp_meas_m: Vector2::new(f64::NAN, f64::NAN),
@@ -403,6 +407,11 @@ impl Controller {
                 WalkState::Stopping => ControlState::Stopping,
             },
             phase: s.phase,
+            phase_progress: if s.phase_duration_s.is_finite() {
+                s.phase_time_s / s.phase_duration_s
+            } else {
+                0.0
+            },
             steps_done: s.steps_done,
             zmp_ref_m: zmp_ref,
             zmp_meas_m: zmp_meas,

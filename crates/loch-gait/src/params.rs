@@ -235,7 +235,7 @@ impl Default for PlannerConfig {
             start_s: 1.2,
             stop_s: 1.2,
             imaginary_foot: true,
-            landing_descent_m_s: 0.10,
+            landing_descent_m_s: 0.05,
             landing_max_extra_m: 0.03,
         }
     }

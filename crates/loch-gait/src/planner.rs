@@ -527,8 +527,10 @@ impl GaitPlanner {
         let target = Vector6::new(land_xy.x, land_xy.y, 0.0, 0.0, 0.0, theta);
         let mut via = (start + target) / 2.0;
         via[2] = start[2].max(target[2]) + p.step_height_m;
-        via[3] = 0.0;
-        via[4] = 0.0;
+        // The foot leaves the floor without turning about its edges (a foot that landed on a
+        // tilted floor would otherwise dig an edge in) and levels on its way down.
+        via[3] = start[3];
+        via[4] = start[4];
         let t = p.ssp_s;
         CubicSpline::new([0.0, t / 2.0, t], [start, via, target], Vector6::zeros(), Vector6::zeros())
     }

@@ -1,0 +1,31 @@
+//! Errors of the simulator.
+
+/// A simulator set-up error.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A floor file that cannot be used.
+    #[error("{file}: line {line}: {what}")]
+    Floor {
+        /// The file.
+        file: String,
+        /// The line (1-based; 0 for the whole file).
+        line: usize,
+        /// What is wrong.
+        what: String,
+    },
+    /// A `[sim]` value out of range.
+    #[error("[sim] {name} = {value} is outside [{min}, {max}]")]
+    OutOfRange {
+        /// The field.
+        name: &'static str,
+        /// The value.
+        value: f64,
+        /// Lowest allowed.
+        min: f64,
+        /// Highest allowed.
+        max: f64,
+    },
+    /// The controller could not be set up.
+    #[error(transparent)]
+    Control(#[from] loch_control::ControlError),
+}

@@ -1,0 +1,152 @@
+//! The planning-and-control core and the simulated robot in one process, in simulated time:
+//! sense -> tick -> actuate, one control period at a time.
+
+use crate::error::SimError;
+use crate::floor::Floor;
+use crate::robot::{SimConfig, SimRobot, Truth};
+use loch_control::{ControlConfig, ControlOutput, ControlState, Controller};
+use loch_gait::{PhaseKind, PlannerConfig, WalkParams};
+use loch_model::{RobotModel, Side};
+use serde::Serialize;
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Steps (swings) to walk, the last bringing the feet together.
+    pub steps: u32,
+    /// Walking parameters.
+    pub params: WalkParams,
+    /// Controllers and supervisor.
+    pub control: ControlConfig,
+    /// Planner settings.
+    pub planner: PlannerConfig,
+    /// The simulated robot.
+    pub sim: SimConfig,
+    /// Control period (s).
+    pub period_s: f64,
+    /// The floor.
+    pub floor: Floor,
+    /// Standing time before the walk starts (s).
+    pub settle_s: f64,
+    /// Longest run (s).
+    pub max_duration_s: f64,
+}
+
+/// The run's outcome: `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Steps asked for.
+    pub steps_requested: u32,
+    /// Steps (landings) done.
+    pub steps_completed: u32,
+    /// The robot fell.
+    pub fell: bool,
+    /// Why, if it fell.
+    pub fall_reason: Option<String>,
+    /// The controller's safe stop, if it went there.
+    pub fault: Option<String>,
+    /// The floor's name.
+    pub floor: String,
+    /// Simulated time (s).
+    pub duration_s: f64,
+    /// Smallest margin of the true ZMP to the support polygon of the feet in contact (m).
+    pub min_zmp_margin_m: f64,
+    /// Largest distance between the desired and the measured ZMP while walking (m).
+    pub max_zmp_error_m: f64,
+    /// Deepest any foot went into the floor (m).
+    pub max_penetration_m: f64,
+    /// Control periods that missed their deadline (none in lockstep).
+    pub deadline_misses: u64,
+    /// Actuation periods without a fresh command (none in lockstep).
+    pub buffer_underruns: u64,
+    /// Control ticks run.
+    pub cycles: u64,
+}
+
+/// One tick of a run, for plots and traces.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickLog {
+    /// Time (s).
+    pub t_s: f64,
+    /// What the controller did.
+    pub output: ControlOutput,
+    /// What the simulated robot did.
+    pub truth: Truth,
+}
+
+/// Runs a walk in lockstep. `on_tick` sees every tick as it happens (progress, traces).
+pub fn run(
+    model: &RobotModel,
+    opts: &RunOptions,
+    mut on_tick: impl FnMut(&TickLog),
+) -> Result<Summary, SimError> {
+    let dt = opts.period_s;
+    let mut controller = Controller::new(model.clone(), opts.control, opts.planner, opts.params, dt, 0.0)?;
+    let mut robot = SimRobot::new(
+        model.clone(),
+        opts.floor.clone(),
+        opts.sim,
+        *controller.last_command(),
+        opts.params.step_width_m,
+    )?;
+    let mut min_margin = f64::INFINITY;
+    let mut max_error = 0.0f64;
+    let mut started = false;
+    let mut k: u64 = 0;
+    let mut summary_fault = None;
+    loop {
+        let t = k as f64 * dt;
+        let status = *controller.status();
+        let both = status.phase.kind() == PhaseKind::Dsp;
+        // The swing foot may touch the floor while it lifts off (the first fifth of single
+        // support) and in the landing part; anywhere between, touching is a collision.
+        let window = both
+            || status.landing_active
+            || status.phase_progress < 0.2
+            || status.phase_progress >= 1.0 - opts.control.landing_fraction;
+        let (sensor, joints, truth) = robot.sense(t, dt, both, window);
+        if !started && t >= opts.settle_s {
+            controller.walk(t, Some(opts.steps), None)?;
+            started = true;
+        }
+        let out = controller.tick(t, &sensor, &joints);
+        robot.step(&out.q, out.status.phase.base(), dt);
+        on_tick(&TickLog { t_s: t, output: out, truth });
+        if truth.zmp_margin_m.is_finite() {
+            min_margin = min_margin.min(truth.zmp_margin_m);
+        }
+        if started && out.status.state != ControlState::Standing {
+            let e = (out.status.zmp_ref_m - out.status.zmp_meas_m).norm();
+            if e.is_finite() {
+                max_error = max_error.max(e);
+            }
+        }
+        k += 1;
+        if let Some(f) = out.status.fault {
+            summary_fault = Some(f.to_string());
+            break;
+        }
+        let done =
+            started && out.status.state == ControlState::Standing && out.status.steps_done >= opts.steps;
+        if robot.fall().is_some() || done || t >= opts.max_duration_s {
+            break;
+        }
+    }
+    let status = controller.status();
+    let _ = Side::Left;
+    Ok(Summary {
+        steps_requested: opts.steps,
+        steps_completed: status.steps_done,
+        fell: robot.fall().is_some(),
+        fall_reason: robot.fall().map(|f| f.to_string()),
+        fault: summary_fault,
+        floor: opts.floor.name().to_string(),
+        duration_s: k as f64 * dt,
+        min_zmp_margin_m: min_margin,
+        max_zmp_error_m: max_error,
+        max_penetration_m: robot.max_penetration_m(),
+        deadline_misses: 0,
+        buffer_underruns: 0,
+        cycles: k,
+    })
+}

@@ -245,9 +245,23 @@ fn cycle_samples() -> (loch_model::RobotModel, Vec<loch_gait::GaitSample>) {
 #[divan::bench]
 fn evaluate_cycle_1khz(bencher: Bencher) {
     let (model, samples) = cycle_samples();
+    // The records' buffer is kept from one evaluation to the next, as a search loop would.
+    let mut ticks = Vec::with_capacity(samples.len());
     bencher.bench_local(|| {
-        let mut ticks: Vec<_> =
-            samples.iter().map(|s| loch_gait::evaluate::tick_record(&model, s).expect("reachable")).collect();
+        ticks.clear();
+        ticks.extend(samples.iter().map(|s| loch_gait::evaluate::tick_record(&model, s).expect("reachable")));
         black_box(loch_gait::evaluate::score(&model, &mut ticks, 0.001).expect("scored"))
+    });
+}
+
+/// The per-sample half of [`evaluate_cycle_1khz`]: IK and centre of mass for 3200 samples.
+#[divan::bench]
+fn evaluate_cycle_records(bencher: Bencher) {
+    let (model, samples) = cycle_samples();
+    let mut ticks = Vec::with_capacity(samples.len());
+    bencher.bench_local(|| {
+        ticks.clear();
+        ticks.extend(samples.iter().map(|s| loch_gait::evaluate::tick_record(&model, s).expect("reachable")));
+        ticks.len()
     });
 }

@@ -44,3 +44,14 @@ fn fk_both_legs_and_com(b: Bencher) {
     let q = walking_posture();
     b.bench_local(|| model.body_fk(black_box(&q)));
 }
+
+#[divan::bench]
+fn com_from_ik_trig(b: Bencher) {
+    let model = nominal().expect("nominal model");
+    let feet = model.feet_fk(&walking_posture());
+    let trig = [
+        model.leg_ik_trig(Side::Left, &feet.pv_from_lf).expect("ik").1,
+        model.leg_ik_trig(Side::Right, &feet.pv_from_rf).expect("ik").1,
+    ];
+    b.bench_local(|| model.com_pv_from_trig(black_box(&trig), [0.0, 0.0]));
+}

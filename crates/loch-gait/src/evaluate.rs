@@ -131,8 +131,18 @@ pub fn evaluate_walk(
 /// The joint angles, centre of mass and support polygon of one planned sample; the ZMP and
 /// the margin are filled in by [`score`].
 pub fn tick_record(model: &RobotModel, sample: &GaitSample) -> Result<TickRecord, GaitError> {
-    let q = joint_angles(model, sample)?;
-    let com_pv = model.com_pv(&q);
+    // The IK's own sines and cosines give the centre of mass without recomputing them.
+    let feet = sample.feet();
+    let mut q = JointVector::zeros();
+    let mut trig = [[(1.0, 0.0); loch_model::LEG_JOINTS]; 2];
+    for side in Side::BOTH {
+        let (leg, t) = model
+            .leg_ik_trig(side, feet.pv_from_foot(side))
+            .map_err(|ik| GaitError::Unreachable { t_s: sample.t_s, ik })?;
+        set_leg_angles(&mut q, side, &leg);
+        trig[side.index()] = t;
+    }
+    let com_pv = model.com_pv_from_trig(&trig, [0.0, 0.0]);
     let com_plan = sample.plan_from_pv * Point3::from(com_pv);
     let w_from_pv = sample.w_from_pv();
     Ok(TickRecord {

@@ -6,10 +6,9 @@
 //! and the foot frame has the axes of {PV}. A positive knee angle bends the knee.
 
 use crate::error::IkError;
-use crate::frames::{rot_x, rot_y};
 use crate::model::{BodyMass, RobotModel};
 use crate::{JointVector, LEG_JOINTS, LegAngles, Side, WAIST_PITCH, WAIST_YAW, leg_offset};
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 
 /// The two ankle frames relative to the pelvis.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -56,6 +55,10 @@ impl IkClamp {
         self.reach_clamped_m == 0.0 && self.joints_clamped == 0
     }
 }
+
+/// Cosine and sine of each of a leg's six joint angles, as the closed-form IK finds them: the
+/// forward kinematics can use them without evaluating a trigonometric function.
+pub type LegTrig = [(f64, f64); LEG_JOINTS];
 
 /// Margin kept from the fully stretched and fully folded leg by the clamped IK (m).
 const REACH_MARGIN_M: f64 = 1e-9;
@@ -125,7 +128,16 @@ impl RobotModel {
     /// Closed form; never NaN. Errors when the target is out of reach, too close, has the hip
     /// below the foot's sole plane, or needs an angle outside a joint's limits.
     pub fn leg_ik(&self, side: Side, pv_from_foot: &Isometry3<f64>) -> Result<LegAngles, IkError> {
-        let (q, clamp) = self.solve_leg(side, pv_from_foot, false)?;
+        self.leg_ik_trig(side, pv_from_foot).map(|(q, _)| q)
+    }
+
+    /// [`Self::leg_ik`], with the cosine and sine of every angle for [`Self::com_pv_from_trig`].
+    pub fn leg_ik_trig(
+        &self,
+        side: Side,
+        pv_from_foot: &Isometry3<f64>,
+    ) -> Result<(LegAngles, LegTrig), IkError> {
+        let (q, clamp, trig) = self.solve_leg(side, pv_from_foot, false)?;
         debug_assert!(clamp.is_exact());
         let base = leg_offset(side);
         for k in 0..LEG_JOINTS {
@@ -139,7 +151,7 @@ impl RobotModel {
                 });
             }
         }
-        Ok(q)
+        Ok((q, trig))
     }
 
     /// Inverse kinematics that always answers for a finite target: the hip-ankle distance is
@@ -150,7 +162,7 @@ impl RobotModel {
         side: Side,
         pv_from_foot: &Isometry3<f64>,
     ) -> Result<(LegAngles, IkClamp), IkError> {
-        let (mut q, mut clamp) = self.solve_leg(side, pv_from_foot, true)?;
+        let (mut q, mut clamp, _) = self.solve_leg(side, pv_from_foot, true)?;
         let base = leg_offset(side);
         for k in 0..LEG_JOINTS {
             let lim = &self.limits[base + k];
@@ -176,7 +188,7 @@ impl RobotModel {
         side: Side,
         pv_from_foot: &Isometry3<f64>,
         clamp_reach: bool,
-    ) -> Result<(LegAngles, IkClamp), IkError> {
+    ) -> Result<(LegAngles, IkClamp, LegTrig), IkError> {
         let t = pv_from_foot.translation.vector;
         let qr = pv_from_foot.rotation.coords;
         if !(t.iter().all(|v| v.is_finite()) && qr.iter().all(|v| v.is_finite())) {
@@ -212,16 +224,116 @@ impl RobotModel {
         let cos_knee = ((c * c - a * a - b * b) / (2.0 * a * b)).clamp(-1.0, 1.0);
         let knee = cos_knee.acos();
         let sin_knee = (1.0 - cos_knee * cos_knee).max(0.0).sqrt();
-        let ankle_pitch = (-a * sin_knee).atan2(a * cos_knee + b) - r.x.atan2(r.y.hypot(r.z));
+        // ankle pitch = φ1 - φ2, with φ1 = atan2(-a sin(knee), a cos(knee) + b) and
+        // φ2 = atan2(r_x, |r_yz|); their cosines and sines come from the same vectors.
+        let (x1, y1) = (a * cos_knee + b, -a * sin_knee);
+        let ryz = len2(r.y, r.z);
+        let ankle_pitch = y1.atan2(x1) - r.x.atan2(ryz);
+        let (c1, s1) = unit(x1, y1);
+        let (c2, s2) = unit(ryz, r.x);
+        let (ca, sa) = (c1 * c2 + s1 * s2, s1 * c2 - c1 * s2);
         let ankle_roll = r.y.atan2(r.z);
+        let (cr, sr) = unit(r.z, r.y);
         // Rz(hip yaw) Rx(hip roll) Ry(hip pitch) = R_foot Rx(-ankle roll) Ry(-(knee + ankle pitch)).
-        let hip = rot * rot_x(-ankle_roll) * rot_y(-(knee + ankle_pitch));
-        let m = hip.matrix();
+        let (c34, s34) = (cos_knee * ca - sin_knee * sa, sin_knee * ca + cos_knee * sa);
+        let hip = rot.matrix() * rot_x_cs(cr, -sr) * rot_y_cs(c34, -s34);
+        let m = hip;
         let hip_yaw = (-m[(0, 1)]).atan2(m[(1, 1)]);
-        let hip_roll = m[(2, 1)].atan2(m[(0, 1)].hypot(m[(1, 1)]));
+        let rho = len2(m[(0, 1)], m[(1, 1)]);
+        let hip_roll = m[(2, 1)].atan2(rho);
         let hip_pitch = (-m[(2, 0)]).atan2(m[(2, 2)]);
+        let trig = [
+            unit_or(m[(1, 1)], -m[(0, 1)], hip_yaw),
+            unit_or(rho, m[(2, 1)], hip_roll),
+            unit_or(m[(2, 2)], -m[(2, 0)], hip_pitch),
+            (cos_knee, sin_knee),
+            (ca, sa),
+            (cr, sr),
+        ];
         let q = LegAngles::from([hip_yaw, hip_roll, hip_pitch, knee, ankle_pitch, ankle_roll]);
-        if q.iter().all(|v| v.is_finite()) { Ok((q, clamp)) } else { Err(IkError::NonFinite { side }) }
+        if q.iter().all(|v| v.is_finite()) { Ok((q, clamp, trig)) } else { Err(IkError::NonFinite { side }) }
+    }
+
+    /// The whole-body centre of mass in {PV} from the cosines and sines of the leg angles
+    /// (as [`Self::leg_ik_trig`] gives them) and the two waist angles: the same as
+    /// [`Self::com_pv`], without a trigonometric function for the legs.
+    #[must_use]
+    pub fn com_pv_from_trig(&self, legs: &[LegTrig; 2], waist_rad: [f64; 2]) -> Vector3<f64> {
+        let mut moment = self.pelvis.com_m * self.pelvis.mass_kg;
+        for side in Side::BOTH {
+            let leg = self.leg(side);
+            let mut r = Matrix3::identity();
+            let mut p = Vector3::zeros();
+            for k in 0..LEG_JOINTS {
+                let joint = &leg.chain[k];
+                p += r * joint.parent_from_joint.translation.vector;
+                let (c, s) = legs[side.index()][k];
+                r = turn(&r, joint.axis_index, c, s);
+                let body = &leg.bodies[k];
+                moment += (p + r * body.com_m) * body.mass_kg;
+            }
+        }
+        let mut r = Matrix3::identity();
+        let mut p = Vector3::zeros();
+        for (k, q) in waist_rad.iter().enumerate() {
+            let joint = &self.waist[k];
+            p += r * joint.parent_from_joint.translation.vector;
+            let (s, c) = q.sin_cos();
+            r = turn(&r, joint.axis_index, c, s);
+            let body = &self.waist_bodies[k];
+            moment += (p + r * body.com_m) * body.mass_kg;
+        }
+        moment / self.total_mass_kg
+    }
+}
+
+/// |(x, y)|. The values here are lengths of a metre or so and matrix entries, far from
+/// overflow, so the plain formula serves (and is several times faster than `hypot`).
+fn len2(x: f64, y: f64) -> f64 {
+    (x * x + y * y).sqrt()
+}
+
+/// (x, y) / |(x, y)|: the cosine and sine of atan2(y, x).
+fn unit(x: f64, y: f64) -> (f64, f64) {
+    let h = len2(x, y);
+    if h > 0.0 { (x / h, y / h) } else { (1.0, 0.0) }
+}
+
+/// [`unit`], falling back on the angle itself when the vector vanishes.
+fn unit_or(x: f64, y: f64, angle: f64) -> (f64, f64) {
+    let h = len2(x, y);
+    if h > 1e-12 {
+        (x / h, y / h)
+    } else {
+        let (s, c) = angle.sin_cos();
+        (c, s)
+    }
+}
+
+fn rot_x_cs(c: f64, s: f64) -> Matrix3<f64> {
+    Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
+}
+
+fn rot_y_cs(c: f64, s: f64) -> Matrix3<f64> {
+    Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+}
+
+/// `r` times the rotation about axis `axis` (0 = x, 1 = y, 2 = z) with cosine `c`, sine `s`:
+/// two columns of `r` turn into each other, the third stays.
+#[inline]
+fn turn(r: &Matrix3<f64>, axis: usize, c: f64, s: f64) -> Matrix3<f64> {
+    #[inline(always)]
+    fn mix<const I: usize, const J: usize>(r: &Matrix3<f64>, c: f64, s: f64) -> Matrix3<f64> {
+        let mut out = *r;
+        let (a, b) = (r.fixed_view::<3, 1>(0, I).into_owned(), r.fixed_view::<3, 1>(0, J).into_owned());
+        out.fixed_view_mut::<3, 1>(0, I).copy_from(&(a * c + b * s));
+        out.fixed_view_mut::<3, 1>(0, J).copy_from(&(b * c - a * s));
+        out
+    }
+    match axis {
+        0 => mix::<1, 2>(r, c, s),
+        1 => mix::<2, 0>(r, c, s),
+        _ => mix::<0, 1>(r, c, s),
     }
 }
 

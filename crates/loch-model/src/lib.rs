@@ -12,7 +12,7 @@ pub use joints::{
     JOINT_COUNT, JOINT_NAMES, JointVector, LEG_JOINTS, LegAngles, WAIST_PITCH, WAIST_YAW, joint_index,
     joint_name, leg_angles, leg_offset, set_leg_angles,
 };
-pub use kinematics::{BodyState, FeetPoses, IkClamp};
+pub use kinematics::{BodyState, FeetPoses, IkClamp, LegTrig};
 pub use model::{BodyMass, ChainJoint, JointLimits, LegModel, RobotModel, SoleModel};
 
 /// Standard gravity (m/s²).

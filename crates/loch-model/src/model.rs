@@ -41,6 +41,9 @@ pub struct ChainJoint {
     pub parent_from_joint: Isometry3<f64>,
     /// Unit rotation axis in the joint frame.
     pub axis: Unit<Vector3<f64>>,
+    /// The axis as an index: 0 = x, 1 = y, 2 = z (walking joints turn about one of the axes
+    /// of {PV}, which the loader checks).
+    pub axis_index: usize,
 }
 
 impl ChainJoint {
@@ -394,6 +397,7 @@ impl<'a> Builder<'a> {
         Ok(ChainJoint {
             parent_from_joint: iso_from_pose(&j.origin),
             axis: Unit::new_normalize(Vector3::from(axis)),
+            axis_index: axis.iter().position(|a| *a == 1.0).unwrap_or(2),
         })
     }
 
@@ -429,7 +433,8 @@ impl<'a> Builder<'a> {
     fn leg(&self, side: Side) -> Result<LegModel, ModelError> {
         let base = side.index() * LEG_JOINTS;
         let mut chain =
-            [ChainJoint { parent_from_joint: Isometry3::identity(), axis: Vector3::z_axis() }; LEG_JOINTS];
+            [ChainJoint { parent_from_joint: Isometry3::identity(), axis: Vector3::z_axis(), axis_index: 2 };
+                LEG_JOINTS];
         let mut bodies = [BodyMass { mass_kg: 0.0, com_m: Vector3::zeros() }; LEG_JOINTS];
         let mut parent = "pelvis".to_string();
         for k in 0..LEG_JOINTS {

@@ -72,6 +72,27 @@ proptest! {
     }
 
     #[test]
+    fn ik_trig_and_com_from_trig_match(q_l in leg_angles(Side::Left), q_r in leg_angles(Side::Right)) {
+        let m = model();
+        let mut q = JointVector::zeros();
+        let mut trig = [[(1.0, 0.0); LEG_JOINTS]; 2];
+        for (side, legq) in [(Side::Left, q_l), (Side::Right, q_r)] {
+            let pose = m.leg_fk(side, &legq);
+            let hip = m.leg(side).hip_pv_m;
+            prop_assume!((pose.rotation.inverse() * (hip - pose.translation.vector)).z > 0.05);
+            let (back, t) = m.leg_ik_trig(side, &pose).map_err(|e| TestCaseError::fail(e.to_string()))?;
+            for k in 0..LEG_JOINTS {
+                prop_assert!((t[k].0 - back[k].cos()).abs() < 1e-12 && (t[k].1 - back[k].sin()).abs() < 1e-12, "joint {k}");
+            }
+            loch_model::set_leg_angles(&mut q, side, &back);
+            trig[side.index()] = t;
+        }
+        let a = m.com_pv(&q);
+        let b = m.com_pv_from_trig(&trig, [0.0, 0.0]);
+        prop_assert!((a - b).norm() < 1e-12, "{a:?} vs {b:?}");
+    }
+
+    #[test]
     fn clamped_ik_never_nan(
         x in -2.0..2.0f64, y in -2.0..2.0f64, z in -2.0..2.0f64,
         roll in -3.0..3.0f64, pitch in -3.0..3.0f64, yaw in -3.0..3.0f64,

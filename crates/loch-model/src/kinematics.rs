@@ -264,12 +264,9 @@ impl RobotModel {
             let leg = self.leg(side);
             let mut r = Matrix3::identity();
             let mut p = Vector3::zeros();
-            for k in 0..LEG_JOINTS {
-                let joint = &leg.chain[k];
+            for ((joint, body), &(c, s)) in leg.chain.iter().zip(&leg.bodies).zip(&legs[side.index()]) {
                 p += r * joint.parent_from_joint.translation.vector;
-                let (c, s) = legs[side.index()][k];
                 r = turn(&r, joint.axis_index, c, s);
-                let body = &leg.bodies[k];
                 moment += (p + r * body.com_m) * body.mass_kg;
             }
         }

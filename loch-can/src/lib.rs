@@ -8,9 +8,11 @@ pub mod cia301;
 pub mod cia402;
 pub mod config;
 pub mod conformance;
+pub mod daemon;
 pub mod drive;
 pub mod loopback;
 pub mod master;
+pub mod run;
 #[cfg(target_os = "linux")]
 pub mod socketcan_bus;
 pub mod transmission;

@@ -1,6 +1,5 @@
-//! `loch-can`: the CAN actuation tool. Subcommands: `check` (bus load of a configuration),
-//! `table` (the README bus-load table). The daemon (`run`) is to come: add a variant to
-//! `Cmd` and a function beside `check`.
+//! `loch-can`: the CAN actuation daemon and tool. Subcommands: `run` (the daemon), `check`
+//! (bus load of a configuration), `table` (the README bus-load table).
 //!
 //! Exit codes: 0 ok, 1 error (bad config, bad rate), 2 bus load refused, 64 bad command line.
 
@@ -32,6 +31,9 @@ enum Cmd {
     },
     /// Print the README bus-load table of the built-in configurations.
     Table,
+    /// Run the actuation daemon: joint commands from `loch/command` through the adaptive buffer
+    /// onto the buses, the drives' state on `loch/joint_state`.
+    Run(loch_can::run::RunArgs),
 }
 
 /// Exit code of a command line that does not parse (sysexits EX_USAGE), kept apart from 2,
@@ -39,6 +41,7 @@ enum Cmd {
 const EXIT_USAGE: u8 = 64;
 
 fn main() -> ExitCode {
+    loch_msg::init_logging();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
@@ -58,6 +61,7 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Cmd::Check { config, rate_hz } => check(config, rate_hz),
+        Cmd::Run(args) => loch_can::run::run(&args).map(|()| ExitCode::SUCCESS),
         Cmd::Table => {
             print!("{}", busload::readme_table());
             Ok(ExitCode::SUCCESS)

@@ -2,6 +2,7 @@
 
 pub mod demo;
 pub mod kin;
+pub mod ops;
 pub mod plan;
 pub mod tune;
 

@@ -17,6 +17,32 @@ enum Command {
     Kin(loch_ctrl::kin::KinCommand),
     /// Preview a walk offline: phases, costs J1..J4, ZMP margins; CSV and SVG.
     Plan(loch_ctrl::plan::PlanArgs),
+    /// Ask the running planner to walk.
+    Walk(loch_ctrl::ops::WalkArgs),
+    /// Ask the running planner to stop at the next double support.
+    Stop {
+        /// Safe stop at once: hold the posture.
+        #[arg(long)]
+        emergency: bool,
+        /// Where the daemons are.
+        #[command(flatten)]
+        ipc: loch_ctrl::ops::IpcArgs,
+    },
+    /// Leave the safe stop.
+    ClearFault {
+        /// Where the daemons are.
+        #[command(flatten)]
+        ipc: loch_ctrl::ops::IpcArgs,
+    },
+    /// The running planner's status.
+    Status {
+        /// As JSON.
+        #[arg(long)]
+        json: bool,
+        /// Where the daemons are.
+        #[command(flatten)]
+        ipc: loch_ctrl::ops::IpcArgs,
+    },
     /// Walk the simulated robot, write summary.json and gait.svg.
     Demo(loch_ctrl::demo::DemoArgs),
     /// Search the walking parameters offline for low J and a large ZMP margin (paper III.C).
@@ -30,6 +56,10 @@ fn main() -> ExitCode {
         Command::Plan(args) => loch_ctrl::plan::run(args),
         Command::Tune(args) => loch_ctrl::tune::run(args),
         Command::Demo(args) => loch_ctrl::demo::run(args),
+        Command::Walk(args) => loch_ctrl::ops::walk(args),
+        Command::Stop { emergency, ipc } => loch_ctrl::ops::stop(ipc, *emergency),
+        Command::ClearFault { ipc } => loch_ctrl::ops::clear_fault(ipc),
+        Command::Status { json, ipc } => loch_ctrl::ops::status(ipc, *json),
     };
     match result {
         Ok(text) => {

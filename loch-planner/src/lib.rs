@@ -1,1 +1,234 @@
 #![doc = include_str!("../README.md")]
+
+use loch_control::{
+    ControlError, ControlOutput, ControlState, Controller, Fault, JointFeedback, SensorSample,
+};
+use loch_gait::WalkParams;
+use loch_model::{JOINT_COUNT, JointVector};
+use loch_msg::{
+    JointCommand, JointState, PlannerState, PlannerStatus, SensorFrame, WalkKind, WalkParam, WalkRequest,
+};
+use nalgebra::Vector6;
+
+/// Why a walk request was refused.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum RequestError {
+    /// The request did not pass validation at the boundary.
+    #[error("invalid walk request: {0}")]
+    Invalid(loch_msg::MsgError),
+    /// The controller refused it (parameters out of range, not standing, in safe stop).
+    #[error(transparent)]
+    Refused(#[from] ControlError),
+}
+
+/// The planning-and-control core of the daemon: a plain struct stepped with injected time.
+/// It turns the newest sensor frame and joint state into a joint command and a status, and
+/// serves walk requests. The daemon's `main` only moves messages and keeps time.
+#[derive(Debug, Clone)]
+pub struct PlannerCore {
+    controller: Controller,
+    params: WalkParams,
+    command_seq: u64,
+    status_seq: u64,
+    last_fault_text: Option<String>,
+    refusal: Option<String>,
+}
+
+/// Seconds from a message's monotonic nanoseconds.
+#[must_use]
+pub fn seconds(t_ns: u64) -> f64 {
+    t_ns as f64 * 1e-9
+}
+
+/// Nanoseconds of a time in seconds (negative and non-finite times give 0).
+#[must_use]
+pub fn nanos(t_s: f64) -> u64 {
+    if t_s.is_finite() && t_s > 0.0 { (t_s * 1e9).round() as u64 } else { 0 }
+}
+
+impl PlannerCore {
+    /// A core standing at `now_s` with the given controller.
+    #[must_use]
+    pub fn new(controller: Controller, params: WalkParams) -> Self {
+        Self { controller, params, command_seq: 0, status_seq: 0, last_fault_text: None, refusal: None }
+    }
+
+    /// The controller.
+    #[must_use]
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    /// The last refused request, for the log and the status.
+    #[must_use]
+    pub fn last_refusal(&self) -> Option<&str> {
+        self.refusal.as_deref()
+    }
+
+    /// The walking parameters of a request: the configured ones, with every value the request
+    /// sets (NaN keeps the configured one).
+    #[must_use]
+    pub fn request_params(&self, req: &WalkRequest) -> WalkParams {
+        let mut p = self.params;
+        let fields: [&mut f64; 8] = [
+            &mut p.step_length_m,
+            &mut p.step_width_m,
+            &mut p.step_height_m,
+            &mut p.pelvis_height_m,
+            &mut p.pelvis_lateral_m,
+            &mut p.ssp_s,
+            &mut p.dsp_s,
+            &mut p.turn_rad,
+        ];
+        for (param, field) in WalkParam::ALL.iter().zip(fields) {
+            if let Some(v) = req.param(*param) {
+                *field = v;
+            }
+        }
+        p
+    }
+
+    /// Serves one walk request at `now_s`.
+    pub fn handle(&mut self, now_s: f64, req: &WalkRequest) -> Result<(), RequestError> {
+        let result = self.handle_inner(now_s, req);
+        self.refusal = result.as_ref().err().map(|e| e.to_string());
+        result
+    }
+
+    fn handle_inner(&mut self, now_s: f64, req: &WalkRequest) -> Result<(), RequestError> {
+        req.validate().map_err(RequestError::Invalid)?;
+        // `validate` has checked the kind: an unknown one cannot get here; refuse it anyway.
+        let Ok(kind) = req.kind() else { return Ok(()) };
+        match kind {
+            WalkKind::Walk => {
+                let params = self.request_params(req);
+                let steps = (req.steps > 0).then_some(req.steps);
+                if self.controller.status().state == ControlState::Standing {
+                    self.controller.walk(now_s, steps, Some(params))?;
+                } else {
+                    self.controller.set_params(params)?;
+                }
+            }
+            WalkKind::SetParams => self.controller.set_params(self.request_params(req))?,
+            WalkKind::Stop => self.controller.stop(),
+            WalkKind::EmergencyStop => self.controller.emergency_stop(),
+            WalkKind::ClearFault => self.controller.clear_fault(now_s)?,
+        }
+        Ok(())
+    }
+
+    /// One control tick at `now_s` with the newest sensor frame and joint state (None: none
+    /// has arrived: the tick sees stale data and goes to the safe stop, which is what must
+    /// happen when a peer is gone).
+    pub fn step(
+        &mut self,
+        now_s: f64,
+        sensor: Option<&SensorFrame>,
+        joints: Option<&JointState>,
+    ) -> (JointCommand, PlannerStatus) {
+        let sample = match sensor {
+            Some(f) => sensor_sample(f),
+            None => stale_sample(),
+        };
+        let feedback = match joints {
+            Some(j) => joint_feedback(j),
+            None => JointFeedback {
+                t_s: f64::NEG_INFINITY,
+                q: *self.controller.last_command(),
+                fault_code: [0; JOINT_COUNT],
+            },
+        };
+        let out = self.controller.tick(now_s, &sample, &feedback);
+        if let Some(f) = out.status.fault {
+            self.last_fault_text.get_or_insert_with(|| f.to_string());
+        } else if out.status.state != ControlState::Fault {
+            self.last_fault_text = None;
+        }
+        self.command_seq += 1;
+        self.status_seq += 1;
+        let command = JointCommand {
+            seq: self.command_seq,
+            t_ns: nanos(now_s),
+            q: out.q.into(),
+            sensor_seq: sensor.map_or(0, |f| f.seq),
+            ..JointCommand::default()
+        };
+        let status = self.status_message(now_s, &out, sensor.map_or(0, |f| f.seq), joints);
+        (command, status)
+    }
+
+    fn status_message(
+        &self,
+        now_s: f64,
+        out: &ControlOutput,
+        sensor_seq: u64,
+        joints: Option<&JointState>,
+    ) -> PlannerStatus {
+        let st = &out.status;
+        let mut s = PlannerStatus {
+            seq: self.status_seq,
+            t_ns: nanos(now_s),
+            zmp_ref: finite2(st.zmp_ref_m.x, st.zmp_ref_m.y),
+            zmp_meas: finite2(st.zmp_meas_m.x, st.zmp_meas_m.y),
+            com: [st.com_m.x, st.com_m.y, st.com_m.z].map(|v| if v.is_finite() { v } else { 0.0 }),
+            zmp_margin_m: if st.zmp_margin_m.is_finite() { st.zmp_margin_m } else { 0.0 },
+            actuation_period_s: joints.map_or(0.0, |j| j.actuation_period_s),
+            sensor_seq_used: sensor_seq,
+            steps_done: st.steps_done,
+            buffer_fill: joints.map_or(0, |j| j.buffer_fill),
+            state: match st.state {
+                ControlState::Standing => PlannerState::Standing,
+                ControlState::Walking => PlannerState::Walking,
+                ControlState::Stopping => PlannerState::Stopping,
+                ControlState::Fault => PlannerState::Fault,
+            } as u8,
+            phase: st.phase.number(),
+            support: match st.phase.base() {
+                loch_model::Side::Left => loch_msg::Side::Left,
+                loch_model::Side::Right => loch_msg::Side::Right,
+            } as u8,
+            ..PlannerStatus::default()
+        };
+        let text = self.last_fault_text.as_deref().or(self.refusal.as_deref()).unwrap_or("");
+        s.set_last_fault(text);
+        s
+    }
+
+    /// The fault of the safe stop, if in it.
+    #[must_use]
+    pub fn fault(&self) -> Option<Fault> {
+        self.controller.status().fault
+    }
+}
+
+fn finite2(x: f64, y: f64) -> [f64; 2] {
+    if x.is_finite() && y.is_finite() { [x, y] } else { [0.0, 0.0] }
+}
+
+/// A sensor frame as the controller takes it.
+#[must_use]
+pub fn sensor_sample(f: &SensorFrame) -> SensorSample {
+    SensorSample {
+        t_s: seconds(f.t_ns),
+        ft: [Vector6::from(f.ft_left), Vector6::from(f.ft_right)],
+        sole_n: [f.sole_left, f.sole_right],
+        gyro_rpy_rad: f.gyro_rpy,
+        gyro_rate_rad_s: f.gyro_rate,
+    }
+}
+
+fn stale_sample() -> SensorSample {
+    SensorSample {
+        t_s: f64::NEG_INFINITY,
+        ft: [Vector6::zeros(); 2],
+        sole_n: [[0.0; 4]; 2],
+        gyro_rpy_rad: [0.0; 3],
+        gyro_rate_rad_s: [0.0; 3],
+    }
+}
+
+/// Joint state as the controller takes it.
+#[must_use]
+pub fn joint_feedback(j: &JointState) -> JointFeedback {
+    JointFeedback { t_s: seconds(j.t_ns), q: JointVector::from(j.q), fault_code: j.fault_code }
+}

@@ -211,7 +211,13 @@ impl Floor {
                 let fy = (y - y0_m) / cell_m;
                 let rows = heights_m.len();
                 let cols = heights_m.first().map_or(0, Vec::len);
-                if fx.is_nan() || fy.is_nan() || fx < 0.0 || fy < 0.0 || fx > (rows - 1) as f64 || fy > (cols - 1) as f64 {
+                if fx.is_nan()
+                    || fy.is_nan()
+                    || fx < 0.0
+                    || fy < 0.0
+                    || fx > (rows - 1) as f64
+                    || fy > (cols - 1) as f64
+                {
                     return 0.0;
                 }
                 let (i, j) = ((fx.floor() as usize).min(rows - 2), (fy.floor() as usize).min(cols - 2));

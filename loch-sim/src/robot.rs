@@ -33,6 +33,12 @@ pub struct SimConfig {
     pub fall_zmp_outside_s: f64,
     /// A foot deeper than this in the floor is a fall (m), [0.001, 0.05].
     pub max_penetration_m: f64,
+    /// Bandwidth of the simulated force sensing (Hz), [0, 100]; 0: none. The centre of mass
+    /// whose cart-table ZMP the ankle sensors see passes a critically damped second-order
+    /// filter of this bandwidth: the robot's structure and the sensors' filters. A simulation
+    /// whose joint positions arrive in bursts (a process scheduled late) needs it, or each
+    /// burst is an acceleration spike.
+    pub force_bandwidth_hz: f64,
 }
 
 impl Default for SimConfig {
@@ -47,6 +53,7 @@ impl Default for SimConfig {
             floor_stiffness_n_per_m: 1.0e5,
             fall_zmp_outside_s: 0.2,
             max_penetration_m: 0.005,
+            force_bandwidth_hz: 0.0,
         }
     }
 }
@@ -66,6 +73,7 @@ impl SimConfig {
             ("floor_stiffness_n_per_m", self.floor_stiffness_n_per_m, 1e4, 1e7),
             ("fall_zmp_outside_s", self.fall_zmp_outside_s, 0.0, 2.0),
             ("max_penetration_m", self.max_penetration_m, 0.001, 0.05),
+            ("force_bandwidth_hz", self.force_bandwidth_hz, 0.0, 100.0),
         ];
         for (name, value, min, max) in checks {
             if !(min..=max).contains(&value) {
@@ -170,6 +178,8 @@ pub struct SimRobot {
     fall: Option<Fall>,
     max_penetration_m: f64,
     swing_fault_code: [u16; JOINT_COUNT],
+    /// The filtered centre of mass and its rate, for `force_bandwidth_hz`.
+    com_filter: Option<(Vector3<f64>, Vector3<f64>)>,
 }
 
 impl SimRobot {
@@ -199,6 +209,7 @@ impl SimRobot {
             fall: None,
             max_penetration_m: 0.0,
             swing_fault_code: [0; JOINT_COUNT],
+            com_filter: None,
         })
     }
 
@@ -299,10 +310,21 @@ impl SimRobot {
         let w_from_pv = self.w_from_pv();
         let offset = w_from_pv.rotation * Vector3::from(self.config.com_offset_m);
         let com = (w_from_pv * Point3::from(body.com_pv_m)).coords + offset;
-        let acc = if self.samples >= 2 {
-            (com - 2.0 * self.com_history[0] + self.com_history[1]) / (dt_s * dt_s)
+        let (com, acc) = if self.config.force_bandwidth_hz > 0.0 {
+            // Critically damped: ẍ_f = ω² (x - x_f) - 2 ω ẋ_f, integrated semi-implicitly.
+            let w = std::f64::consts::TAU * self.config.force_bandwidth_hz;
+            let (x, v) = self.com_filter.get_or_insert((com, Vector3::zeros()));
+            let a = (com - *x) * (w * w) - *v * (2.0 * w);
+            *v += a * dt_s;
+            *x += *v * dt_s;
+            (*x, a)
         } else {
-            Vector3::zeros()
+            let acc = if self.samples >= 2 {
+                (com - 2.0 * self.com_history[0] + self.com_history[1]) / (dt_s * dt_s)
+            } else {
+                Vector3::zeros()
+            };
+            (com, acc)
         };
         self.com_history[1] = self.com_history[0];
         self.com_history[0] = com;

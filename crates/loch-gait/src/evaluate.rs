@@ -94,6 +94,17 @@ pub fn joint_angles(model: &RobotModel, sample: &GaitSample) -> Result<JointVect
     Ok(q)
 }
 
+/// The standing posture a planner with these settings starts in (the posture the
+/// planning-and-control core commands first, where the simulated robot and drives start).
+pub fn standing_posture(
+    model: &RobotModel,
+    config: PlannerConfig,
+    params: WalkParams,
+) -> Result<JointVector, GaitError> {
+    let mut planner = GaitPlanner::new(GaitLimits::from_model(model), config, params, 0.0)?;
+    joint_angles(model, &planner.sample(0.0))
+}
+
 /// Plans a walk of `steps` swings from standing at period `dt_s` and evaluates it. Errors when
 /// a parameter is out of range or a planned pose cannot be reached.
 pub fn evaluate_walk(

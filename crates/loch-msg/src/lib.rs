@@ -1,1 +1,45 @@
 #![doc = include_str!("../README.md")]
+#![deny(unsafe_code)]
+
+mod codes;
+mod config;
+mod error;
+mod ipc;
+mod messages;
+mod names;
+mod runtime;
+pub mod service;
+pub mod text;
+mod validate;
+
+pub use codes::{
+    DriveStateCode, InvalidCode, MAX_PHASE, PlannerState, SensorSource, Side, WalkKind, bus_flags, can_flags,
+    command_flags, sensor_flags,
+};
+pub use config::{
+    DEFAULT_PREFIX, DEFAULT_ROOT, IpcConfig, MAX_PREFIX_LEN, MAX_ROOT_LEN, PREFIX_ENV, ROOT_ENV, ROOT_MODE,
+    SHM_DIR, ShmReport,
+};
+pub use error::{IpcError, IpcSetupError, MsgError, Problem};
+pub use ipc::{
+    CleanupReport, Drained, IpcNode, IsolatedIpc, NodeCounts, Publisher, PublisherId, RecvCounters, Rejected,
+    Subscriber, cleanup_dead_nodes, list_nodes, open_node, remove_leftovers,
+};
+pub use messages::{
+    CAN_MAX_CLASSIC_DATA, CAN_MAX_DATA, CAN_MAX_EXTENDED_ID, CAN_MAX_STANDARD_ID, CanFrameMsg,
+    FAULT_TEXT_LEN, JOINTS, JointCommand, JointState, Message, PlannerStatus, Qos, SensorFrame, WalkParam,
+    WalkRequest,
+};
+pub use names::{
+    BusNameError, CAN_SERVICE_PREFIX, COMMAND_SERVICE, JOINT_STATE_SERVICE, MAX_BUS_NAME_LEN, SENSOR_SERVICE,
+    STATUS_SERVICE, WALK_SERVICE, can_service_name,
+};
+pub use runtime::{init_logging, monotonic_ns};
+pub use service::Notifier;
+pub use validate::{
+    MAX_ANGLE_RAD, MAX_FORCE_N, MAX_JOINT_RAD, MAX_MARGIN_M, MAX_PERIOD_S, MAX_POSITION_M, MAX_RATE_RAD_S,
+    MAX_TORQUE_NM,
+};
+
+/// Re-exported so that users name the same iceoryx2 as this crate.
+pub use iceoryx2;

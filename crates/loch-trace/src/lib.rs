@@ -1,1 +1,23 @@
 #![doc = include_str!("../README.md")]
+#![forbid(unsafe_code)]
+
+mod error;
+mod parse;
+pub mod reader;
+pub mod record;
+pub mod schema;
+pub mod topic;
+pub mod writer;
+
+pub use error::TraceError;
+pub use reader::{
+    ChannelInfo, MAX_CHUNK_BYTES, Messages, TraceAttachment, TraceEnd, TraceHeader, TraceMessage,
+    TraceMetadata, TraceReader,
+};
+pub use record::{
+    CanRecord, CommandRecord, ControlState, JOINT_COUNT, JointStateRecord, MAX_CAN_DATA, Record, RecordError,
+    SensorRecord, SensorSource, StatusRecord, Support, TraceRecord, WalkAction, WalkParamsRecord, WalkRecord,
+    can_flags,
+};
+pub use topic::{BusName, MESSAGE_ENCODING, RecordKind, SCHEMA_ENCODING, Topic, TopicError};
+pub use writer::{FORMAT_VERSION, TRACE_METADATA, TraceOptions, TraceStats, TraceWriter};

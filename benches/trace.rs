@@ -1,0 +1,199 @@
+//! Trace recording throughput: messages and bytes per second that `loch-trace` writes at
+//! the nominal rates, and a read-back that checks nothing was lost.
+//!
+//! Run: `cargo bench --bench trace` (optionally `-- <simulated seconds>`, default 60).
+//!
+//! Two recordings of the same simulated time:
+//! - `topics`: loch/sensor 1 kHz, loch/command, loch/joint_state and loch/status 200 Hz,
+//!   loch/walk every 2 s;
+//! - `topics+can`: the same plus loch/can/can0 at 29 frames per 5 ms cycle (14 RPDOs, 14
+//!   TPDOs and a SYNC: 5.8 kframes/s).
+//!
+//! Records are built before the clock starts; the timed part is `TraceWriter::write` for
+//! every message plus `finish` (summary, fsync). "Real time" is simulated seconds over wall
+//! seconds: how many times faster than the robot produces the data the recorder keeps up.
+
+use loch_trace::{
+    CanRecord, CommandRecord, ControlState, JointStateRecord, Record, SensorRecord, SensorSource,
+    StatusRecord, Support, Topic, TraceOptions, TraceReader, TraceWriter, WalkAction, WalkParamsRecord,
+    WalkRecord,
+};
+use std::time::Instant;
+
+struct Msg {
+    topic: Topic,
+    log_ns: u64,
+    publish_ns: u64,
+    record: Record,
+}
+
+/// Smooth signals with a little deterministic noise: full-precision floats, as the daemons
+/// produce them.
+fn signal(t: f64, k: usize, amplitude: f64, offset: f64) -> f64 {
+    let noise = ((t * 7919.0 + k as f64 * 104_729.0).sin() * 43_758.545_3).fract() * 0.01;
+    offset + amplitude * (t * (0.7 + 0.1 * k as f64)).sin() + amplitude * noise
+}
+
+fn simulate(seconds: u64, with_can: bool) -> Vec<Msg> {
+    let mut out = Vec::new();
+    let can0 = Topic::can("can0").expect("valid bus name");
+    let mut can_seq = 0;
+    for tick in 0..seconds * 1000 {
+        let log_ns = 1_000_000 * tick;
+        let t = tick as f64 / 1000.0;
+        let sensor = SensorRecord {
+            seq: tick,
+            t_ns: log_ns - 80_000,
+            source: SensorSource::Sim,
+            ft_left: std::array::from_fn(|k| signal(t, k, 30.0, if k == 2 { 390.0 } else { 0.0 })),
+            ft_right: std::array::from_fn(|k| signal(t, k + 6, 30.0, if k == 2 { 395.0 } else { 0.0 })),
+            sole_left: std::array::from_fn(|k| signal(t, k + 12, 40.0, 100.0)),
+            sole_right: std::array::from_fn(|k| signal(t, k + 16, 40.0, 100.0)),
+            gyro_rpy: std::array::from_fn(|k| signal(t, k + 20, 0.02, 0.0)),
+            gyro_rate: std::array::from_fn(|k| signal(t, k + 23, 0.1, 0.0)),
+        };
+        out.push(Msg { topic: Topic::Sensor, log_ns, publish_ns: log_ns - 80_000, record: sensor.into() });
+        if tick % 5 == 0 {
+            let cycle = tick / 5;
+            let tc = log_ns + 300_000;
+            let q: [f64; 14] = std::array::from_fn(|k| signal(t, k + 30, 0.3, 0.0));
+            let command = CommandRecord { seq: cycle, t_ns: tc, sensor_seq: tick, q };
+            out.push(Msg { topic: Topic::Command, log_ns: tc, publish_ns: tc, record: command.into() });
+            let status = StatusRecord {
+                seq: cycle,
+                t_ns: tc,
+                state: ControlState::Walking,
+                phase: (1 + cycle / 32 % 4) as u8,
+                support: if cycle / 32 % 2 == 0 { Support::Double } else { Support::Right },
+                zmp_ref: [signal(t, 50, 0.05, 0.0), signal(t, 51, 0.09, 0.0)],
+                zmp_meas: [signal(t, 52, 0.05, 0.0), signal(t, 53, 0.09, 0.0)],
+                com: [signal(t, 54, 0.05, 0.0), signal(t, 55, 0.05, 0.0), 0.82],
+                zmp_margin_m: signal(t, 56, 0.02, 0.04),
+                steps_done: (cycle / 64) as u32,
+                last_fault: None,
+            };
+            out.push(Msg { topic: Topic::Status, log_ns: tc, publish_ns: tc, record: status.into() });
+            let state = JointStateRecord {
+                seq: cycle,
+                t_ns: tc + 100_000,
+                q: std::array::from_fn(|k| q[k] + signal(t, k + 60, 1e-4, 0.0)),
+                fault_code: [0; 14],
+                buffer_fill: (cycle % 3) as u32 + 2,
+                period_ns: 5_000_000,
+            };
+            out.push(Msg {
+                topic: Topic::JointState,
+                log_ns: tc + 100_000,
+                publish_ns: tc + 100_000,
+                record: state.into(),
+            });
+            if with_can {
+                for frame in 0..29u32 {
+                    let (id, len) = match frame {
+                        0 => (0x80, 0),
+                        1..=14 => (0x200 + frame, 8),
+                        _ => (0x180 + frame - 14, 8),
+                    };
+                    let data =
+                        (0..len).map(|i| (i as u64 * 31 + cycle * 7 + u64::from(frame)) as u8).collect();
+                    let rec = CanRecord { seq: can_seq, t_ns: tc + 150_000, id, flags: 0, len, data };
+                    out.push(Msg {
+                        topic: can0,
+                        log_ns: tc + 150_000,
+                        publish_ns: tc + 150_000,
+                        record: rec.into(),
+                    });
+                    can_seq += 1;
+                }
+            }
+        }
+        if tick % 2000 == 0 {
+            let walk = WalkRecord {
+                seq: tick / 2000,
+                t_ns: log_ns + 400_000,
+                action: WalkAction::SetParams,
+                params: WalkParamsRecord {
+                    step_length_m: 0.1,
+                    step_width_m: 0.18,
+                    step_height_m: 0.04,
+                    pelvis_height_m: 0.7,
+                    pelvis_lateral_m: 0.017,
+                    ssp_s: 0.9,
+                    dsp_s: 0.7,
+                    turn_rad: 0.0,
+                },
+                steps: 0,
+            };
+            out.push(Msg {
+                topic: Topic::Walk,
+                log_ns: log_ns + 400_000,
+                publish_ns: log_ns + 400_000,
+                record: walk.into(),
+            });
+        }
+    }
+    out.sort_by_key(|m| m.log_ns);
+    out
+}
+
+fn run(name: &str, seconds: u64, with_can: bool, dir: &std::path::Path) {
+    let messages = simulate(seconds, with_can);
+    let path = dir.join(format!("{name}.mcap"));
+    let _ = std::fs::remove_file(&path);
+
+    let start = Instant::now();
+    let mut writer = TraceWriter::create(&path, TraceOptions::default()).expect("create the trace");
+    writer.attach("loch.urdf", "application/xml", b"<robot name=\"loch\"/>").expect("attach");
+    for m in &messages {
+        writer.write(m.topic, m.log_ns, m.publish_ns, &m.record).expect("write");
+    }
+    let stats = writer.finish().expect("finish");
+    let write_s = start.elapsed().as_secs_f64();
+
+    let start = Instant::now();
+    let reader = TraceReader::open(&path).expect("open");
+    let mut read = 0u64;
+    for m in reader.messages().expect("read") {
+        m.expect("decode");
+        read += 1;
+    }
+    let read_s = start.elapsed().as_secs_f64();
+
+    let n = messages.len() as f64;
+    let bytes = stats.bytes_flushed as f64;
+    let lost = messages.len() as u64 - read;
+    println!(
+        "{name:>11}: {} msgs over {seconds} s simulated in {} chunks, {:.1} MB file ({:.0} kB per simulated s)",
+        messages.len(),
+        stats.chunks,
+        bytes / 1e6,
+        bytes / 1e3 / seconds as f64
+    );
+    println!(
+        "{:>11}  write {:.0} kmsg/s, {:.1} MB/s to disk, {:.2} us/msg, {:.0}x real time",
+        "",
+        n / write_s / 1e3,
+        bytes / write_s / 1e6,
+        write_s / n * 1e6,
+        seconds as f64 / write_s
+    );
+    println!(
+        "{:>11}  read back {read} msgs ({lost} lost), {:.0} kmsg/s decoded, end: {}",
+        "",
+        read as f64 / read_s / 1e3,
+        reader.end()
+    );
+    assert_eq!(lost, 0, "messages lost");
+    assert!(reader.end().is_complete());
+    let _ = std::fs::remove_file(&path);
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; a number among the arguments sets the simulated seconds.
+    let seconds = std::env::args().skip(1).find_map(|a| a.parse::<u64>().ok()).unwrap_or(60);
+    let dir = std::env::temp_dir().join(format!("loch-trace-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    run("topics", seconds, false, &dir);
+    run("topics+can", seconds, true, &dir);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,1072 @@
+//! The messages: `#[repr(C)]`, `Copy`, fixed-size, no heap, laid out without implicit padding
+//! (explicit `reserved` bytes, always zero).
+//!
+//! Each carries `seq` (its publisher's sequence number) and `t_ns` (nanoseconds on the
+//! publisher's monotonic clock, set by the caller: no type here reads a clock).
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::codes::{
+    DriveStateCode, MAX_PHASE, PlannerState, SensorSource, Side, WalkKind, bus_flags, can_flags,
+    command_flags, sensor_flags,
+};
+use crate::error::{MsgError, Problem};
+use crate::text;
+use crate::validate::{
+    Checker, MAX_ANGLE_RAD, MAX_FORCE_N, MAX_JOINT_RAD, MAX_MARGIN_M, MAX_PERIOD_S, MAX_POSITION_M,
+    MAX_RATE_RAD_S, MAX_TORQUE_NM, index,
+};
+
+/// Number of walking joints (DESIGN.md "Frames and conventions" gives the order).
+pub const JOINTS: usize = 14;
+/// Capacity of `PlannerStatus::last_fault` in bytes.
+pub const FAULT_TEXT_LEN: usize = 64;
+/// Largest data length of a CAN FD frame.
+pub const CAN_MAX_DATA: usize = 64;
+/// Largest data length of a classic CAN frame.
+pub const CAN_MAX_CLASSIC_DATA: usize = 8;
+/// Largest 11-bit CAN identifier.
+pub const CAN_MAX_STANDARD_ID: u32 = 0x7FF;
+/// Largest 29-bit CAN identifier.
+pub const CAN_MAX_EXTENDED_ID: u32 = 0x1FFF_FFFF;
+
+/// How a service of one message type is set up in iceoryx2. Every process opens the service
+/// with its type's [`Message::QOS`], so they always agree.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Qos {
+    /// Samples a publisher keeps for subscribers that connect later (0: none; the newest
+    /// `history` samples are delivered on the publisher's next send).
+    pub history: usize,
+    /// Capacity of each subscriber's queue. When it is full the publisher overwrites the
+    /// oldest unread sample (iceoryx2 "safe overflow"); it never blocks.
+    pub buffer: usize,
+    /// Most publishers the service admits.
+    pub max_publishers: usize,
+    /// Most subscribers the service admits.
+    pub max_subscribers: usize,
+    /// Most nodes (processes, roughly) that may open the service.
+    pub max_nodes: usize,
+}
+
+/// What every LOCH message has: a wire name, service settings, `seq`, `t_ns`, `validate`.
+pub trait Message: Copy + core::fmt::Debug + ZeroCopySend + Send + 'static {
+    /// The type's name in logs, e.g. `"SensorFrame"`.
+    const NAME: &'static str;
+    /// The iceoryx2 type name (also set by `#[type_name]`): a process with another layout
+    /// cannot open the service.
+    const TYPE_NAME: &'static str;
+    /// The service settings for this message type.
+    const QOS: Qos;
+    /// The publisher's sequence number.
+    fn seq(&self) -> u64;
+    /// The publisher's monotonic timestamp (ns).
+    fn t_ns(&self) -> u64;
+    /// Checks what arrives from another process: see each type's `validate`.
+    ///
+    /// # Errors
+    /// A [`MsgError`] naming the first bad field and its value.
+    fn validate(&self) -> Result<(), MsgError>;
+}
+
+macro_rules! impl_message {
+    ($ty:ident, $type_name:literal, $qos:expr) => {
+        impl Message for $ty {
+            const NAME: &'static str = stringify!($ty);
+            const TYPE_NAME: &'static str = $type_name;
+            const QOS: Qos = $qos;
+            fn seq(&self) -> u64 {
+                self.seq
+            }
+            fn t_ns(&self) -> u64 {
+                self.t_ns
+            }
+            fn validate(&self) -> Result<(), MsgError> {
+                $ty::validate(self)
+            }
+        }
+    };
+}
+
+// ---------------------------------------------------------------------------------------------
+// SensorFrame
+// ---------------------------------------------------------------------------------------------
+
+/// One reading of all walking sensors, published by loch-sensor on `loch/sensor` (~1 kHz).
+///
+/// - `ft_left`, `ft_right`: the wrench of the floor on the foot, in the foot frame ({LF},
+///   {RF}) at the sensor: `[fx, fy, fz]` (N), then `[tx, ty, tz]` (N m).
+/// - `sole_left`, `sole_right`: the four sole pressure sensors of each foot (N), in the order
+///   front-left, front-right, rear-left, rear-right.
+/// - `gyro_rpy`: roll, pitch, yaw of the pelvis {PV} in the world {W} (rad);
+///   `gyro_rate`: their rates (rad/s).
+/// - `source`: a [`SensorSource`] code; `flags`: [`sensor_flags`] (which sensors were read).
+///
+/// 232 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("loch::SensorFrame.v1")]
+pub struct SensorFrame {
+    /// The publisher's sequence number.
+    pub seq: u64,
+    /// The publisher's monotonic timestamp of the reading (ns).
+    pub t_ns: u64,
+    /// Left ankle wrench in {LF}: fx, fy, fz (N), tx, ty, tz (N m).
+    pub ft_left: [f64; 6],
+    /// Right ankle wrench in {RF}: fx, fy, fz (N), tx, ty, tz (N m).
+    pub ft_right: [f64; 6],
+    /// Left sole: front-left, front-right, rear-left, rear-right (N).
+    pub sole_left: [f64; 4],
+    /// Right sole: front-left, front-right, rear-left, rear-right (N).
+    pub sole_right: [f64; 4],
+    /// Pelvis roll, pitch, yaw in {W} (rad).
+    pub gyro_rpy: [f64; 3],
+    /// Pelvis roll, pitch, yaw rates (rad/s).
+    pub gyro_rate: [f64; 3],
+    /// Where the frame comes from: a [`SensorSource`] code.
+    pub source: u8,
+    /// Always zero.
+    pub reserved: [u8; 3],
+    /// Which sensors were read: [`sensor_flags`].
+    pub flags: u32,
+}
+
+impl_message!(
+    SensorFrame,
+    "loch::SensorFrame.v1",
+    Qos { history: 1, buffer: 64, max_publishers: 2, max_subscribers: 8, max_nodes: 16 }
+);
+
+impl Default for SensorFrame {
+    /// All zero: not valid until `source` is set.
+    fn default() -> Self {
+        Self {
+            seq: 0,
+            t_ns: 0,
+            ft_left: [0.0; 6],
+            ft_right: [0.0; 6],
+            sole_left: [0.0; 4],
+            sole_right: [0.0; 4],
+            gyro_rpy: [0.0; 3],
+            gyro_rate: [0.0; 3],
+            source: 0,
+            reserved: [0; 3],
+            flags: 0,
+        }
+    }
+}
+
+impl SensorFrame {
+    const CHECK: Checker = Checker { message: "SensorFrame" };
+
+    /// The source, if its code is valid.
+    ///
+    /// # Errors
+    /// [`crate::InvalidCode`] for an unknown byte.
+    pub fn source(&self) -> Result<SensorSource, crate::InvalidCode> {
+        SensorSource::try_from(self.source)
+    }
+
+    /// Whether every sensor bit in `mask` ([`sensor_flags`]) is set.
+    #[must_use]
+    pub const fn has(&self, mask: u32) -> bool {
+        self.flags & mask == mask
+    }
+
+    /// Checks: every number finite and within the wire limits (forces within
+    /// [`MAX_FORCE_N`], torques within [`MAX_TORQUE_NM`], angles within ±π, rates within
+    /// [`MAX_RATE_RAD_S`]), `source` a valid code, no unknown flag bits, reserved bytes zero.
+    ///
+    /// # Errors
+    /// The first bad field.
+    pub fn validate(&self) -> Result<(), MsgError> {
+        let c = Self::CHECK;
+        for (field, ft) in [("ft_left", &self.ft_left), ("ft_right", &self.ft_right)] {
+            let (force, torque) = ft.split_at(3);
+            c.all_within(field, force, MAX_FORCE_N)?;
+            for (i, &v) in torque.iter().enumerate() {
+                c.range(field, Some(index(3 + i)), v, -MAX_TORQUE_NM, MAX_TORQUE_NM)?;
+            }
+        }
+        c.all_within("sole_left", &self.sole_left, MAX_FORCE_N)?;
+        c.all_within("sole_right", &self.sole_right, MAX_FORCE_N)?;
+        c.all_within("gyro_rpy", &self.gyro_rpy, MAX_ANGLE_RAD)?;
+        c.all_within("gyro_rate", &self.gyro_rate, MAX_RATE_RAD_S)?;
+        c.code::<SensorSource>("source", None, self.source)?;
+        c.zeros("reserved", &self.reserved, 0)?;
+        c.flags("flags", self.flags, sensor_flags::KNOWN)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// JointCommand
+// ---------------------------------------------------------------------------------------------
+
+/// The joint targets of one control tick, published by loch-planner on `loch/command`.
+///
+/// - `q`: target angle of each joint (rad), in the joint order of DESIGN.md (0 l_hip_yaw ..
+///   13 waist_pitch), already through the joint position and velocity limits.
+/// - `sensor_seq`: the `seq` of the [`SensorFrame`] the tick used.
+/// - `flags`: [`command_flags`].
+///
+/// 144 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("loch::JointCommand.v1")]
+pub struct JointCommand {
+    /// The publisher's sequence number (one per control tick).
+    pub seq: u64,
+    /// The publisher's monotonic timestamp of the tick (ns).
+    pub t_ns: u64,
+    /// Joint targets (rad).
+    pub q: [f64; JOINTS],
+    /// The `seq` of the sensor frame the tick used.
+    pub sensor_seq: u64,
+    /// [`command_flags`].
+    pub flags: u32,
+    /// Always zero.
+    pub reserved: [u8; 4],
+}
+
+impl_message!(
+    JointCommand,
+    "loch::JointCommand.v1",
+    // No history: a restarted actuation must not act on a command from before. One publisher:
+    // a second planner cannot command the drives.
+    Qos { history: 0, buffer: 64, max_publishers: 1, max_subscribers: 4, max_nodes: 8 }
+);
+
+impl Default for JointCommand {
+    fn default() -> Self {
+        Self { seq: 0, t_ns: 0, q: [0.0; JOINTS], sensor_seq: 0, flags: 0, reserved: [0; 4] }
+    }
+}
+
+impl JointCommand {
+    const CHECK: Checker = Checker { message: "JointCommand" };
+
+    /// Checks: every `q` finite and within ±2π, no unknown flag bits, reserved bytes zero.
+    ///
+    /// # Errors
+    /// The first bad field.
+    pub fn validate(&self) -> Result<(), MsgError> {
+        let c = Self::CHECK;
+        c.all_within("q", &self.q, MAX_JOINT_RAD)?;
+        c.flags("flags", self.flags, command_flags::KNOWN)?;
+        c.zeros("reserved", &self.reserved, 0)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// JointState
+// ---------------------------------------------------------------------------------------------
+
+/// What the actuation reads back each period, published by loch-can on `loch/joint_state`.
+///
+/// - `q`: actual angle of each joint (rad) (0 for a drive in `Unknown` state).
+/// - `fault_code`: the last EMCY error code per drive (0: none).
+/// - `state`: a [`DriveStateCode`] per drive.
+/// - `bus_flags`: [`bus_flags`]; `buffer_fill`: commands in the adaptive buffer;
+///   `buffer_underruns`: periods that found it empty, since start;
+///   `actuation_period_s`: the current actuation period (s) (0 before the first period).
+///
+/// 192 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("loch::JointState.v1")]
+pub struct JointState {
+    /// The publisher's sequence number (one per actuation period).
+    pub seq: u64,
+    /// The publisher's monotonic timestamp (ns).
+    pub t_ns: u64,
+    /// Actual joint angles (rad).
+    pub q: [f64; JOINTS],
+    /// The current actuation period (s).
+    pub actuation_period_s: f64,
+    /// Periods that found the adaptive buffer empty, since start.
+    pub buffer_underruns: u64,
+    /// Last EMCY error code per drive (0: none).
+    pub fault_code: [u16; JOINTS],
+    /// CiA 402 state per drive: [`DriveStateCode`] codes.
+    pub state: [u8; JOINTS],
+    /// [`bus_flags`].
+    pub bus_flags: u16,
+    /// Commands waiting in the adaptive buffer.
+    pub buffer_fill: u32,
+}
+
+impl_message!(
+    JointState,
+    "loch::JointState.v1",
+    Qos { history: 1, buffer: 16, max_publishers: 2, max_subscribers: 8, max_nodes: 16 }
+);
+
+impl Default for JointState {
+    /// Zero, every drive `Unknown`.
+    fn default() -> Self {
+        Self {
+            seq: 0,
+            t_ns: 0,
+            q: [0.0; JOINTS],
+            actuation_period_s: 0.0,
+            buffer_underruns: 0,
+            fault_code: [0; JOINTS],
+            state: [DriveStateCode::Unknown.code(); JOINTS],
+            bus_flags: 0,
+            buffer_fill: 0,
+        }
+    }
+}
+
+impl JointState {
+    const CHECK: Checker = Checker { message: "JointState" };
+
+    /// The state of drive `joint` (0..14), if the index and the code are valid.
+    #[must_use]
+    pub fn drive_state(&self, joint: usize) -> Option<DriveStateCode> {
+        self.state.get(joint).and_then(|&b| DriveStateCode::try_from(b).ok())
+    }
+
+    /// Checks: every `q` finite and within ±2π, every `state` a valid code, no unknown bus
+    /// flags, `actuation_period_s` within `[0, 1]` s.
+    ///
+    /// # Errors
+    /// The first bad field.
+    pub fn validate(&self) -> Result<(), MsgError> {
+        let c = Self::CHECK;
+        c.all_within("q", &self.q, MAX_JOINT_RAD)?;
+        c.range("actuation_period_s", None, self.actuation_period_s, 0.0, MAX_PERIOD_S)?;
+        for (i, &s) in self.state.iter().enumerate() {
+            c.code::<DriveStateCode>("state", Some(index(i)), s)?;
+        }
+        c.flags("bus_flags", u32::from(self.bus_flags), u32::from(bus_flags::KNOWN))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// WalkRequest
+// ---------------------------------------------------------------------------------------------
+
+/// One walking parameter of [`WalkRequest::params`]; the discriminant is the array index and
+/// the bit number in [`WalkRequest::mask`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum WalkParam {
+    /// Step length l_s (m) (negative: backwards).
+    StepLengthM = 0,
+    /// Step width w_s (m).
+    StepWidthM = 1,
+    /// Step height h_s (m).
+    StepHeightM = 2,
+    /// Pelvis height h_p (m).
+    PelvisHeightM = 3,
+    /// Lateral pelvis magnitude m_p (m).
+    PelvisLateralM = 4,
+    /// Single-support time (s).
+    SspS = 5,
+    /// Double-support time (s).
+    DspS = 6,
+    /// Turn per step (rad) (positive: to the left).
+    TurnRad = 7,
+}
+
+impl WalkParam {
+    /// Every parameter in index order.
+    pub const ALL: [Self; 8] = [
+        Self::StepLengthM,
+        Self::StepWidthM,
+        Self::StepHeightM,
+        Self::PelvisHeightM,
+        Self::PelvisLateralM,
+        Self::SspS,
+        Self::DspS,
+        Self::TurnRad,
+    ];
+
+    /// Index in `params` and bit number in `mask`.
+    #[must_use]
+    pub const fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The config-style name, e.g. `"step_length_m"`.
+    #[must_use]
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::StepLengthM => "step_length_m",
+            Self::StepWidthM => "step_width_m",
+            Self::StepHeightM => "step_height_m",
+            Self::PelvisHeightM => "pelvis_height_m",
+            Self::PelvisLateralM => "pelvis_lateral_m",
+            Self::SspS => "ssp_s",
+            Self::DspS => "dsp_s",
+            Self::TurnRad => "turn_rad",
+        }
+    }
+
+    /// The wire plausibility range `[min, max]` (the config's limits are narrower).
+    #[must_use]
+    pub const fn range(self) -> (f64, f64) {
+        match self {
+            Self::StepLengthM => (-1.0, 1.0),
+            Self::StepWidthM => (0.0, 1.0),
+            Self::StepHeightM => (0.0, 0.5),
+            Self::PelvisHeightM => (0.0, 2.0),
+            Self::PelvisLateralM => (0.0, 0.5),
+            Self::SspS | Self::DspS => (0.01, 10.0),
+            Self::TurnRad => (-core::f64::consts::PI, core::f64::consts::PI),
+        }
+    }
+}
+
+/// An operator's request, published by loch-ctrl on `loch/walk`, taken by loch-planner.
+///
+/// - `kind`: a [`WalkKind`] code; `steps`: for `walk`, the number of steps (0: until a stop).
+/// - `params`: the walking parameters in [`WalkParam`] order; `mask` bit `i` set means
+///   `params[i]` carries a new value, clear means "keep the configured value", and then
+///   `params[i]` is NaN. Parameters take effect at the next phase boundary.
+///
+/// An emergency stop is never refused for its other fields: only `kind` is checked.
+///
+/// 88 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("loch::WalkRequest.v1")]
+pub struct WalkRequest {
+    /// The publisher's sequence number.
+    pub seq: u64,
+    /// The publisher's monotonic timestamp (ns).
+    pub t_ns: u64,
+    /// Walking parameters in [`WalkParam`] order; NaN: keep the configured value.
+    pub params: [f64; 8],
+    /// Steps to walk, 0: until a stop (for `walk`).
+    pub steps: u32,
+    /// A [`WalkKind`] code.
+    pub kind: u8,
+    /// Bit `i`: `params[i]` is given.
+    pub mask: u8,
+    /// Always zero.
+    pub reserved: [u8; 2],
+}
+
+impl_message!(
+    WalkRequest,
+    "loch::WalkRequest.v1",
+    // No history: a restarted planner must not act on an old request. Several loch-ctrl
+    // invocations may publish at once.
+    Qos { history: 0, buffer: 16, max_publishers: 8, max_subscribers: 4, max_nodes: 16 }
+);
+
+impl WalkRequest {
+    const CHECK: Checker = Checker { message: "WalkRequest" };
+
+    /// A request of `kind` with no parameters (all NaN, mask 0) and `steps` 0.
+    #[must_use]
+    pub const fn new(seq: u64, t_ns: u64, kind: WalkKind) -> Self {
+        Self { seq, t_ns, params: [f64::NAN; 8], steps: 0, kind: kind as u8, mask: 0, reserved: [0; 2] }
+    }
+
+    /// Walk `steps` steps (0: until a stop).
+    #[must_use]
+    pub const fn walk(seq: u64, t_ns: u64, steps: u32) -> Self {
+        let mut r = Self::new(seq, t_ns, WalkKind::Walk);
+        r.steps = steps;
+        r
+    }
+
+    /// Sets one parameter (and its mask bit).
+    #[must_use]
+    pub const fn with_param(mut self, param: WalkParam, value: f64) -> Self {
+        self.params[param.index()] = value;
+        self.mask |= 1 << param.index();
+        self
+    }
+
+    /// The request kind, if its code is valid.
+    ///
+    /// # Errors
+    /// [`crate::InvalidCode`] for an unknown byte.
+    pub fn kind(&self) -> Result<WalkKind, crate::InvalidCode> {
+        WalkKind::try_from(self.kind)
+    }
+
+    /// The new value of `param`, or `None` to keep the configured one.
+    #[must_use]
+    pub fn param(&self, param: WalkParam) -> Option<f64> {
+        if self.mask & (1 << param.index()) != 0 { self.params.get(param.index()).copied() } else { None }
+    }
+
+    /// Checks: `kind` a valid code; for `walk` and `set-params` every given parameter finite and
+    /// within [`WalkParam::range`], every other one NaN, reserved bytes zero. For `stop`,
+    /// `emergency-stop` and `clear-fault` only `kind` is checked.
+    ///
+    /// # Errors
+    /// The first bad field.
+    pub fn validate(&self) -> Result<(), MsgError> {
+        let c = Self::CHECK;
+        let kind = c.code::<WalkKind>("kind", None, self.kind)?;
+        if !matches!(kind, WalkKind::Walk | WalkKind::SetParams) {
+            return Ok(());
+        }
+        for p in WalkParam::ALL {
+            let i = p.index();
+            let v = self.params.get(i).copied().unwrap_or(f64::NAN);
+            if self.mask & (1 << i) != 0 {
+                let (min, max) = p.range();
+                c.range("params", Some(index(i)), v, min, max)?;
+            } else if !v.is_nan() {
+                return Err(c.err(
+                    "params",
+                    Some(index(i)),
+                    Problem::Inconsistent("a value is given but its mask bit is clear (use NaN to keep)"),
+                ));
+            }
+        }
+        c.zeros("reserved", &self.reserved, 0)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// PlannerStatus
+// ---------------------------------------------------------------------------------------------
+
+/// The planner's state for operators and traces, published by loch-planner on `loch/status`.
+///
+/// - `state`: a [`PlannerState`] code; `phase`: 0 (standing, start, stop) or 1..=4 (Table I);
+///   `support`: the base foot, a [`Side`] code; `steps_done`: steps since the walk started.
+/// - `zmp_ref`, `zmp_meas`: reference and measured ZMP, x, y in {W} (m); `com`: centre of mass
+///   in {W} (m); `zmp_margin_m`: distance of the measured ZMP to the support polygon's edge
+///   (m), positive inside.
+/// - `buffer_fill`, `actuation_period_s`: the actuation as last seen in `loch/joint_state`.
+/// - `last_fault`: the last fault as UTF-8 text, NUL-padded ([`set_last_fault`](Self::set_last_fault),
+///   [`last_fault`](Self::last_fault)).
+/// - `period_jitter_s`: largest deviation of the control period from nominal over the last
+///   second (s); `deadline_misses`: ticks that ran late, since start; `sensor_seq_used`: the
+///   `seq` of the sensor frame the last tick used.
+///
+/// 192 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("loch::PlannerStatus.v1")]
+pub struct PlannerStatus {
+    /// The publisher's sequence number.
+    pub seq: u64,
+    /// The publisher's monotonic timestamp (ns).
+    pub t_ns: u64,
+    /// Reference ZMP x, y in {W} (m).
+    pub zmp_ref: [f64; 2],
+    /// Measured ZMP x, y in {W} (m).
+    pub zmp_meas: [f64; 2],
+    /// Centre of mass x, y, z in {W} (m).
+    pub com: [f64; 3],
+    /// Measured ZMP to the support polygon's edge (m), positive inside.
+    pub zmp_margin_m: f64,
+    /// The actuation period (s).
+    pub actuation_period_s: f64,
+    /// Control period jitter (s).
+    pub period_jitter_s: f64,
+    /// Late ticks since start.
+    pub deadline_misses: u64,
+    /// The `seq` of the sensor frame the last tick used.
+    pub sensor_seq_used: u64,
+    /// Steps since the walk started.
+    pub steps_done: u32,
+    /// Commands in the actuation's adaptive buffer.
+    pub buffer_fill: u32,
+    /// A [`PlannerState`] code.
+    pub state: u8,
+    /// Walking phase 0..=4.
+    pub phase: u8,
+    /// The base foot: a [`Side`] code.
+    pub support: u8,
+    /// Always zero.
+    pub reserved: [u8; 5],
+    /// The last fault, UTF-8, NUL-padded.
+    pub last_fault: [u8; FAULT_TEXT_LEN],
+}
+
+impl_message!(
+    PlannerStatus,
+    "loch::PlannerStatus.v1",
+    Qos { history: 1, buffer: 16, max_publishers: 2, max_subscribers: 8, max_nodes: 16 }
+);
+
+impl Default for PlannerStatus {
+    /// Zero: not valid until `state` and `support` are set.
+    fn default() -> Self {
+        Self {
+            seq: 0,
+            t_ns: 0,
+            zmp_ref: [0.0; 2],
+            zmp_meas: [0.0; 2],
+            com: [0.0; 3],
+            zmp_margin_m: 0.0,
+            actuation_period_s: 0.0,
+            period_jitter_s: 0.0,
+            deadline_misses: 0,
+            sensor_seq_used: 0,
+            steps_done: 0,
+            buffer_fill: 0,
+            state: 0,
+            phase: 0,
+            support: 0,
+            reserved: [0; 5],
+            last_fault: [0; FAULT_TEXT_LEN],
+        }
+    }
+}
+
+impl PlannerStatus {
+    const CHECK: Checker = Checker { message: "PlannerStatus" };
+
+    /// Stores `text` in `last_fault` (cut at a character boundary to 64 bytes, NUL-padded).
+    /// Returns the number of bytes stored.
+    pub fn set_last_fault(&mut self, text: &str) -> usize {
+        text::write_text(&mut self.last_fault, text)
+    }
+
+    /// The last fault text ("" for none); for a field that fails validation, its longest
+    /// valid prefix.
+    #[must_use]
+    pub fn last_fault(&self) -> &str {
+        text::read_text_lossy(&self.last_fault)
+    }
+
+    /// The planner state, if its code is valid.
+    ///
+    /// # Errors
+    /// [`crate::InvalidCode`] for an unknown byte.
+    pub fn state(&self) -> Result<PlannerState, crate::InvalidCode> {
+        PlannerState::try_from(self.state)
+    }
+
+    /// Checks: `state`, `support` valid codes, `phase` at most 4, every number finite and
+    /// within the wire limits, `last_fault` NUL-padded UTF-8, reserved bytes zero.
+    ///
+    /// # Errors
+    /// The first bad field.
+    pub fn validate(&self) -> Result<(), MsgError> {
+        let c = Self::CHECK;
+        c.code::<PlannerState>("state", None, self.state)?;
+        if self.phase > MAX_PHASE {
+            return Err(c.err("phase", None, Problem::InvalidCode(self.phase)));
+        }
+        c.code::<Side>("support", None, self.support)?;
+        c.all_within("zmp_ref", &self.zmp_ref, MAX_POSITION_M)?;
+        c.all_within("zmp_meas", &self.zmp_meas, MAX_POSITION_M)?;
+        c.all_within("com", &self.com, MAX_POSITION_M)?;
+        c.range("zmp_margin_m", None, self.zmp_margin_m, -MAX_MARGIN_M, MAX_MARGIN_M)?;
+        c.range("actuation_period_s", None, self.actuation_period_s, 0.0, MAX_PERIOD_S)?;
+        c.range("period_jitter_s", None, self.period_jitter_s, 0.0, MAX_PERIOD_S)?;
+        if let Err(at) = text::read_text(&self.last_fault) {
+            return Err(c.err("last_fault", None, Problem::BadText { at: index(at) }));
+        }
+        c.zeros("reserved", &self.reserved, 0)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// CanFrameMsg
+// ---------------------------------------------------------------------------------------------
+
+/// One CAN frame on the simulator's bus `loch/can/<bus>` (see [`crate::can_service_name`]).
+///
+/// - `id`: 11-bit, or 29-bit with [`can_flags::EXTENDED`]; for [`can_flags::ERROR`] frames the
+///   error class.
+/// - `flags`: [`can_flags`]; `len`: data bytes (classic 0..=8; FD 0..=8, 12, 16, 20, 24, 32, 48,
+///   64; for RTR the requested length, with no data); `data`: zero past `len`.
+///
+/// 88 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("loch::CanFrameMsg.v1")]
+pub struct CanFrameMsg {
+    /// The publisher's sequence number.
+    pub seq: u64,
+    /// The publisher's monotonic timestamp (ns).
+    pub t_ns: u64,
+    /// The identifier.
+    pub id: u32,
+    /// [`can_flags`].
+    pub flags: u8,
+    /// Number of data bytes.
+    pub len: u8,
+    /// Always zero.
+    pub reserved: [u8; 2],
+    /// The data, zero past `len`.
+    pub data: [u8; CAN_MAX_DATA],
+}
+
+impl_message!(
+    CanFrameMsg,
+    "loch::CanFrameMsg.v1",
+    // No history: a frame is an event, not a state. A deep buffer: one actuation cycle puts a
+    // SYNC, 14 RPDOs, 14 TPDOs and heartbeats on the bus.
+    Qos { history: 0, buffer: 256, max_publishers: 4, max_subscribers: 4, max_nodes: 8 }
+);
+
+/// The CAN FD data lengths above 8.
+const FD_LONG_LENGTHS: [usize; 7] = [12, 16, 20, 24, 32, 48, 64];
+
+impl Default for CanFrameMsg {
+    fn default() -> Self {
+        Self { seq: 0, t_ns: 0, id: 0, flags: 0, len: 0, reserved: [0; 2], data: [0; CAN_MAX_DATA] }
+    }
+}
+
+impl CanFrameMsg {
+    const CHECK: Checker = Checker { message: "CanFrameMsg" };
+
+    /// A data frame with `flags` ([`can_flags`]) and `data`, checked with
+    /// [`validate`](Self::validate).
+    ///
+    /// # Errors
+    /// As `validate`; more than 64 bytes is a [`Problem::BadLength`] on `len`.
+    pub fn new(seq: u64, t_ns: u64, id: u32, flags: u8, data: &[u8]) -> Result<Self, MsgError> {
+        let Ok(len) = u8::try_from(data.len())
+            .map_err(|_| ())
+            .and_then(|l| if usize::from(l) <= CAN_MAX_DATA { Ok(l) } else { Err(()) })
+        else {
+            return Err(Self::CHECK.err(
+                "len",
+                None,
+                Problem::BadLength {
+                    len: u32::try_from(data.len()).unwrap_or(u32::MAX),
+                    max: CAN_MAX_DATA as u32,
+                },
+            ));
+        };
+        let mut frame = Self { seq, t_ns, id, flags, len, reserved: [0; 2], data: [0; CAN_MAX_DATA] };
+        for (d, s) in frame.data.iter_mut().zip(data) {
+            *d = *s;
+        }
+        frame.validate()?;
+        Ok(frame)
+    }
+
+    /// The data bytes (`len` of them; none for RTR frames).
+    #[must_use]
+    pub fn data(&self) -> &[u8] {
+        if self.flags & can_flags::RTR != 0 {
+            return &[];
+        }
+        self.data.get(..usize::from(self.len)).unwrap_or(&self.data)
+    }
+
+    /// Whether every flag bit in `mask` ([`can_flags`]) is set.
+    #[must_use]
+    pub const fn has(&self, mask: u8) -> bool {
+        self.flags & mask == mask
+    }
+
+    /// Checks: no unknown flags; the identifier fits its kind (11 bits, 29 with `EXTENDED` or
+    /// `ERROR`); `BRS` only with `FD`; `RTR` and `ERROR` not with `FD`; `len` a valid length
+    /// for the kind (classic, RTR and error frames at most 8, FD frames a CAN FD length);
+    /// data bytes past `len` (all of them for RTR) zero; reserved bytes zero.
+    ///
+    /// # Errors
+    /// The first bad field.
+    pub fn validate(&self) -> Result<(), MsgError> {
+        let c = Self::CHECK;
+        let f = self.flags;
+        c.flags("flags", u32::from(f), u32::from(can_flags::KNOWN))?;
+        let fd = f & can_flags::FD != 0;
+        if f & can_flags::BRS != 0 && !fd {
+            return Err(c.err("flags", None, Problem::Inconsistent("BRS without FD")));
+        }
+        if fd && f & (can_flags::RTR | can_flags::ERROR) != 0 {
+            return Err(c.err("flags", None, Problem::Inconsistent("RTR or ERROR with FD")));
+        }
+        let max_id = if f & (can_flags::EXTENDED | can_flags::ERROR) != 0 {
+            CAN_MAX_EXTENDED_ID
+        } else {
+            CAN_MAX_STANDARD_ID
+        };
+        if self.id > max_id {
+            return Err(c.err("id", None, Problem::IdTooLarge { id: self.id, max: max_id }));
+        }
+        let len = usize::from(self.len);
+        let len_ok =
+            if fd { len <= CAN_MAX_CLASSIC_DATA || FD_LONG_LENGTHS.contains(&len) } else { len <= 8 };
+        if !len_ok {
+            let max = if fd { CAN_MAX_DATA } else { CAN_MAX_CLASSIC_DATA };
+            return Err(c.err("len", None, Problem::BadLength { len: u32::from(self.len), max: max as u32 }));
+        }
+        let data_end = if f & can_flags::RTR != 0 { 0 } else { len };
+        c.zeros("data", self.data.get(data_end..).unwrap_or(&[]), data_end)?;
+        c.zeros("reserved", &self.reserved, 0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn valid_sensor() -> SensorFrame {
+        SensorFrame {
+            seq: 7,
+            t_ns: 1_000,
+            ft_left: [1.0, 2.0, -400.0, 0.1, -0.2, 0.0],
+            ft_right: [0.0, 0.0, -385.0, 0.0, 0.0, 0.0],
+            sole_left: [100.0; 4],
+            sole_right: [96.0; 4],
+            gyro_rpy: [0.01, -0.02, 3.0],
+            gyro_rate: [0.0, 0.1, 0.0],
+            source: SensorSource::Sim.code(),
+            flags: sensor_flags::ALL_VALID,
+            ..SensorFrame::default()
+        }
+    }
+
+    fn valid_status() -> PlannerStatus {
+        let mut s = PlannerStatus {
+            state: PlannerState::Walking.code(),
+            phase: 2,
+            support: Side::Right.code(),
+            zmp_margin_m: 0.03,
+            actuation_period_s: 0.005,
+            ..PlannerStatus::default()
+        };
+        s.set_last_fault("none");
+        s
+    }
+
+    fn field_of(r: Result<(), MsgError>) -> (&'static str, Option<u8>) {
+        let e = r.expect_err("should be refused");
+        (e.field, e.index)
+    }
+
+    #[test]
+    fn sizes_have_no_implicit_padding() {
+        use core::mem::{align_of, size_of};
+        assert_eq!(size_of::<SensorFrame>(), 232);
+        assert_eq!(size_of::<JointCommand>(), 144);
+        assert_eq!(size_of::<JointState>(), 192);
+        assert_eq!(size_of::<WalkRequest>(), 88);
+        assert_eq!(size_of::<PlannerStatus>(), 192);
+        assert_eq!(size_of::<CanFrameMsg>(), 88);
+        assert_eq!(align_of::<SensorFrame>(), 8);
+        assert_eq!(align_of::<CanFrameMsg>(), 8);
+        // Sum of the field sizes equals the struct size: no hidden padding bytes.
+        assert_eq!(8 + 8 + 6 * 8 * 2 + 4 * 8 * 2 + 3 * 8 * 2 + 1 + 3 + 4, 232);
+        assert_eq!(8 + 8 + 14 * 8 + 8 + 8 + 14 * 2 + 14 + 2 + 4, 192);
+        assert_eq!(8 + 8 + 16 + 16 + 24 + 8 * 5 + 4 + 4 + 3 + 5 + 64, 192);
+    }
+
+    #[test]
+    #[allow(unsafe_code)]
+    fn type_names_match_the_derive() {
+        // SAFETY: `type_name` is only unsafe to implement, calling it has no precondition.
+        unsafe {
+            assert_eq!(<SensorFrame as ZeroCopySend>::type_name(), SensorFrame::TYPE_NAME);
+            assert_eq!(<JointCommand as ZeroCopySend>::type_name(), JointCommand::TYPE_NAME);
+            assert_eq!(<JointState as ZeroCopySend>::type_name(), JointState::TYPE_NAME);
+            assert_eq!(<WalkRequest as ZeroCopySend>::type_name(), WalkRequest::TYPE_NAME);
+            assert_eq!(<PlannerStatus as ZeroCopySend>::type_name(), PlannerStatus::TYPE_NAME);
+            assert_eq!(<CanFrameMsg as ZeroCopySend>::type_name(), CanFrameMsg::TYPE_NAME);
+        }
+    }
+
+    #[test]
+    fn sensor_frame_validation() {
+        let ok = valid_sensor();
+        assert_eq!(ok.validate(), Ok(()));
+        assert!(SensorFrame::default().validate().is_err(), "a zeroed frame has no source");
+
+        let mut f = ok;
+        f.ft_left[2] = f64::NAN;
+        let e = f.validate().expect_err("NaN");
+        assert_eq!((e.field, e.index), ("ft_left", Some(2)));
+        assert!(matches!(e.problem, Problem::NotFinite(v) if v.is_nan()));
+
+        let mut f = ok;
+        f.ft_right[4] = 2.0e4;
+        assert_eq!(field_of(f.validate()), ("ft_right", Some(4)));
+        let mut f = ok;
+        f.sole_right[3] = f64::INFINITY;
+        assert_eq!(field_of(f.validate()), ("sole_right", Some(3)));
+        let mut f = ok;
+        f.gyro_rpy[0] = 3.5;
+        assert_eq!(field_of(f.validate()), ("gyro_rpy", Some(0)));
+        let mut f = ok;
+        f.gyro_rate[1] = f64::NEG_INFINITY;
+        assert_eq!(field_of(f.validate()), ("gyro_rate", Some(1)));
+        let mut f = ok;
+        f.source = 9;
+        let e = f.validate().expect_err("source");
+        assert_eq!(e.problem, Problem::InvalidCode(9));
+        let mut f = ok;
+        f.flags |= 1 << 31;
+        assert_eq!(field_of(f.validate()), ("flags", None));
+        let mut f = ok;
+        f.reserved[1] = 1;
+        assert_eq!(field_of(f.validate()), ("reserved", Some(1)));
+    }
+
+    #[test]
+    fn joint_command_validation() {
+        let ok = JointCommand { seq: 1, q: [0.1; JOINTS], sensor_seq: 5, ..JointCommand::default() };
+        assert_eq!(ok.validate(), Ok(()));
+        let mut c = ok;
+        c.q[13] = f64::NAN;
+        assert_eq!(field_of(c.validate()), ("q", Some(13)));
+        let mut c = ok;
+        c.q[0] = 7.0;
+        assert_eq!(field_of(c.validate()), ("q", Some(0)));
+        let mut c = ok;
+        c.flags = 0x100;
+        assert_eq!(field_of(c.validate()), ("flags", None));
+        let mut c = ok;
+        c.reserved[3] = 0xaa;
+        assert_eq!(field_of(c.validate()), ("reserved", Some(3)));
+    }
+
+    #[test]
+    fn joint_state_validation() {
+        let ok = JointState {
+            state: [DriveStateCode::OperationEnabled.code(); JOINTS],
+            actuation_period_s: 0.005,
+            bus_flags: bus_flags::ENABLED,
+            ..JointState::default()
+        };
+        assert_eq!(ok.validate(), Ok(()));
+        assert_eq!(JointState::default().validate(), Ok(()));
+        assert_eq!(ok.drive_state(3), Some(DriveStateCode::OperationEnabled));
+        assert_eq!(ok.drive_state(14), None);
+        let mut s = ok;
+        s.q[5] = f64::INFINITY;
+        assert_eq!(field_of(s.validate()), ("q", Some(5)));
+        let mut s = ok;
+        s.state[7] = 0;
+        assert_eq!(field_of(s.validate()), ("state", Some(7)));
+        let mut s = ok;
+        s.state[8] = 200;
+        assert_eq!(field_of(s.validate()), ("state", Some(8)));
+        let mut s = ok;
+        s.actuation_period_s = -0.001;
+        assert_eq!(field_of(s.validate()), ("actuation_period_s", None));
+        let mut s = ok;
+        s.actuation_period_s = f64::NAN;
+        assert_eq!(field_of(s.validate()), ("actuation_period_s", None));
+        let mut s = ok;
+        s.bus_flags = 0x8000;
+        assert_eq!(field_of(s.validate()), ("bus_flags", None));
+    }
+
+    #[test]
+    fn walk_request_validation() {
+        let ok = WalkRequest::walk(1, 2, 10)
+            .with_param(WalkParam::StepLengthM, 0.3)
+            .with_param(WalkParam::SspS, 0.9)
+            .with_param(WalkParam::DspS, 0.7);
+        assert_eq!(ok.validate(), Ok(()));
+        assert_eq!(ok.param(WalkParam::StepLengthM), Some(0.3));
+        assert_eq!(ok.param(WalkParam::TurnRad), None);
+        assert_eq!(ok.kind(), Ok(WalkKind::Walk));
+
+        let mut r = ok;
+        r.kind = 0;
+        assert_eq!(field_of(r.validate()), ("kind", None));
+        let mut r = ok;
+        r.kind = 6;
+        assert_eq!(field_of(r.validate()), ("kind", None));
+        // A given parameter that is NaN or out of range.
+        let r = WalkRequest::walk(1, 2, 0).with_param(WalkParam::StepHeightM, f64::NAN);
+        assert_eq!(field_of(r.validate()), ("params", Some(2)));
+        let r = WalkRequest::walk(1, 2, 0).with_param(WalkParam::SspS, 0.0);
+        assert_eq!(field_of(r.validate()), ("params", Some(5)));
+        let r = WalkRequest::new(1, 2, WalkKind::SetParams).with_param(WalkParam::TurnRad, 4.0);
+        assert_eq!(field_of(r.validate()), ("params", Some(7)));
+        // A value without its mask bit.
+        let mut r = WalkRequest::walk(1, 2, 0);
+        r.params[1] = 0.2;
+        let e = r.validate().expect_err("mask");
+        assert_eq!((e.field, e.index), ("params", Some(1)));
+        assert!(matches!(e.problem, Problem::Inconsistent(_)));
+        // An emergency stop is never refused for its other fields.
+        let mut e = WalkRequest::new(3, 4, WalkKind::EmergencyStop);
+        e.params = [f64::INFINITY; 8];
+        e.mask = 0xff;
+        e.reserved = [1, 2];
+        assert_eq!(e.validate(), Ok(()));
+    }
+
+    #[test]
+    fn planner_status_validation_and_text() {
+        let ok = valid_status();
+        assert_eq!(ok.validate(), Ok(()));
+        assert_eq!(ok.last_fault(), "none");
+        assert!(PlannerStatus::default().validate().is_err());
+
+        let mut s = ok;
+        let long = "ik: target unreachable for the left ankle, distance 0.812 m > 0.760 m (ü)";
+        let n = s.set_last_fault(long);
+        assert!(n <= FAULT_TEXT_LEN);
+        assert!(long.starts_with(s.last_fault()));
+        assert_eq!(s.validate(), Ok(()));
+
+        let mut s = ok;
+        s.state = 5;
+        assert_eq!(field_of(s.validate()), ("state", None));
+        let mut s = ok;
+        s.phase = 5;
+        assert_eq!(field_of(s.validate()), ("phase", None));
+        let mut s = ok;
+        s.support = 3;
+        assert_eq!(field_of(s.validate()), ("support", None));
+        let mut s = ok;
+        s.zmp_meas[1] = f64::NAN;
+        assert_eq!(field_of(s.validate()), ("zmp_meas", Some(1)));
+        let mut s = ok;
+        s.com[2] = f64::INFINITY;
+        assert_eq!(field_of(s.validate()), ("com", Some(2)));
+        let mut s = ok;
+        s.zmp_margin_m = 11.0;
+        assert_eq!(field_of(s.validate()), ("zmp_margin_m", None));
+        let mut s = ok;
+        s.period_jitter_s = -1.0;
+        assert_eq!(field_of(s.validate()), ("period_jitter_s", None));
+        let mut s = ok;
+        s.last_fault[0] = 0xff;
+        assert_eq!(field_of(s.validate()), ("last_fault", None));
+        assert_eq!(s.last_fault(), "");
+        let mut s = ok;
+        s.last_fault[63] = b'x';
+        assert_eq!(field_of(s.validate()), ("last_fault", None));
+        assert_eq!(s.last_fault(), "none");
+    }
+
+    #[test]
+    fn can_frame_validation() {
+        let f = CanFrameMsg::new(1, 2, 0x181, 0, &[1, 2, 3]).expect("classic");
+        assert_eq!(f.data(), &[1, 2, 3]);
+        assert!(CanFrameMsg::new(1, 2, 0x181, can_flags::FD | can_flags::BRS, &[0; 64]).is_ok());
+        assert!(CanFrameMsg::new(1, 2, 0x1FFF_FFFF, can_flags::EXTENDED, &[]).is_ok());
+        let rtr = CanFrameMsg { id: 0x701, flags: can_flags::RTR, len: 1, ..CanFrameMsg::default() };
+        assert_eq!(rtr.validate(), Ok(()));
+        assert_eq!(rtr.data(), &[] as &[u8]);
+
+        let e = CanFrameMsg::new(1, 2, 0x181, can_flags::FD, &[0; 65]).expect_err("65 bytes");
+        assert_eq!(e.field, "len");
+        assert_eq!(field_of(CanFrameMsg::new(1, 2, 0x181, 0, &[0; 9]).map(drop)), ("len", None));
+        assert_eq!(field_of(CanFrameMsg::new(1, 2, 0x181, can_flags::FD, &[0; 13]).map(drop)), ("len", None));
+        assert_eq!(field_of(CanFrameMsg::new(1, 2, 0x800, 0, &[]).map(drop)), ("id", None));
+        assert_eq!(
+            field_of(CanFrameMsg::new(1, 2, 0x2000_0000, can_flags::EXTENDED, &[]).map(drop)),
+            ("id", None)
+        );
+        assert_eq!(field_of(CanFrameMsg::new(1, 2, 1, can_flags::BRS, &[]).map(drop)), ("flags", None));
+        assert_eq!(field_of(CanFrameMsg::new(1, 2, 1, 0x80, &[]).map(drop)), ("flags", None));
+        assert_eq!(
+            field_of(CanFrameMsg::new(1, 2, 1, can_flags::FD | can_flags::RTR, &[]).map(drop)),
+            ("flags", None)
+        );
+
+        let mut f = CanFrameMsg::new(1, 2, 0x181, 0, &[1, 2]).expect("classic");
+        f.data[2] = 9;
+        assert_eq!(field_of(f.validate()), ("data", Some(2)));
+        let f = CanFrameMsg { len: 200, flags: can_flags::FD, ..CanFrameMsg::default() };
+        assert_eq!(field_of(f.validate()), ("len", None));
+        let f = CanFrameMsg { reserved: [1, 0], ..CanFrameMsg::default() };
+        assert_eq!(field_of(f.validate()), ("reserved", Some(0)));
+    }
+}

@@ -1,0 +1,52 @@
+//! What every LOCH process's thin `main` needs besides the IPC: the clock of `t_ns` and the log
+//! output. The cores never call these: time is read once in `main` and injected.
+
+use iceoryx2::prelude::LogLevel;
+
+/// Nanoseconds on `CLOCK_MONOTONIC`: the clock of every message's `t_ns`. It is one clock for
+/// every process of the host (time since boot, not counting suspend), so the `t_ns` of
+/// different publishers compare; it never jumps with the wall clock.
+#[must_use]
+#[allow(unsafe_code)]
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime only writes the timespec it is given a pointer to, which lives on
+    // this stack frame; CLOCK_MONOTONIC exists on every Linux.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    if rc != 0 {
+        return 0;
+    }
+    let secs = u64::try_from(ts.tv_sec).unwrap_or(0);
+    let nanos = u64::try_from(ts.tv_nsec).unwrap_or(0);
+    secs.saturating_mul(1_000_000_000).saturating_add(nanos)
+}
+
+/// Sets up a LOCH process's log output: `tracing` events to stderr, filtered by `RUST_LOG`
+/// (default `info`), and iceoryx2's own console logger at `IOX2_LOG_LEVEL` (default `warn`).
+/// Call it first in `main`; a second call, or one after another subscriber was installed,
+/// changes nothing.
+pub fn init_logging() {
+    iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Warn);
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn monotonic_ns_does_not_go_back() {
+        let a = monotonic_ns();
+        let b = monotonic_ns();
+        assert!(a > 0);
+        assert!(b >= a);
+    }
+
+    #[test]
+    fn init_logging_twice_is_harmless() {
+        init_logging();
+        init_logging();
+    }
+}

@@ -1,0 +1,650 @@
+//! The record of each topic: plain serde structs whose JSON is what the trace holds.
+//!
+//! Numbers are written at full precision: serde_json writes the shortest text that reads
+//! back to the same `f64`, and this crate turns on serde_json's `float_roundtrip` so that
+//! reading gives exactly those bits back. JSON has no NaN or infinity: a non-finite `f64` is
+//! written as `null` and read back as NaN (see [`json_f64`]). `-0.0` is kept.
+
+use crate::topic::RecordKind;
+use serde::{Deserialize, Serialize};
+
+/// The number of walking joints (the order is the project's joint order, index 0..13).
+pub const JOINT_COUNT: usize = 14;
+
+/// The most data bytes of a CAN FD frame.
+pub const MAX_CAN_DATA: usize = 64;
+
+/// What every record type tells the writer.
+pub trait TraceRecord: Serialize {
+    /// The kind (and so the schema) of the record.
+    fn kind(&self) -> RecordKind;
+
+    /// The publisher's sequence number; its low 32 bits become the MCAP message sequence.
+    fn seq(&self) -> u64;
+
+    /// Checks what serde cannot (only CAN frames have such rules).
+    ///
+    /// # Errors
+    /// A [`RecordError`] that says what is wrong.
+    fn check(&self) -> Result<(), RecordError> {
+        Ok(())
+    }
+}
+
+/// A record that breaks a rule its type cannot express.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct RecordError(pub String);
+
+/// Where a sensor frame came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SensorSource {
+    /// The robot's sensors.
+    Hardware,
+    /// The kinematic simulator.
+    Sim,
+    /// A recorded trace being replayed.
+    Replay,
+}
+
+/// `loch/sensor` (schema `loch.SensorFrame`): one sample of the walking sensors.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SensorRecord {
+    /// The publisher's sequence number.
+    pub seq: u64,
+    /// When the sample was taken, on the publisher's clock (ns).
+    pub t_ns: u64,
+    /// Where the sample came from.
+    pub source: SensorSource,
+    /// Wrench of the floor on the left foot at the ankle sensor, in {LF}:
+    /// f_x, f_y, f_z (N), τ_x, τ_y, τ_z (N m).
+    #[serde(with = "json_f64_array")]
+    pub ft_left: [f64; 6],
+    /// As `ft_left`, right foot, in {RF}.
+    #[serde(with = "json_f64_array")]
+    pub ft_right: [f64; 6],
+    /// Left sole pressure sensors: front left, front right, rear left, rear right (N).
+    #[serde(with = "json_f64_array")]
+    pub sole_left: [f64; 4],
+    /// Right sole pressure sensors, same order (N).
+    #[serde(with = "json_f64_array")]
+    pub sole_right: [f64; 4],
+    /// Trunk attitude from the gyro: roll, pitch, yaw of {PV} in {W} (rad).
+    #[serde(with = "json_f64_array")]
+    pub gyro_rpy: [f64; 3],
+    /// Trunk rates about x, y, z (rad/s).
+    #[serde(with = "json_f64_array")]
+    pub gyro_rate: [f64; 3],
+}
+
+/// `loch/command` (schema `loch.JointCommand`): the joint positions sent to the drives.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CommandRecord {
+    /// The publisher's sequence number.
+    pub seq: u64,
+    /// The control tick the command is for, on the planner's clock (ns).
+    pub t_ns: u64,
+    /// The `seq` of the sensor frame the command was computed from.
+    pub sensor_seq: u64,
+    /// Joint positions in the project's joint order (rad).
+    #[serde(with = "json_f64_array")]
+    pub q: [f64; JOINT_COUNT],
+}
+
+/// `loch/joint_state` (schema `loch.JointState`): what the drives report, and the actuation
+/// buffer.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct JointStateRecord {
+    /// The publisher's sequence number.
+    pub seq: u64,
+    /// When the positions were read, on the actuation daemon's clock (ns).
+    pub t_ns: u64,
+    /// Measured joint positions in the project's joint order (rad).
+    #[serde(with = "json_f64_array")]
+    pub q: [f64; JOINT_COUNT],
+    /// Per joint: 0 when fine, else the fault code (EMCY error code, heartbeat lost, ...).
+    pub fault_code: [u16; JOINT_COUNT],
+    /// Commands waiting in the adaptive buffer.
+    pub buffer_fill: u32,
+    /// The actuation period the adaptive buffer runs at now (ns).
+    pub period_ns: u64,
+}
+
+/// What an operator asked for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WalkAction {
+    /// Start walking (or keep walking) with the given parameters.
+    Walk,
+    /// Stop to standing.
+    Stop,
+    /// Change the parameters; they take effect at the next phase boundary.
+    SetParams,
+    /// Clear a safe stop.
+    ClearFault,
+}
+
+/// The walking parameters of a request (Section III.B of the paper).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WalkParamsRecord {
+    /// l_s: forward distance between the ankles in double support (m).
+    #[serde(with = "json_f64")]
+    pub step_length_m: f64,
+    /// w_s: lateral distance between the ankles (m).
+    #[serde(with = "json_f64")]
+    pub step_width_m: f64,
+    /// h_s: height of the swing ankle at mid-swing (m).
+    #[serde(with = "json_f64")]
+    pub step_height_m: f64,
+    /// h_p: pelvis height above the base ankle (m).
+    #[serde(with = "json_f64")]
+    pub pelvis_height_m: f64,
+    /// m_p: lateral pelvis offset at mid single support (m).
+    #[serde(with = "json_f64")]
+    pub pelvis_lateral_m: f64,
+    /// Single support time (s).
+    #[serde(with = "json_f64")]
+    pub ssp_s: f64,
+    /// Double support time (s).
+    #[serde(with = "json_f64")]
+    pub dsp_s: f64,
+    /// Change of heading per step, positive to the left (rad).
+    #[serde(with = "json_f64")]
+    pub turn_rad: f64,
+}
+
+/// `loch/walk` (schema `loch.WalkRequest`): an operator request.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct WalkRecord {
+    /// The publisher's sequence number.
+    pub seq: u64,
+    /// When the request was made, on the publisher's clock (ns).
+    pub t_ns: u64,
+    /// What is asked for.
+    pub action: WalkAction,
+    /// The walking parameters.
+    pub params: WalkParamsRecord,
+    /// Steps to walk; 0 walks until a stop request.
+    pub steps: u32,
+}
+
+/// What the controller is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControlState {
+    /// Standing still.
+    Standing,
+    /// Walking.
+    Walking,
+    /// The closing step or the stop phase is under way.
+    Stopping,
+    /// Safe stop: holding the last valid posture.
+    Fault,
+}
+
+/// Which feet carry the robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Support {
+    /// Both feet (double support).
+    Double,
+    /// The left foot only.
+    Left,
+    /// The right foot only.
+    Right,
+    /// Neither (lifted, or falling).
+    None,
+}
+
+/// `loch/status` (schema `loch.PlannerStatus`): the planner's state once per control tick.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StatusRecord {
+    /// The publisher's sequence number.
+    pub seq: u64,
+    /// The control tick, on the planner's clock (ns).
+    pub t_ns: u64,
+    /// What the controller is doing.
+    pub state: ControlState,
+    /// The walking phase of Table I (1..4); 0 for start and stop.
+    pub phase: u8,
+    /// Which feet carry the robot.
+    pub support: Support,
+    /// Desired (cart-table) ZMP x, y in the plan frame (m).
+    #[serde(with = "json_f64_array")]
+    pub zmp_ref: [f64; 2],
+    /// Measured ZMP x, y in the plan frame (m); NaN (null) when no foot carries load.
+    #[serde(with = "json_f64_array")]
+    pub zmp_meas: [f64; 2],
+    /// Planned centre of mass x, y, z in the plan frame (m).
+    #[serde(with = "json_f64_array")]
+    pub com: [f64; 3],
+    /// Signed distance of the measured ZMP to the support polygon's edge (m); NaN if unknown.
+    #[serde(with = "json_f64")]
+    pub zmp_margin_m: f64,
+    /// Steps (landings) done in this walk.
+    pub steps_done: u32,
+    /// Why the controller is (or last was) in safe stop; `None` (null) if it never was.
+    pub last_fault: Option<String>,
+}
+
+/// Flag bits of [`CanRecord::flags`].
+pub mod can_flags {
+    /// A 29-bit (extended) identifier.
+    pub const EXTENDED: u8 = 1 << 0;
+    /// A CAN FD frame.
+    pub const FD: u8 = 1 << 1;
+    /// CAN FD bit rate switch (only with [`FD`]).
+    pub const BRS: u8 = 1 << 2;
+    /// Every defined bit.
+    pub const ALL: u8 = EXTENDED | FD | BRS;
+}
+
+/// `loch/can/<bus>` (schema `loch.CanFrame`): one raw data frame on a bus.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "CanRecordUnchecked")]
+pub struct CanRecord {
+    /// The recorder's sequence number for this bus.
+    pub seq: u64,
+    /// When the frame was seen, on the recorder's clock (ns).
+    pub t_ns: u64,
+    /// The identifier: 11 bits, or 29 with [`can_flags::EXTENDED`].
+    pub id: u32,
+    /// [`can_flags`] bits.
+    pub flags: u8,
+    /// The number of data bytes: 0..8, or a CAN FD length up to 64.
+    pub len: u8,
+    /// The data bytes, exactly `len` of them.
+    pub data: Vec<u8>,
+}
+
+impl CanRecord {
+    /// Checks the frame: known flags only, BRS only with FD, the identifier fits its width,
+    /// `len` equals the number of data bytes and is a valid classic or FD length.
+    ///
+    /// # Errors
+    /// A [`RecordError`] naming the broken rule.
+    pub fn validate(&self) -> Result<(), RecordError> {
+        let fd = self.flags & can_flags::FD != 0;
+        let max_id = if self.flags & can_flags::EXTENDED != 0 { 0x1FFF_FFFF } else { 0x7FF };
+        let len = usize::from(self.len);
+        let err = |what: String| Err(RecordError(what));
+        if self.flags & !can_flags::ALL != 0 {
+            return err(format!("CAN flags {:#04x} has unknown bits", self.flags));
+        }
+        if self.flags & can_flags::BRS != 0 && !fd {
+            return err("CAN flag BRS without FD".to_string());
+        }
+        if self.id > max_id {
+            return err(format!("CAN id {:#x} exceeds {max_id:#x}", self.id));
+        }
+        if len != self.data.len() {
+            return err(format!("CAN len {len} but {} data bytes", self.data.len()));
+        }
+        let valid_len =
+            if fd { len <= 8 || matches!(len, 12 | 16 | 20 | 24 | 32 | 48 | 64) } else { len <= 8 };
+        if !valid_len {
+            return err(format!("CAN len {len} is not a valid {} length", if fd { "FD" } else { "classic" }));
+        }
+        Ok(())
+    }
+}
+
+/// The wire form of [`CanRecord`], checked on the way in.
+#[derive(Deserialize)]
+struct CanRecordUnchecked {
+    seq: u64,
+    t_ns: u64,
+    id: u32,
+    flags: u8,
+    len: u8,
+    data: Vec<u8>,
+}
+
+impl TryFrom<CanRecordUnchecked> for CanRecord {
+    type Error = RecordError;
+
+    fn try_from(r: CanRecordUnchecked) -> Result<Self, Self::Error> {
+        if r.data.len() > MAX_CAN_DATA {
+            return Err(RecordError(format!("CAN frame with {} data bytes", r.data.len())));
+        }
+        let rec = CanRecord { seq: r.seq, t_ns: r.t_ns, id: r.id, flags: r.flags, len: r.len, data: r.data };
+        rec.validate()?;
+        Ok(rec)
+    }
+}
+
+/// A record of any topic.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Record {
+    /// `loch/sensor`.
+    Sensor(SensorRecord),
+    /// `loch/command`.
+    Command(CommandRecord),
+    /// `loch/joint_state`.
+    JointState(JointStateRecord),
+    /// `loch/walk`.
+    Walk(WalkRecord),
+    /// `loch/status`.
+    Status(StatusRecord),
+    /// `loch/can/<bus>`.
+    Can(CanRecord),
+}
+
+impl Record {
+    /// Decodes the JSON of a message of the given kind.
+    ///
+    /// # Errors
+    /// The serde_json error: not JSON, a missing or mistyped field, a CAN rule broken.
+    pub fn from_json(kind: RecordKind, json: &[u8]) -> Result<Record, serde_json::Error> {
+        Ok(match kind {
+            RecordKind::Sensor => Record::Sensor(serde_json::from_slice(json)?),
+            RecordKind::Command => Record::Command(serde_json::from_slice(json)?),
+            RecordKind::JointState => Record::JointState(serde_json::from_slice(json)?),
+            RecordKind::Walk => Record::Walk(serde_json::from_slice(json)?),
+            RecordKind::Status => Record::Status(serde_json::from_slice(json)?),
+            RecordKind::Can => Record::Can(serde_json::from_slice(json)?),
+        })
+    }
+
+    /// The sensor frame, if it is one.
+    #[must_use]
+    pub fn as_sensor(&self) -> Option<&SensorRecord> {
+        if let Record::Sensor(r) = self { Some(r) } else { None }
+    }
+
+    /// The joint command, if it is one.
+    #[must_use]
+    pub fn as_command(&self) -> Option<&CommandRecord> {
+        if let Record::Command(r) = self { Some(r) } else { None }
+    }
+
+    /// The joint state, if it is one.
+    #[must_use]
+    pub fn as_joint_state(&self) -> Option<&JointStateRecord> {
+        if let Record::JointState(r) = self { Some(r) } else { None }
+    }
+
+    /// The walk request, if it is one.
+    #[must_use]
+    pub fn as_walk(&self) -> Option<&WalkRecord> {
+        if let Record::Walk(r) = self { Some(r) } else { None }
+    }
+
+    /// The planner status, if it is one.
+    #[must_use]
+    pub fn as_status(&self) -> Option<&StatusRecord> {
+        if let Record::Status(r) = self { Some(r) } else { None }
+    }
+
+    /// The CAN frame, if it is one.
+    #[must_use]
+    pub fn as_can(&self) -> Option<&CanRecord> {
+        if let Record::Can(r) = self { Some(r) } else { None }
+    }
+}
+
+impl Serialize for Record {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Record::Sensor(r) => r.serialize(s),
+            Record::Command(r) => r.serialize(s),
+            Record::JointState(r) => r.serialize(s),
+            Record::Walk(r) => r.serialize(s),
+            Record::Status(r) => r.serialize(s),
+            Record::Can(r) => r.serialize(s),
+        }
+    }
+}
+
+macro_rules! trace_record {
+    ($t:ty, $kind:ident) => {
+        impl TraceRecord for $t {
+            fn kind(&self) -> RecordKind {
+                RecordKind::$kind
+            }
+            fn seq(&self) -> u64 {
+                self.seq
+            }
+        }
+
+        impl From<$t> for Record {
+            fn from(r: $t) -> Record {
+                Record::$kind(r)
+            }
+        }
+    };
+}
+
+trace_record!(SensorRecord, Sensor);
+trace_record!(CommandRecord, Command);
+trace_record!(JointStateRecord, JointState);
+trace_record!(WalkRecord, Walk);
+trace_record!(StatusRecord, Status);
+
+impl TraceRecord for CanRecord {
+    fn kind(&self) -> RecordKind {
+        RecordKind::Can
+    }
+    fn seq(&self) -> u64 {
+        self.seq
+    }
+    fn check(&self) -> Result<(), RecordError> {
+        self.validate()
+    }
+}
+
+impl From<CanRecord> for Record {
+    fn from(r: CanRecord) -> Record {
+        Record::Can(r)
+    }
+}
+
+impl TraceRecord for Record {
+    fn kind(&self) -> RecordKind {
+        match self {
+            Record::Sensor(_) => RecordKind::Sensor,
+            Record::Command(_) => RecordKind::Command,
+            Record::JointState(_) => RecordKind::JointState,
+            Record::Walk(_) => RecordKind::Walk,
+            Record::Status(_) => RecordKind::Status,
+            Record::Can(_) => RecordKind::Can,
+        }
+    }
+
+    fn seq(&self) -> u64 {
+        match self {
+            Record::Sensor(r) => r.seq,
+            Record::Command(r) => r.seq,
+            Record::JointState(r) => r.seq,
+            Record::Walk(r) => r.seq,
+            Record::Status(r) => r.seq,
+            Record::Can(r) => r.seq,
+        }
+    }
+
+    fn check(&self) -> Result<(), RecordError> {
+        match self {
+            Record::Can(r) => r.validate(),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// One `f64` field in JSON: finite values as numbers (shortest round-trip text), NaN and
+/// ±infinity as `null`; `null` reads back as NaN. Use with `#[serde(with = "json_f64")]`.
+pub mod json_f64 {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    /// Writes a finite value as a number, anything else as `null`.
+    ///
+    /// # Errors
+    /// The serializer's.
+    pub fn serialize<S: Serializer>(value: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if value.is_finite() { s.serialize_f64(*value) } else { s.serialize_none() }
+    }
+
+    /// Reads a number, or `null` as NaN.
+    ///
+    /// # Errors
+    /// The deserializer's, for anything but a number or `null`.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+}
+
+/// A fixed-size `[f64; N]` field in JSON: an array of exactly N numbers, each as
+/// [`json_f64`]. Use with `#[serde(with = "json_f64_array")]`.
+pub mod json_f64_array {
+    use super::Nullable;
+    use serde::de::{self, SeqAccess, Visitor};
+    use serde::ser::SerializeTuple;
+    use serde::{Deserializer, Serializer};
+    use std::fmt;
+
+    /// Writes the array.
+    ///
+    /// # Errors
+    /// The serializer's.
+    pub fn serialize<S: Serializer, const N: usize>(values: &[f64; N], s: S) -> Result<S::Ok, S::Error> {
+        let mut t = s.serialize_tuple(N)?;
+        for v in values {
+            t.serialize_element(&Nullable(*v))?;
+        }
+        t.end()
+    }
+
+    /// Reads an array of exactly N numbers or `null`s.
+    ///
+    /// # Errors
+    /// For another length or an element that is neither a number nor `null`.
+    pub fn deserialize<'de, D: Deserializer<'de>, const N: usize>(d: D) -> Result<[f64; N], D::Error> {
+        struct ArrayVisitor<const N: usize>;
+
+        impl<'de, const N: usize> Visitor<'de> for ArrayVisitor<N> {
+            type Value = [f64; N];
+
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                write!(f, "an array of {N} numbers (null for NaN)")
+            }
+
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[f64; N], A::Error> {
+                let mut out = [0.0; N];
+                for (i, slot) in out.iter_mut().enumerate() {
+                    let v: Option<Nullable> = seq.next_element()?;
+                    match v {
+                        Some(Nullable(x)) => *slot = x,
+                        None => return Err(de::Error::invalid_length(i, &self)),
+                    }
+                }
+                if seq.next_element::<de::IgnoredAny>()?.is_some() {
+                    return Err(de::Error::invalid_length(N + 1, &self));
+                }
+                Ok(out)
+            }
+        }
+
+        d.deserialize_tuple(N, ArrayVisitor::<N>)
+    }
+}
+
+/// An `f64` that is `null` in JSON when it is not finite.
+#[derive(Clone, Copy)]
+struct Nullable(f64);
+
+impl Serialize for Nullable {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        json_f64::serialize(&self.0, s)
+    }
+}
+
+impl<'de> Deserialize<'de> for Nullable {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        json_f64::deserialize(d).map(Nullable)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn sensor(x: f64) -> SensorRecord {
+        SensorRecord {
+            seq: 7,
+            t_ns: 1_000_000,
+            source: SensorSource::Sim,
+            ft_left: [x; 6],
+            ft_right: [1.0, -0.0, 0.1, 1e-300, 5e-324, -1.7976931348623157e308],
+            sole_left: [0.0; 4],
+            sole_right: [1.0; 4],
+            gyro_rpy: [0.1, 0.2, 0.3],
+            gyro_rate: [f64::NAN, f64::INFINITY, f64::NEG_INFINITY],
+        }
+    }
+
+    fn same_bits_or_nan(a: f64, b: f64) -> bool {
+        if a.is_finite() { a.to_bits() == b.to_bits() } else { b.is_nan() }
+    }
+
+    #[test]
+    fn non_finite_is_null_and_reads_back_nan() {
+        let json = serde_json::to_string(&sensor(0.5)).unwrap();
+        assert!(json.contains(r#""gyro_rate":[null,null,null]"#), "{json}");
+        assert!(json.contains("-0.0"), "{json}");
+        let back: SensorRecord = serde_json::from_str(&json).unwrap();
+        assert!(back.gyro_rate.iter().all(|v| v.is_nan()));
+        assert_eq!(back.ft_right[1].to_bits(), (-0.0f64).to_bits());
+        assert_eq!(back.ft_right[4].to_bits(), 5e-324f64.to_bits());
+    }
+
+    #[test]
+    fn arrays_of_the_wrong_length_are_refused() {
+        let json = serde_json::to_string(&sensor(0.5)).unwrap();
+        let short = json.replace(r#""gyro_rpy":[0.1,0.2,0.3]"#, r#""gyro_rpy":[0.1,0.2]"#);
+        let long = json.replace(r#""gyro_rpy":[0.1,0.2,0.3]"#, r#""gyro_rpy":[0.1,0.2,0.3,0.4]"#);
+        let text = json.replace(r#""gyro_rpy":[0.1,0.2,0.3]"#, r#""gyro_rpy":[0.1,"x",0.3]"#);
+        assert_ne!(short, json);
+        for bad in [short, long, text] {
+            assert!(serde_json::from_str::<SensorRecord>(&bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn can_frames_are_checked_both_ways() {
+        let ok = CanRecord { seq: 1, t_ns: 2, id: 0x181, flags: 0, len: 2, data: vec![1, 2] };
+        assert!(ok.validate().is_ok());
+        let json = serde_json::to_string(&ok).unwrap();
+        assert_eq!(serde_json::from_str::<CanRecord>(&json).unwrap(), ok);
+        let bad = [
+            CanRecord { len: 3, ..ok.clone() },
+            CanRecord { id: 0x800, ..ok.clone() },
+            CanRecord { flags: can_flags::BRS, ..ok.clone() },
+            CanRecord { flags: 0x80, ..ok.clone() },
+            CanRecord { len: 9, data: vec![0; 9], ..ok.clone() },
+            CanRecord { flags: can_flags::FD, len: 13, data: vec![0; 13], ..ok.clone() },
+        ];
+        for b in bad {
+            assert!(b.validate().is_err(), "{b:?}");
+            let json = serde_json::to_string(&b).unwrap();
+            assert!(serde_json::from_str::<CanRecord>(&json).is_err(), "{json}");
+        }
+        let fd = CanRecord { id: 0x1234_5678, flags: can_flags::ALL, len: 64, data: vec![0xAA; 64], ..ok };
+        assert!(fd.validate().is_ok());
+    }
+
+    proptest! {
+        #[test]
+        fn any_f64_bits_round_trip(bits in proptest::collection::vec(any::<u64>(), 6)) {
+            let mut r = sensor(0.0);
+            for (slot, b) in r.ft_left.iter_mut().zip(&bits) {
+                *slot = f64::from_bits(*b);
+            }
+            let json = serde_json::to_vec(&r).unwrap();
+            let back: SensorRecord = serde_json::from_slice(&json).unwrap();
+            for (a, b) in r.ft_left.iter().zip(&back.ft_left) {
+                prop_assert!(same_bits_or_nan(*a, *b), "{a:e} -> {b:e}");
+            }
+        }
+    }
+}

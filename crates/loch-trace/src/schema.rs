@@ -1,0 +1,135 @@
+//! The JSON schemas (draft-07) written into the trace, one per record type.
+//!
+//! Each property has one `"type"`: Foxglove derives its datatypes from the schema and refuses
+//! a list of types (`["number", "null"]`). So a number that may be `null` (a NaN: JSON has
+//! none) is declared `"number"` and says so in its description; a strict validator would
+//! flag such a message, Foxglove and this crate's reader take it. The tests check that every
+//! schema lists exactly the fields the record serializes, with matching types and lengths.
+
+/// `loch.SensorFrame` on `loch/sensor`.
+pub const SENSOR: &str = r#"{
+  "$schema": "http://json-schema.org/draft-07/schema#",
+  "title": "loch.SensorFrame",
+  "description": "One sample of the walking sensors (loch/sensor). A null number stands for NaN (JSON has no NaN).",
+  "type": "object",
+  "properties": {
+    "seq": { "type": "integer", "minimum": 0, "description": "Publisher's sequence number" },
+    "t_ns": { "type": "integer", "minimum": 0, "description": "Sample time on the publisher's clock (ns)" },
+    "source": { "type": "string", "enum": ["hardware", "sim", "replay"], "description": "Where the sample came from" },
+    "ft_left": { "type": "array", "items": { "type": "number" }, "minItems": 6, "maxItems": 6, "description": "Wrench of the floor on the left foot in {LF}: fx, fy, fz (N), tx, ty, tz (N m)" },
+    "ft_right": { "type": "array", "items": { "type": "number" }, "minItems": 6, "maxItems": 6, "description": "Wrench of the floor on the right foot in {RF}: fx, fy, fz (N), tx, ty, tz (N m)" },
+    "sole_left": { "type": "array", "items": { "type": "number" }, "minItems": 4, "maxItems": 4, "description": "Left sole pressure: front left, front right, rear left, rear right (N)" },
+    "sole_right": { "type": "array", "items": { "type": "number" }, "minItems": 4, "maxItems": 4, "description": "Right sole pressure: front left, front right, rear left, rear right (N)" },
+    "gyro_rpy": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "Trunk roll, pitch, yaw of {PV} in {W} (rad)" },
+    "gyro_rate": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "Trunk rates about x, y, z (rad/s)" }
+  },
+  "required": ["seq", "t_ns", "source", "ft_left", "ft_right", "sole_left", "sole_right", "gyro_rpy", "gyro_rate"],
+  "additionalProperties": false
+}"#;
+
+/// `loch.JointCommand` on `loch/command`.
+pub const COMMAND: &str = r#"{
+  "$schema": "http://json-schema.org/draft-07/schema#",
+  "title": "loch.JointCommand",
+  "description": "Joint positions sent to the drives (loch/command). Joint order: l_hip_yaw, l_hip_roll, l_hip_pitch, l_knee, l_ankle_pitch, l_ankle_roll, r_hip_yaw, r_hip_roll, r_hip_pitch, r_knee, r_ankle_pitch, r_ankle_roll, waist_yaw, waist_pitch. A null number stands for NaN.",
+  "type": "object",
+  "properties": {
+    "seq": { "type": "integer", "minimum": 0, "description": "Publisher's sequence number" },
+    "t_ns": { "type": "integer", "minimum": 0, "description": "Control tick on the planner's clock (ns)" },
+    "sensor_seq": { "type": "integer", "minimum": 0, "description": "seq of the sensor frame the command was computed from" },
+    "q": { "type": "array", "items": { "type": "number" }, "minItems": 14, "maxItems": 14, "description": "Joint positions (rad)" }
+  },
+  "required": ["seq", "t_ns", "sensor_seq", "q"],
+  "additionalProperties": false
+}"#;
+
+/// `loch.JointState` on `loch/joint_state`.
+pub const JOINT_STATE: &str = r#"{
+  "$schema": "http://json-schema.org/draft-07/schema#",
+  "title": "loch.JointState",
+  "description": "What the drives report, and the adaptive buffer (loch/joint_state). Joint order as loch.JointCommand. A null number stands for NaN.",
+  "type": "object",
+  "properties": {
+    "seq": { "type": "integer", "minimum": 0, "description": "Publisher's sequence number" },
+    "t_ns": { "type": "integer", "minimum": 0, "description": "Read time on the actuation daemon's clock (ns)" },
+    "q": { "type": "array", "items": { "type": "number" }, "minItems": 14, "maxItems": 14, "description": "Measured joint positions (rad)" },
+    "fault_code": { "type": "array", "items": { "type": "integer", "minimum": 0, "maximum": 65535 }, "minItems": 14, "maxItems": 14, "description": "Per joint: 0 when fine, else the fault code" },
+    "buffer_fill": { "type": "integer", "minimum": 0, "description": "Commands waiting in the adaptive buffer" },
+    "period_ns": { "type": "integer", "minimum": 0, "description": "Actuation period now (ns)" }
+  },
+  "required": ["seq", "t_ns", "q", "fault_code", "buffer_fill", "period_ns"],
+  "additionalProperties": false
+}"#;
+
+/// `loch.WalkRequest` on `loch/walk`.
+pub const WALK: &str = r#"{
+  "$schema": "http://json-schema.org/draft-07/schema#",
+  "title": "loch.WalkRequest",
+  "description": "An operator request (loch/walk). A null number stands for NaN.",
+  "type": "object",
+  "properties": {
+    "seq": { "type": "integer", "minimum": 0, "description": "Publisher's sequence number" },
+    "t_ns": { "type": "integer", "minimum": 0, "description": "Request time on the publisher's clock (ns)" },
+    "action": { "type": "string", "enum": ["walk", "stop", "set_params", "clear_fault"], "description": "What is asked for" },
+    "params": {
+      "type": "object",
+      "description": "Walking parameters",
+      "properties": {
+        "step_length_m": { "type": "number", "description": "l_s: forward distance between the ankles in double support (m)" },
+        "step_width_m": { "type": "number", "description": "w_s: lateral distance between the ankles (m)" },
+        "step_height_m": { "type": "number", "description": "h_s: swing ankle height at mid-swing (m)" },
+        "pelvis_height_m": { "type": "number", "description": "h_p: pelvis height above the base ankle (m)" },
+        "pelvis_lateral_m": { "type": "number", "description": "m_p: lateral pelvis offset at mid single support (m)" },
+        "ssp_s": { "type": "number", "description": "Single support time (s)" },
+        "dsp_s": { "type": "number", "description": "Double support time (s)" },
+        "turn_rad": { "type": "number", "description": "Change of heading per step, positive left (rad)" }
+      },
+      "required": ["step_length_m", "step_width_m", "step_height_m", "pelvis_height_m", "pelvis_lateral_m", "ssp_s", "dsp_s", "turn_rad"],
+      "additionalProperties": false
+    },
+    "steps": { "type": "integer", "minimum": 0, "description": "Steps to walk; 0 until a stop request" }
+  },
+  "required": ["seq", "t_ns", "action", "params", "steps"],
+  "additionalProperties": false
+}"#;
+
+/// `loch.PlannerStatus` on `loch/status`.
+pub const STATUS: &str = r#"{
+  "$schema": "http://json-schema.org/draft-07/schema#",
+  "title": "loch.PlannerStatus",
+  "description": "The planner's state once per control tick (loch/status). A null number stands for NaN; last_fault is null when there was no fault.",
+  "type": "object",
+  "properties": {
+    "seq": { "type": "integer", "minimum": 0, "description": "Publisher's sequence number" },
+    "t_ns": { "type": "integer", "minimum": 0, "description": "Control tick on the planner's clock (ns)" },
+    "state": { "type": "string", "enum": ["standing", "walking", "stopping", "fault"], "description": "What the controller is doing" },
+    "phase": { "type": "integer", "minimum": 0, "maximum": 255, "description": "Walking phase of Table I (1..4); 0 for start and stop" },
+    "support": { "type": "string", "enum": ["double", "left", "right", "none"], "description": "Which feet carry the robot" },
+    "zmp_ref": { "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "Desired ZMP x, y in the plan frame (m)" },
+    "zmp_meas": { "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "Measured ZMP x, y in the plan frame (m); null when no foot carries load" },
+    "com": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "Planned centre of mass x, y, z in the plan frame (m)" },
+    "zmp_margin_m": { "type": "number", "description": "Signed distance of the measured ZMP to the support polygon's edge (m); null if unknown" },
+    "steps_done": { "type": "integer", "minimum": 0, "description": "Steps done in this walk" },
+    "last_fault": { "type": "string", "description": "Why the controller is or last was in safe stop; null if never" }
+  },
+  "required": ["seq", "t_ns", "state", "phase", "support", "zmp_ref", "zmp_meas", "com", "zmp_margin_m", "steps_done", "last_fault"],
+  "additionalProperties": false
+}"#;
+
+/// `loch.CanFrame` on `loch/can/<bus>`.
+pub const CAN: &str = r#"{
+  "$schema": "http://json-schema.org/draft-07/schema#",
+  "title": "loch.CanFrame",
+  "description": "One raw CAN data frame (loch/can/<bus>). flags: bit 0 extended 29-bit id, bit 1 CAN FD, bit 2 bit rate switch.",
+  "type": "object",
+  "properties": {
+    "seq": { "type": "integer", "minimum": 0, "description": "Recorder's sequence number for this bus" },
+    "t_ns": { "type": "integer", "minimum": 0, "description": "When the frame was seen, on the recorder's clock (ns)" },
+    "id": { "type": "integer", "minimum": 0, "maximum": 536870911, "description": "Identifier: 11 bits, or 29 when extended" },
+    "flags": { "type": "integer", "minimum": 0, "maximum": 7, "description": "bit 0 extended, bit 1 FD, bit 2 BRS" },
+    "len": { "type": "integer", "minimum": 0, "maximum": 64, "description": "Number of data bytes" },
+    "data": { "type": "array", "items": { "type": "integer", "minimum": 0, "maximum": 255 }, "maxItems": 64, "description": "The data bytes, len of them" }
+  },
+  "required": ["seq", "t_ns", "id", "flags", "len", "data"],
+  "additionalProperties": false
+}"#;

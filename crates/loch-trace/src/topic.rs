@@ -1,0 +1,269 @@
+//! Topics (MCAP channels named after the iceoryx2 service names) and the kinds of record.
+
+use crate::schema;
+use std::borrow::Cow;
+use std::fmt;
+
+/// The MCAP message encoding of every LOCH channel.
+pub const MESSAGE_ENCODING: &str = "json";
+
+/// The MCAP schema encoding of every LOCH schema.
+pub const SCHEMA_ENCODING: &str = "jsonschema";
+
+/// The prefix of the raw CAN channels: `loch/can/<bus>`.
+pub const CAN_PREFIX: &str = "loch/can/";
+
+/// The longest CAN bus name, in bytes.
+pub const MAX_BUS_NAME_LEN: usize = 32;
+
+/// What a message is: one per record type and schema.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum RecordKind {
+    /// [`SensorRecord`](crate::SensorRecord) on `loch/sensor`.
+    Sensor,
+    /// [`CommandRecord`](crate::CommandRecord) on `loch/command`.
+    Command,
+    /// [`JointStateRecord`](crate::JointStateRecord) on `loch/joint_state`.
+    JointState,
+    /// [`WalkRecord`](crate::WalkRecord) on `loch/walk`.
+    Walk,
+    /// [`StatusRecord`](crate::StatusRecord) on `loch/status`.
+    Status,
+    /// [`CanRecord`](crate::CanRecord) on `loch/can/<bus>`.
+    Can,
+}
+
+impl RecordKind {
+    /// Every kind, in a fixed order.
+    pub const ALL: [RecordKind; 6] = [
+        RecordKind::Sensor,
+        RecordKind::Command,
+        RecordKind::JointState,
+        RecordKind::Walk,
+        RecordKind::Status,
+        RecordKind::Can,
+    ];
+
+    /// The MCAP schema name, e.g. `loch.SensorFrame`.
+    #[must_use]
+    pub fn schema_name(self) -> &'static str {
+        match self {
+            RecordKind::Sensor => "loch.SensorFrame",
+            RecordKind::Command => "loch.JointCommand",
+            RecordKind::JointState => "loch.JointState",
+            RecordKind::Walk => "loch.WalkRequest",
+            RecordKind::Status => "loch.PlannerStatus",
+            RecordKind::Can => "loch.CanFrame",
+        }
+    }
+
+    /// The JSON schema (draft-07) of the record, as written into the MCAP schema record.
+    #[must_use]
+    pub fn schema(self) -> &'static str {
+        match self {
+            RecordKind::Sensor => schema::SENSOR,
+            RecordKind::Command => schema::COMMAND,
+            RecordKind::JointState => schema::JOINT_STATE,
+            RecordKind::Walk => schema::WALK,
+            RecordKind::Status => schema::STATUS,
+            RecordKind::Can => schema::CAN,
+        }
+    }
+
+    /// The kind whose schema has this name.
+    #[must_use]
+    pub fn from_schema_name(name: &str) -> Option<RecordKind> {
+        RecordKind::ALL.into_iter().find(|k| k.schema_name() == name)
+    }
+
+    /// Index into per-kind tables (0..6).
+    pub(crate) fn index(self) -> usize {
+        self as usize
+    }
+}
+
+impl fmt::Display for RecordKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.schema_name())
+    }
+}
+
+/// A CAN bus name: 1 to [`MAX_BUS_NAME_LEN`] bytes of ASCII letters, digits, `_` and `-`
+/// (`can0`, `left_leg`). Stored inline, so a [`Topic`] is `Copy`.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct BusName {
+    len: u8,
+    bytes: [u8; MAX_BUS_NAME_LEN],
+}
+
+impl BusName {
+    /// Checks and stores a bus name.
+    ///
+    /// # Errors
+    /// [`TopicError::BadBusName`] when empty, too long or with a character outside
+    /// `[A-Za-z0-9_-]`.
+    pub fn new(name: &str) -> Result<Self, TopicError> {
+        let ok = !name.is_empty()
+            && name.len() <= MAX_BUS_NAME_LEN
+            && name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
+        if !ok {
+            return Err(TopicError::BadBusName { name: name.chars().take(64).collect() });
+        }
+        let mut bytes = [0u8; MAX_BUS_NAME_LEN];
+        bytes[..name.len()].copy_from_slice(name.as_bytes());
+        // The length was checked against MAX_BUS_NAME_LEN (32) above.
+        Ok(Self { len: name.len() as u8, bytes })
+    }
+
+    /// The name.
+    #[must_use]
+    pub fn as_str(&self) -> &str {
+        // Only ASCII bytes were stored, so this never fails; the fallback keeps it panic-free.
+        std::str::from_utf8(&self.bytes[..usize::from(self.len)]).unwrap_or("")
+    }
+}
+
+impl fmt::Debug for BusName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "BusName({:?})", self.as_str())
+    }
+}
+
+impl fmt::Display for BusName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// A LOCH topic: an MCAP channel named after its iceoryx2 service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Topic {
+    /// `loch/sensor`: sensor frames, ~1 kHz.
+    Sensor,
+    /// `loch/command`: joint commands, at the control rate.
+    Command,
+    /// `loch/joint_state`: what the drives report.
+    JointState,
+    /// `loch/walk`: operator requests.
+    Walk,
+    /// `loch/status`: planner status.
+    Status,
+    /// `loch/can/<bus>`: raw CAN frames of one bus.
+    Can(BusName),
+}
+
+impl Topic {
+    /// The raw CAN topic of a bus.
+    ///
+    /// # Errors
+    /// As [`BusName::new`].
+    pub fn can(bus: &str) -> Result<Topic, TopicError> {
+        Ok(Topic::Can(BusName::new(bus)?))
+    }
+
+    /// The channel (service) name, e.g. `loch/sensor` or `loch/can/can0`.
+    #[must_use]
+    pub fn channel(&self) -> Cow<'static, str> {
+        match self {
+            Topic::Sensor => Cow::Borrowed("loch/sensor"),
+            Topic::Command => Cow::Borrowed("loch/command"),
+            Topic::JointState => Cow::Borrowed("loch/joint_state"),
+            Topic::Walk => Cow::Borrowed("loch/walk"),
+            Topic::Status => Cow::Borrowed("loch/status"),
+            Topic::Can(bus) => Cow::Owned(format!("{CAN_PREFIX}{bus}")),
+        }
+    }
+
+    /// The topic of a channel name; `None` for a channel that is not a LOCH topic.
+    #[must_use]
+    pub fn from_channel(name: &str) -> Option<Topic> {
+        Some(match name {
+            "loch/sensor" => Topic::Sensor,
+            "loch/command" => Topic::Command,
+            "loch/joint_state" => Topic::JointState,
+            "loch/walk" => Topic::Walk,
+            "loch/status" => Topic::Status,
+            other => Topic::Can(BusName::new(other.strip_prefix(CAN_PREFIX)?).ok()?),
+        })
+    }
+
+    /// The kind of record this topic carries.
+    #[must_use]
+    pub fn kind(&self) -> RecordKind {
+        match self {
+            Topic::Sensor => RecordKind::Sensor,
+            Topic::Command => RecordKind::Command,
+            Topic::JointState => RecordKind::JointState,
+            Topic::Walk => RecordKind::Walk,
+            Topic::Status => RecordKind::Status,
+            Topic::Can(_) => RecordKind::Can,
+        }
+    }
+}
+
+impl fmt::Display for Topic {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.channel())
+    }
+}
+
+/// A topic name that is not valid.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TopicError {
+    /// A CAN bus name that is empty, too long or has a character outside `[A-Za-z0-9_-]`.
+    #[error(
+        "CAN bus name {name:?} must be 1 to {MAX_BUS_NAME_LEN} characters of letters, digits, `_` and `-`"
+    )]
+    BadBusName {
+        /// The name (at most its first 64 characters).
+        name: String,
+    },
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn channel_names_round_trip() {
+        let topics = [
+            Topic::Sensor,
+            Topic::Command,
+            Topic::JointState,
+            Topic::Walk,
+            Topic::Status,
+            Topic::can("can0").unwrap(),
+            Topic::can("left_leg-2").unwrap(),
+        ];
+        for t in topics {
+            assert_eq!(Topic::from_channel(&t.channel()), Some(t), "{t}");
+        }
+        assert_eq!(Topic::Sensor.channel(), "loch/sensor");
+        assert_eq!(Topic::can("can1").unwrap().channel(), "loch/can/can1");
+    }
+
+    #[test]
+    fn foreign_channels_are_not_topics() {
+        for name in ["", "/tf", "loch/", "loch/can/", "loch/can/a b", "loch/sensors", "loch/can/x/y"] {
+            assert_eq!(Topic::from_channel(name), None, "{name:?}");
+        }
+    }
+
+    #[test]
+    fn bus_names_are_checked() {
+        assert!(BusName::new("").is_err());
+        assert!(BusName::new(&"a".repeat(33)).is_err());
+        assert!(BusName::new("can0!").is_err());
+        assert!(BusName::new("ä").is_err());
+        assert_eq!(BusName::new(&"b".repeat(32)).unwrap().as_str(), "b".repeat(32));
+    }
+
+    #[test]
+    fn schema_names_are_unique_and_found() {
+        for k in RecordKind::ALL {
+            assert_eq!(RecordKind::from_schema_name(k.schema_name()), Some(k));
+            assert_eq!(RecordKind::ALL[k.index()], k);
+        }
+        assert_eq!(RecordKind::from_schema_name("loch.Nope"), None);
+    }
+}

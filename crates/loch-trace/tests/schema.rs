@@ -1,0 +1,115 @@
+//! The JSON schemas describe exactly what the records serialize: the same fields, all
+//! required, the same JSON types, the same array lengths, and only types Foxglove takes.
+#![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
+
+mod common;
+
+use common::Numbers;
+use loch_trace::{Record, RecordKind};
+use serde_json::Value;
+
+fn sample(kind: RecordKind) -> Vec<Record> {
+    let mut n = Numbers::new(77);
+    let mut out = Vec::new();
+    for seq in 0..40 {
+        out.push(match kind {
+            RecordKind::Sensor => common::sensor(&mut n, seq, seq).into(),
+            RecordKind::Command => common::command(&mut n, seq, seq, seq).into(),
+            RecordKind::JointState => common::joint_state(&mut n, seq, seq).into(),
+            RecordKind::Walk => common::walk(&mut n, seq, seq).into(),
+            RecordKind::Status => common::status(&mut n, seq, seq).into(),
+            RecordKind::Can => common::can(&mut n, seq, seq).into(),
+        });
+    }
+    out
+}
+
+/// Checks `value` against `schema` for the keywords the schemas use; `null` is taken for a
+/// `number` (NaN) and, where the description says so, for a `string`.
+fn check(schema: &Value, value: &Value, at: &str) {
+    let ty = schema["type"].as_str().unwrap_or_else(|| panic!("{at}: one type, as Foxglove needs"));
+    match (ty, value) {
+        ("number", Value::Number(_) | Value::Null) => {}
+        ("integer", Value::Number(x)) => {
+            let x = x.as_u64().unwrap_or_else(|| panic!("{at}: {x} not a non-negative integer"));
+            if let Some(max) = schema.get("maximum").and_then(Value::as_u64) {
+                assert!(x <= max, "{at}: {x} > {max}");
+            }
+        }
+        ("string", Value::String(s)) => {
+            if let Some(options) = schema.get("enum").and_then(Value::as_array) {
+                assert!(options.iter().any(|o| o == s), "{at}: {s} not in {options:?}");
+            }
+        }
+        ("string", Value::Null) => {
+            let d = schema["description"].as_str().unwrap();
+            assert!(d.contains("null"), "{at}: null but the description does not say so");
+        }
+        ("array", Value::Array(items)) => {
+            if let Some(min) = schema.get("minItems").and_then(Value::as_u64) {
+                assert!(items.len() as u64 >= min, "{at}: {} < {min} items", items.len());
+            }
+            if let Some(max) = schema.get("maxItems").and_then(Value::as_u64) {
+                assert!(items.len() as u64 <= max, "{at}: {} > {max} items", items.len());
+            }
+            for (i, item) in items.iter().enumerate() {
+                check(&schema["items"], item, &format!("{at}[{i}]"));
+            }
+        }
+        ("object", Value::Object(fields)) => {
+            let props = schema["properties"].as_object().unwrap();
+            let mut schema_keys: Vec<&String> = props.keys().collect();
+            let mut value_keys: Vec<&String> = fields.keys().collect();
+            schema_keys.sort();
+            value_keys.sort();
+            assert_eq!(schema_keys, value_keys, "{at}: properties");
+            let mut required: Vec<&str> =
+                schema["required"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+            required.sort_unstable();
+            assert_eq!(required, value_keys.iter().map(|k| k.as_str()).collect::<Vec<_>>(), "{at}: required");
+            assert_eq!(schema["additionalProperties"], Value::Bool(false), "{at}");
+            for (k, v) in fields {
+                assert!(props[k]["description"].is_string(), "{at}.{k}: no description");
+                check(&props[k], v, &format!("{at}.{k}"));
+            }
+        }
+        _ => panic!("{at}: {value} is not a {ty}"),
+    }
+}
+
+#[test]
+fn every_schema_matches_its_records() {
+    for kind in RecordKind::ALL {
+        let schema: Value = serde_json::from_str(kind.schema()).unwrap_or_else(|e| panic!("{kind}: {e}"));
+        assert_eq!(schema["$schema"], "http://json-schema.org/draft-07/schema#");
+        assert_eq!(schema["title"], kind.schema_name());
+        assert_eq!(schema["type"], "object");
+        for record in sample(kind) {
+            let value = serde_json::to_value(&record).unwrap();
+            check(&schema, &value, kind.schema_name());
+        }
+    }
+}
+
+#[test]
+fn the_contract_fields_are_there() {
+    let fields = |kind: RecordKind| -> Vec<String> {
+        let schema: Value = serde_json::from_str(kind.schema()).unwrap();
+        schema["properties"].as_object().unwrap().keys().cloned().collect()
+    };
+    let has = |kind, names: &[&str]| {
+        let f = fields(kind);
+        for n in names {
+            assert!(f.iter().any(|x| x == n), "{kind} lacks {n}");
+        }
+    };
+    has(
+        RecordKind::Sensor,
+        &["seq", "t_ns", "ft_left", "ft_right", "sole_left", "sole_right", "gyro_rpy", "gyro_rate"],
+    );
+    has(RecordKind::Command, &["seq", "t_ns", "q"]);
+    has(RecordKind::Status, &["seq", "t_ns", "phase", "support", "zmp_ref", "zmp_meas", "com"]);
+    for kind in RecordKind::ALL {
+        has(kind, &["seq"]);
+    }
+}

@@ -1,0 +1,113 @@
+//! The actuation daemon's loop (`loch-can run`): its own timer at the adapted period, iceoryx2
+//! in and out, the [`ActuationCore`] in between.
+
+use crate::daemon::ActuationCore;
+use crate::{CanConfig, JointLimit};
+use anyhow::{Context, bail};
+use loch_buffer::AdaptiveConfig;
+use loch_msg::{COMMAND_SERVICE, IpcConfig, JOINT_STATE_SERVICE, JointCommand, JointState, monotonic_ns};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+use tracing::{error, info, warn};
+
+/// Options of `loch-can run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// LOCH configuration (default: the built-in configs/loch.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// CAN configuration (default: the built-in one: 14 joints on can0).
+    #[arg(long)]
+    pub can_config: Option<PathBuf>,
+    /// `loopback`: emulated drives answer in this process (the simulated robot);
+    /// `socketcan`: the buses named in the CAN configuration.
+    #[arg(long, default_value = "loopback")]
+    pub bus: String,
+    /// Time constant of the emulated drives (s).
+    #[arg(long, default_value_t = 0.01)]
+    pub drive_lag: f64,
+    /// iceoryx2 prefix (default: LOCH_IPC_PREFIX, else the configured one).
+    #[arg(long)]
+    pub ipc_prefix: Option<String>,
+    /// iceoryx2 root directory (default: LOCH_IPC_ROOT, else the configured one).
+    #[arg(long)]
+    pub ipc_root: Option<PathBuf>,
+}
+
+/// Runs the daemon until SIGTERM or SIGINT.
+pub fn run(args: &RunArgs) -> anyhow::Result<()> {
+    let loaded = loch_config::load(args.config.as_deref())?;
+    let can = match &args.can_config {
+        Some(p) => CanConfig::from_file(p).map(|(c, _)| c).context("loading the CAN config")?,
+        None => CanConfig::default(),
+    };
+    let setup = can.validate().context("checking the CAN config")?;
+    let limits = loaded.model.limits.map(|l| JointLimit::new(l.lower_rad, l.upper_rad));
+    let period_s = loaded.config.timing.control_period_s();
+    let buffer =
+        AdaptiveConfig { nominal_period_s: period_s, low_fill: 1, high_fill: 4, ..AdaptiveConfig::default() };
+    let standing =
+        loch_gait::evaluate::standing_posture(&loaded.model, loaded.config.planner, loaded.config.walk)?;
+    let mut start = [0.0; crate::JOINTS];
+    start.copy_from_slice(standing.as_slice());
+    let mut core = match args.bus.as_str() {
+        "loopback" => ActuationCore::loopback(setup, limits, start, args.drive_lag, buffer)?,
+        "socketcan" => bail!(
+            "--bus socketcan: the daemon runs on the loopback drives for now; the SocketCAN backend is tested by the conformance suite"
+        ),
+        other => bail!("--bus {other}: expected loopback or socketcan"),
+    };
+    let ipc = IpcConfig::resolve(args.ipc_prefix.as_deref(), args.ipc_root.as_deref())?;
+    let cleaned = loch_msg::cleanup_dead_nodes(&ipc)?;
+    if cleaned.cleaned > 0 {
+        warn!("removed the resources of {} dead node(s) of a crashed predecessor", cleaned.cleaned);
+    }
+    let node = loch_msg::open_node(&ipc, "loch-can")?;
+    let mut commands = node.subscriber::<JointCommand>(COMMAND_SERVICE)?;
+    let mut states = node.publisher::<JointState>(JOINT_STATE_SERVICE)?;
+    info!("actuation on {} bus(es), {} (ipc prefix `{}`)", setup.bus_count, args.bus, ipc.effective_prefix());
+    let mut notify = loch_msg::Notifier::from_env();
+    notify.ready();
+    let mut next = Instant::now();
+    let mut last_command = Instant::now();
+    let mut silent_logged = false;
+    let mut safe_logged = false;
+    while node.wait(Duration::ZERO).is_ok() {
+        notify.watchdog();
+        let now_s = monotonic_ns() as f64 * 1e-9;
+        commands.try_recv_all(|cmd| {
+            last_command = Instant::now();
+            if let Err(e) = core.push(&cmd) {
+                warn!("joint command {} refused at the boundary: {e}", cmd.seq);
+            }
+        })?;
+        let (js, period) = core.cycle(now_s);
+        states.publish_copy(&js)?;
+        if last_command.elapsed() > Duration::from_millis(200) {
+            if !silent_logged {
+                warn!("no joint commands for 0.2 s (is loch-planner running?): holding position");
+                silent_logged = true;
+            }
+        } else {
+            silent_logged = false;
+        }
+        if let Some(r) = core.last_report()
+            && r.safe_stop_required != safe_logged
+        {
+            safe_logged = r.safe_stop_required;
+            if safe_logged {
+                error!("drive fault flagged for the planner's safe stop: {:?}", js.fault_code);
+            }
+        }
+        next += Duration::from_secs_f64(period);
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        } else if now - next > Duration::from_secs_f64(period * 10.0) {
+            next = now;
+        }
+    }
+    notify.stopping();
+    info!("stopped; the drives hold their last target");
+    Ok(())
+}

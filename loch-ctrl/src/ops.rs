@@ -1,0 +1,219 @@
+//! `loch-ctrl walk`, `stop` and `status`: the operator's requests to a running planner.
+
+use anyhow::{Context, bail};
+use loch_gait::{GaitLimits, WalkParams};
+use loch_msg::{
+    IpcConfig, PlannerState, PlannerStatus, STATUS_SERVICE, WALK_SERVICE, WalkKind, WalkParam, WalkRequest,
+    monotonic_ns,
+};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Where the daemons are.
+#[derive(Debug, Clone, clap::Args)]
+pub struct IpcArgs {
+    /// iceoryx2 prefix (default: LOCH_IPC_PREFIX, else the configured one).
+    #[arg(long, global = true)]
+    pub ipc_prefix: Option<String>,
+    /// iceoryx2 root directory (default: LOCH_IPC_ROOT, else the configured one).
+    #[arg(long, global = true)]
+    pub ipc_root: Option<PathBuf>,
+}
+
+/// Options of `loch-ctrl walk`.
+#[derive(Debug, clap::Args)]
+pub struct WalkArgs {
+    /// Steps (swings), the last bringing the feet together; 0 walks until `loch-ctrl stop`.
+    #[arg(long, default_value_t = 0)]
+    pub steps: u32,
+    /// Step length l_s (m).
+    #[arg(long, allow_hyphen_values = true)]
+    pub step_length: Option<f64>,
+    /// Step width w_s (m).
+    #[arg(long, allow_hyphen_values = true)]
+    pub step_width: Option<f64>,
+    /// Single support time (s).
+    #[arg(long, allow_hyphen_values = true)]
+    pub ssp: Option<f64>,
+    /// Double support time (s).
+    #[arg(long, allow_hyphen_values = true)]
+    pub dsp: Option<f64>,
+    /// Turn per step (rad).
+    #[arg(long, allow_hyphen_values = true)]
+    pub turn: Option<f64>,
+    /// Configuration file, for the parameters' ranges (default: the built-in one).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Where the daemons are.
+    #[command(flatten)]
+    pub ipc: IpcArgs,
+}
+
+/// How long a command waits for the planner's status before saying none is running.
+const PEER_TIMEOUT: Duration = Duration::from_secs(2);
+
+fn node(ipc: &IpcArgs) -> anyhow::Result<loch_msg::IpcNode> {
+    let config = IpcConfig::resolve(ipc.ipc_prefix.as_deref(), ipc.ipc_root.as_deref())?;
+    let name = format!("loch-ctrl-{}", std::process::id());
+    Ok(loch_msg::open_node(&config, &name)?)
+}
+
+/// The newest planner status, waiting at most [`PEER_TIMEOUT`].
+fn latest_status(node: &loch_msg::IpcNode) -> anyhow::Result<PlannerStatus> {
+    let mut sub = node.subscriber::<PlannerStatus>(STATUS_SERVICE)?;
+    let start = Instant::now();
+    loop {
+        if let Some(s) = sub.try_latest()? {
+            return Ok(s);
+        }
+        if start.elapsed() > PEER_TIMEOUT {
+            bail!("no planner running: no status on {STATUS_SERVICE} within {} s", PEER_TIMEOUT.as_secs());
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Sends a request once it reaches the planner: a new publisher is connected to the
+/// subscribers only after a moment, and requests keep no history (a restarted planner must not
+/// act on an old one), so until then a sample reaches no one. The sample lives in the
+/// publisher's memory: the returned publisher must be kept until the planner has read it.
+fn send(node: &loch_msg::IpcNode, req: &WalkRequest) -> anyhow::Result<loch_msg::Publisher<WalkRequest>> {
+    let mut publisher = node.publisher::<WalkRequest>(WALK_SERVICE)?;
+    let start = Instant::now();
+    while start.elapsed() < PEER_TIMEOUT {
+        publisher.update_connections()?;
+        if publisher.publish_copy(req)? > 0 {
+            return Ok(publisher);
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    bail!("no planner running: nobody subscribes to {WALK_SERVICE}")
+}
+
+/// Keeps a sent request's publisher a few control periods, for the planner to read it.
+fn linger(publisher: loch_msg::Publisher<WalkRequest>) {
+    std::thread::sleep(Duration::from_millis(200));
+    drop(publisher);
+}
+
+/// `loch-ctrl walk`: checks the parameters against their ranges, then asks the planner.
+pub fn walk(args: &WalkArgs) -> anyhow::Result<String> {
+    let loaded = loch_config::load(args.config.as_deref())?;
+    let mut p: WalkParams = loaded.config.walk;
+    let mut req = WalkRequest::walk(1, monotonic_ns(), args.steps);
+    for (value, param, field) in [
+        (args.step_length, WalkParam::StepLengthM, &mut p.step_length_m),
+        (args.step_width, WalkParam::StepWidthM, &mut p.step_width_m),
+        (args.ssp, WalkParam::SspS, &mut p.ssp_s),
+        (args.dsp, WalkParam::DspS, &mut p.dsp_s),
+        (args.turn, WalkParam::TurnRad, &mut p.turn_rad),
+    ] {
+        if let Some(v) = value {
+            *field = v;
+            req = req.with_param(param, v);
+        }
+    }
+    p.validate(&GaitLimits::from_model(&loaded.model)).context("walk refused")?;
+    req.validate().context("walk refused")?;
+    let node = node(&args.ipc)?;
+    let before = latest_status(&node)?;
+    if before.state() == Ok(PlannerState::Fault) {
+        bail!("walk refused: the planner is in safe stop ({}); clear the fault first", before.last_fault());
+    }
+    let _publisher = send(&node, &req)?;
+    // The planner answers in its status: walking, or a refusal in last_fault.
+    let start = Instant::now();
+    let mut sub = node.subscriber::<PlannerStatus>(STATUS_SERVICE)?;
+    while start.elapsed() < PEER_TIMEOUT {
+        if let Some(s) = sub.try_latest()?
+            && s.t_ns > req.t_ns
+        {
+            match s.state() {
+                Ok(PlannerState::Walking | PlannerState::Stopping) => {
+                    return Ok(format!("walking: {} steps", args.steps));
+                }
+                Ok(PlannerState::Fault) => bail!("walk refused: safe stop ({})", s.last_fault()),
+                _ if !s.last_fault().is_empty() => bail!("walk refused: {}", s.last_fault()),
+                _ => {}
+            }
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    bail!("the planner did not start walking within {} s", PEER_TIMEOUT.as_secs())
+}
+
+/// `loch-ctrl stop`: the planner stops at the next double support, feet together.
+pub fn stop(ipc: &IpcArgs, emergency: bool) -> anyhow::Result<String> {
+    let node = node(ipc)?;
+    latest_status(&node)?;
+    let kind = if emergency { WalkKind::EmergencyStop } else { WalkKind::Stop };
+    linger(send(&node, &WalkRequest::new(1, monotonic_ns(), kind))?);
+    Ok(format!("{} sent", kind.name()))
+}
+
+/// `loch-ctrl clear-fault`.
+pub fn clear_fault(ipc: &IpcArgs) -> anyhow::Result<String> {
+    let node = node(ipc)?;
+    latest_status(&node)?;
+    linger(send(&node, &WalkRequest::new(1, monotonic_ns(), WalkKind::ClearFault))?);
+    Ok("clear-fault sent".into())
+}
+
+/// The JSON of `loch-ctrl status --json`.
+#[derive(Debug, Serialize)]
+pub struct StatusJson {
+    /// "standing", "walking", "stopping" or "fault".
+    pub state: String,
+    /// 1-4, 0 for start and stop.
+    pub phase: u8,
+    /// "left" or "right".
+    pub support: String,
+    /// Steps done in this walk.
+    pub steps_done: u32,
+    /// ZMP margin to the support polygon (m).
+    pub zmp_margin_m: f64,
+    /// Commands waiting in the actuation's adaptive buffer.
+    pub buffer_fill: u32,
+    /// The actuation's current period (s).
+    pub actuation_period_s: f64,
+    /// The control loop's measured period jitter (s).
+    pub period_jitter_s: f64,
+    /// Control periods that missed their deadline.
+    pub deadline_misses: u64,
+    /// Why the last safe stop or refusal happened ("" if none).
+    pub last_fault: String,
+}
+
+/// `loch-ctrl status`.
+pub fn status(ipc: &IpcArgs, json: bool) -> anyhow::Result<String> {
+    let node = node(ipc)?;
+    let s = latest_status(&node)?;
+    let out = StatusJson {
+        state: s.state().map_or("?", |x| x.name()).to_string(),
+        phase: s.phase,
+        support: loch_msg::Side::try_from(s.support).map_or("?", |x| x.name()).to_string(),
+        steps_done: s.steps_done,
+        zmp_margin_m: s.zmp_margin_m,
+        buffer_fill: s.buffer_fill,
+        actuation_period_s: s.actuation_period_s,
+        period_jitter_s: s.period_jitter_s,
+        deadline_misses: s.deadline_misses,
+        last_fault: s.last_fault().to_string(),
+    };
+    if json {
+        return Ok(serde_json::to_string(&out)?);
+    }
+    Ok(format!(
+        "{} phase {} on the {} foot, {} steps done, ZMP margin {:.4} m, buffer {} at {:.5} s, jitter {:.6} s{}",
+        out.state,
+        out.phase,
+        out.support,
+        out.steps_done,
+        out.zmp_margin_m,
+        out.buffer_fill,
+        out.actuation_period_s,
+        out.period_jitter_s,
+        if out.last_fault.is_empty() { String::new() } else { format!(", last fault: {}", out.last_fault) }
+    ))
+}

@@ -1,0 +1,170 @@
+//! `loch-planner`: the planning-and-control daemon. Reads the configuration, builds the core,
+//! runs it on its own timer at the control rate; all logic lives in the library.
+
+use anyhow::Context;
+use clap::Parser;
+use loch_control::Controller;
+use loch_msg::{
+    COMMAND_SERVICE, IpcConfig, JOINT_STATE_SERVICE, JointCommand, JointState, PlannerStatus, SENSOR_SERVICE,
+    STATUS_SERVICE, SensorFrame, WALK_SERVICE, WalkRequest, monotonic_ns,
+};
+use loch_planner::{PlannerCore, seconds};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+use tracing::{error, info, warn};
+
+#[derive(Debug, Parser)]
+#[command(name = "loch-planner", version, about = "LOCH planning-and-control daemon")]
+struct Args {
+    /// Configuration file (default: the built-in configs/loch.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// iceoryx2 prefix (default: LOCH_IPC_PREFIX, else the configured one).
+    #[arg(long)]
+    ipc_prefix: Option<String>,
+    /// iceoryx2 root directory (default: LOCH_IPC_ROOT, else the configured one).
+    #[arg(long)]
+    ipc_root: Option<PathBuf>,
+}
+
+/// How long the planner keeps publishing the held posture after SIGTERM, so the actuation
+/// sees the safe stop before the stream ends (s).
+const SHUTDOWN_HOLD_S: f64 = 0.2;
+
+fn main() -> ExitCode {
+    loch_msg::init_logging();
+    match run(&Args::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            error!("{e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: &Args) -> anyhow::Result<()> {
+    let loaded = loch_config::load(args.config.as_deref())?;
+    let ipc = IpcConfig::resolve(args.ipc_prefix.as_deref(), args.ipc_root.as_deref())?;
+    let cleaned = loch_msg::cleanup_dead_nodes(&ipc)?;
+    if cleaned.cleaned > 0 {
+        warn!("removed the resources of {} dead node(s) of a crashed predecessor", cleaned.cleaned);
+    }
+    let node = loch_msg::open_node(&ipc, "loch-planner")?;
+    let mut sensors = node.subscriber::<SensorFrame>(SENSOR_SERVICE)?;
+    let mut joints = node.subscriber::<JointState>(JOINT_STATE_SERVICE)?;
+    let mut walks = node.subscriber::<WalkRequest>(WALK_SERVICE)?;
+    let mut commands = node.publisher::<JointCommand>(COMMAND_SERVICE)?;
+    let mut status = node.publisher::<PlannerStatus>(STATUS_SERVICE)?;
+
+    let period_s = loaded.config.timing.control_period_s();
+    let now = seconds(monotonic_ns());
+    let controller = Controller::new(
+        loaded.model.clone(),
+        loaded.config.control,
+        loaded.config.planner,
+        loaded.config.walk,
+        period_s,
+        now,
+    )
+    .context("setting up the controller")?;
+    let mut core = PlannerCore::new(controller, loaded.config.walk);
+    info!(
+        "running at {} Hz (config {}, ipc prefix `{}`)",
+        loaded.config.timing.control_rate_hz,
+        loaded.file.display(),
+        ipc.effective_prefix()
+    );
+
+    let mut notify = loch_msg::Notifier::from_env();
+    notify.ready();
+    let period = Duration::from_secs_f64(period_s);
+    let mut next = Instant::now();
+    let mut last_sensor: Option<SensorFrame> = None;
+    let mut last_joints: Option<JointState> = None;
+    let mut waiting_logged = Instant::now() - Duration::from_secs(10);
+    let mut shutdown_at: Option<f64> = None;
+    let mut deadline_misses = 0u64;
+    let mut jitter_s = 0.0f64;
+    let mut last_tick: Option<Instant> = None;
+    let mut last_state = None;
+    loop {
+        if shutdown_at.is_none() && node.wait(Duration::ZERO).is_err() {
+            warn!("termination requested: safe stop, then exit");
+            core_emergency(&mut core);
+            shutdown_at = Some(seconds(monotonic_ns()));
+        }
+        let now_s = seconds(monotonic_ns());
+        if let Some(t) = shutdown_at
+            && now_s - t > SHUTDOWN_HOLD_S
+        {
+            notify.stopping();
+            info!("stopped");
+            return Ok(());
+        }
+        notify.watchdog();
+        if let Some(f) = sensors.try_latest()? {
+            last_sensor = Some(f);
+        }
+        if let Some(j) = joints.try_latest()? {
+            last_joints = Some(j);
+        }
+        let drained = walks.try_recv_all(|req| match core.handle(now_s, &req) {
+            Ok(()) => info!("walk request {} ({}): accepted", req.seq, req.kind().map_or("?", |k| k.name())),
+            Err(e) => warn!("walk request {} refused: {e}", req.seq),
+        })?;
+        if let Some(r) = drained.first_rejected {
+            warn!("{} walk request(s) refused at the boundary: {r:?}", drained.rejected);
+        }
+        if last_sensor.is_none() || last_joints.is_none() {
+            if waiting_logged.elapsed() > Duration::from_secs(1) {
+                warn!(
+                    "waiting for {}{}",
+                    if last_sensor.is_none() { "loch/sensor (is loch-sensor running?) " } else { "" },
+                    if last_joints.is_none() { "loch/joint_state (is loch-can running?)" } else { "" }
+                );
+                waiting_logged = Instant::now();
+            }
+        } else {
+            let (cmd, mut st) = core.step(now_s, last_sensor.as_ref(), last_joints.as_ref());
+            st.deadline_misses = deadline_misses;
+            st.period_jitter_s = jitter_s;
+            commands.publish_copy(&cmd)?;
+            status.publish_copy(&st)?;
+            let state = st.state;
+            if last_state != Some(state) {
+                info!("state {}", st.state().map_or("?", |s| s.name()));
+                if let Some(f) = core.fault() {
+                    error!("safe stop: {f}");
+                }
+                last_state = Some(state);
+            }
+        }
+        // Timing: the period's deviation and the missed deadlines.
+        let tick = Instant::now();
+        if let Some(prev) = last_tick {
+            // A decaying peak of the period's deviation, at most 1 s (a process stopped for
+            // longer, e.g. in a debugger, reports 1 s).
+            let dev = ((tick - prev).as_secs_f64() - period_s).abs().min(1.0);
+            jitter_s = dev.max(jitter_s * 0.999);
+        }
+        last_tick = Some(tick);
+        next += period;
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        } else {
+            deadline_misses += 1;
+            if now - next > period * 10 {
+                next = now;
+            }
+        }
+    }
+}
+
+fn core_emergency(core: &mut PlannerCore) {
+    let req = WalkRequest::new(0, monotonic_ns(), loch_msg::WalkKind::EmergencyStop);
+    if let Err(e) = core.handle(seconds(monotonic_ns()), &req) {
+        warn!("safe stop at shutdown: {e}");
+    }
+}

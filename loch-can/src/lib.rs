@@ -10,6 +10,7 @@ pub mod config;
 pub mod conformance;
 pub mod daemon;
 pub mod drive;
+pub mod ipc_bus;
 pub mod loopback;
 pub mod master;
 pub mod run;
@@ -21,6 +22,7 @@ pub use bus::{BusError, CanBus, CanFrame, CanId, FrameError, SendStatus};
 pub use busload::{LoadError, LoadReport, check};
 pub use config::{BusSplit, CanConfig, CanSetup, ConfigError};
 pub use drive::{DriveBank, DriveParams, EmulatedDrive};
+pub use ipc_bus::IpcCanBus;
 pub use loopback::Loopback;
 pub use master::{CycleReport, JointFlags, JointState, Master};
 #[cfg(target_os = "linux")]

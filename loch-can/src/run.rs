@@ -50,13 +50,32 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         loch_gait::evaluate::standing_posture(&loaded.model, loaded.config.planner, loaded.config.walk)?;
     let mut start = [0.0; crate::JOINTS];
     start.copy_from_slice(standing.as_slice());
-    let mut core = match args.bus.as_str() {
-        "loopback" => ActuationCore::loopback(setup, limits, start, args.drive_lag, buffer)?,
-        "socketcan" => bail!(
-            "--bus socketcan: the daemon runs on the loopback drives for now; the SocketCAN backend is tested by the conformance suite"
+    match args.bus.as_str() {
+        "loopback" => serve(
+            args,
+            ActuationCore::loopback(setup, limits, start, args.drive_lag, buffer)?,
+            setup.bus_count,
         ),
+        "socketcan" => {
+            let mut buses = Vec::new();
+            for bus in &can.buses {
+                buses.push(
+                    crate::SocketCanBus::open(&bus.name, bus.fd)
+                        .with_context(|| format!("opening {}", bus.name))?,
+                );
+            }
+            serve(args, ActuationCore::new(setup, limits, buses, buffer)?, setup.bus_count)
+        }
         other => bail!("--bus {other}: expected loopback or socketcan"),
-    };
+    }
+}
+
+/// The loop, over any bus.
+fn serve<B: crate::CanBus>(
+    args: &RunArgs,
+    mut core: ActuationCore<B>,
+    bus_count: usize,
+) -> anyhow::Result<()> {
     let ipc = IpcConfig::resolve(args.ipc_prefix.as_deref(), args.ipc_root.as_deref())?;
     let cleaned = loch_msg::cleanup_dead_nodes(&ipc)?;
     if cleaned.cleaned > 0 {
@@ -65,7 +84,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let node = loch_msg::open_node(&ipc, "loch-can")?;
     let mut commands = node.subscriber::<JointCommand>(COMMAND_SERVICE)?;
     let mut states = node.publisher::<JointState>(JOINT_STATE_SERVICE)?;
-    info!("actuation on {} bus(es), {} (ipc prefix `{}`)", setup.bus_count, args.bus, ipc.effective_prefix());
+    info!("actuation on {bus_count} bus(es), {} (ipc prefix `{}`)", args.bus, ipc.effective_prefix());
     let mut notify = loch_msg::Notifier::from_env();
     notify.ready();
     let mut next = Instant::now();

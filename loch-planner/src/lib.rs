@@ -32,6 +32,7 @@ pub struct PlannerCore {
     status_seq: u64,
     last_fault_text: Option<String>,
     refusal: Option<String>,
+    sets: loch_gait::ParamSets,
 }
 
 /// Seconds from a message's monotonic nanoseconds.
@@ -50,7 +51,23 @@ impl PlannerCore {
     /// A core standing at `now_s` with the given controller.
     #[must_use]
     pub fn new(controller: Controller, params: WalkParams) -> Self {
-        Self { controller, params, command_seq: 0, status_seq: 0, last_fault_text: None, refusal: None }
+        Self {
+            controller,
+            params,
+            command_seq: 0,
+            status_seq: 0,
+            last_fault_text: None,
+            refusal: None,
+            sets: loch_gait::ParamSets::default(),
+        }
+    }
+
+    /// The allowed parameter sets of the offline search (`loch-ctrl tune`): a request takes
+    /// the pelvis offset, pelvis height and phase times of the set nearest its step.
+    #[must_use]
+    pub fn with_parameter_sets(mut self, sets: loch_gait::ParamSets) -> Self {
+        self.sets = sets;
+        self
     }
 
     /// The controller.
@@ -85,7 +102,7 @@ impl PlannerCore {
                 *field = v;
             }
         }
-        p
+        self.sets.choose(&p)
     }
 
     /// Serves one walk request at `now_s`.

@@ -20,6 +20,10 @@ struct Args {
     /// Configuration file (default: the built-in configs/loch.toml).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Allowed parameter sets from `loch-ctrl tune` (e.g. configs/gait_sets.toml): each walk
+    /// takes the pelvis offset, height and phase times of the set nearest its step.
+    #[arg(long)]
+    parameter_sets: Option<PathBuf>,
     /// iceoryx2 prefix (default: LOCH_IPC_PREFIX, else the configured one).
     #[arg(long)]
     ipc_prefix: Option<String>,
@@ -69,6 +73,11 @@ fn run(args: &Args) -> anyhow::Result<()> {
     )
     .context("setting up the controller")?;
     let mut core = PlannerCore::new(controller, loaded.config.walk);
+    if let Some(path) = &args.parameter_sets {
+        let sets = loch_config::load_param_sets(path)?;
+        info!("{} allowed parameter sets from {}", sets.sets.len(), path.display());
+        core = core.with_parameter_sets(sets);
+    }
     info!(
         "running at {} Hz (config {}, ipc prefix `{}`)",
         loaded.config.timing.control_rate_hz,

@@ -1,5 +1,7 @@
 #![doc = include_str!("../README.md")]
 
+pub mod hardware;
+
 use loch_model::{JointVector, RobotModel, Side};
 use loch_msg::{JointState, PlannerStatus, SensorFrame, SensorSource as SourceCode};
 use loch_sim::{Floor, SimConfig, SimRobot};
@@ -13,6 +15,9 @@ pub enum SourceError {
     /// The source produced a sample that failed validation at the boundary.
     #[error("invalid sample: {0}")]
     Invalid(loch_msg::MsgError),
+    /// The device could not be read.
+    #[error("sensor device: {0}")]
+    Device(String),
 }
 
 /// What a source may use besides its own sensors: the simulated robot follows the drives.

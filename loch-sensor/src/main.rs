@@ -1,7 +1,7 @@
 //! `loch-sensor`: the sensory daemon. Reads the configuration, builds the source, publishes
 //! at the sensor rate on its own timer; all logic lives in the library.
 
-use anyhow::bail;
+use anyhow::{Context, bail};
 use clap::{Parser, ValueEnum};
 use loch_msg::{
     IpcConfig, JOINT_STATE_SERVICE, JointState, PlannerStatus, SENSOR_SERVICE, STATUS_SERVICE, SensorFrame,
@@ -32,6 +32,9 @@ struct Args {
     source: Source,
     /// The trace to replay (with --source replay).
     file: Option<PathBuf>,
+    /// The sensor hub's serial device (with --source hardware).
+    #[arg(long, default_value = "/dev/ttyACM0")]
+    device: PathBuf,
     /// The simulated floor (with --source sim): flat, hump, steps, slope or a height-map CSV.
     #[arg(long, default_value = "flat")]
     floor: String,
@@ -75,7 +78,13 @@ fn run(args: &Args) -> anyhow::Result<()> {
             "--source replay {}: trace replay is not built yet",
             args.file.as_ref().map_or("".into(), |f| f.display().to_string())
         ),
-        Source::Hardware => bail!("--source hardware: the hardware sensor drivers are not built yet"),
+        Source::Hardware => {
+            let device = args.device.clone();
+            Box::new(
+                loch_sensor::hardware::HardwareSource::open(&device)
+                    .with_context(|| format!("opening the sensor hub {}", device.display()))?,
+            )
+        }
     };
     let ipc = IpcConfig::resolve(args.ipc_prefix.as_deref(), args.ipc_root.as_deref())?;
     let cleaned = loch_msg::cleanup_dead_nodes(&ipc)?;

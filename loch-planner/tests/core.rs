@@ -1,0 +1,82 @@
+//! `PlannerCore` in lockstep: walk requests, refusals, the parameter sets, a missing peer.
+
+use loch_control::Controller;
+use loch_gait::{ParamSet, ParamSets, PlannerConfig, WalkParams};
+use loch_msg::{JointState, PlannerState, SensorFrame, WalkKind, WalkParam, WalkRequest};
+use loch_planner::{PlannerCore, nanos};
+
+fn core() -> PlannerCore {
+    let model = loch_model::nominal().expect("model");
+    let c = Controller::new(
+        model,
+        loch_control::ControlConfig::default(),
+        PlannerConfig::default(),
+        WalkParams::default(),
+        0.005,
+        0.0,
+    )
+    .expect("controller");
+    PlannerCore::new(c, WalkParams::default())
+}
+
+/// A standing robot's sensors: half the weight on each foot under the ankle.
+fn standing_inputs(core: &PlannerCore, t: f64) -> (SensorFrame, JointState) {
+    let mut f = SensorFrame { seq: 1, t_ns: nanos(t), source: 1, ..SensorFrame::default() };
+    f.ft_left[2] = 392.0;
+    f.ft_right[2] = 392.0;
+    f.sole_left = [98.0; 4];
+    f.sole_right = [98.0; 4];
+    let mut j = JointState { seq: 1, t_ns: nanos(t), ..JointState::default() };
+    j.q.copy_from_slice(core.controller().last_command().as_slice());
+    j.state = [6; 14];
+    (f, j)
+}
+
+#[test]
+fn walk_request_refusal_and_sets() {
+    let mut c = core();
+    // Out of range: refused with the reason, still standing.
+    let bad = WalkRequest::walk(1, nanos(0.1), 2).with_param(WalkParam::StepLengthM, 0.9);
+    let err = c.handle(0.1, &bad).expect_err("refused").to_string();
+    assert!(err.contains("step_length_m = 0.9"), "{err}");
+    assert!(c.last_refusal().expect("kept").contains("step_length_m"));
+    let (f, j) = standing_inputs(&c, 0.1);
+    let (_, status) = c.step(0.1, Some(&f), Some(&j));
+    assert_eq!(status.state(), Ok(PlannerState::Standing));
+    assert!(status.last_fault().contains("step_length_m"), "the refusal is in the status");
+    // With parameter sets, a request takes the nearest set's pelvis parameters.
+    let set = ParamSet {
+        cost_m2_s: 0.0,
+        min_margin_m: 0.05,
+        params: WalkParams {
+            step_length_m: 0.2,
+            pelvis_height_m: 0.66,
+            pelvis_lateral_m: 0.016,
+            ..WalkParams::default()
+        },
+    };
+    let mut c = core().with_parameter_sets(ParamSets { sets: vec![set] });
+    let req = WalkRequest::walk(2, nanos(0.1), 4).with_param(WalkParam::StepLengthM, 0.18);
+    let p = c.request_params(&req);
+    assert_eq!((p.step_length_m, p.pelvis_height_m, p.pelvis_lateral_m), (0.18, 0.66, 0.016));
+    c.handle(0.1, &req).expect("accepted");
+    let (f, j) = standing_inputs(&c, 0.105);
+    let (cmd, status) = c.step(0.105, Some(&f), Some(&j));
+    assert_eq!(status.state(), Ok(PlannerState::Walking));
+    assert!(cmd.q.iter().all(|v| v.is_finite()));
+    assert_eq!(cmd.sensor_seq, 1);
+}
+
+#[test]
+fn missing_peer_is_a_safe_stop() {
+    let mut c = core();
+    let (f, _) = standing_inputs(&c, 0.1);
+    let (_, status) = c.step(0.1, Some(&f), None);
+    assert_eq!(status.state(), Ok(PlannerState::Fault));
+    assert!(status.last_fault().contains("joint state"), "{}", status.last_fault());
+    // Clear the fault once the peer is back.
+    c.handle(0.2, &WalkRequest::new(3, nanos(0.2), WalkKind::ClearFault)).expect("cleared");
+    let (f, j) = standing_inputs(&c, 0.205);
+    let (_, status) = c.step(0.205, Some(&f), Some(&j));
+    assert_eq!(status.state(), Ok(PlannerState::Standing));
+}

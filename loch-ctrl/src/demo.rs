@@ -21,7 +21,7 @@ pub struct DemoArgs {
     /// Step length l_s (m); the hump is placed under the left foot's second landing.
     #[arg(long, default_value_t = 0.15)]
     pub step_length: f64,
-    /// Where to write summary.json and gait.svg.
+    /// Where to write summary.json, gait.svg and trace.mcap.
     #[arg(long, default_value = "out/demo")]
     pub out: PathBuf,
     /// Switch the balance controller off.
@@ -39,6 +39,17 @@ pub struct DemoArgs {
     /// Configuration file (default: the built-in configs/loch.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,
+}
+
+/// The URDF the run used, as text.
+fn urdf_text(config: Option<&std::path::Path>, c: &loch_config::LochConfig) -> anyhow::Result<String> {
+    Ok(match config {
+        Some(file) => {
+            let path = file.parent().unwrap_or(std::path::Path::new(".")).join(&c.robot.urdf);
+            std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?
+        }
+        None => loch_model::NOMINAL_URDF.to_string(),
+    })
 }
 
 /// Runs the demo; returns the summary JSON to print.
@@ -71,12 +82,25 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
         max_duration_s: 20.0 + 2.0 * f64::from(args.steps) * (params.ssp_s + params.dsp_s),
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    // The trace carries the robot and the configuration as they ran, for replay.
+    let effective = loch_config::LochConfig { walk: params, control, planner, ..loaded.config.clone() };
+    let mut recorder = loch_sim::trace::Recorder::create(
+        &args.out.join("trace.mcap"),
+        &urdf_text(args.config.as_deref(), &loaded.config)?,
+        &toml::to_string(&effective)?,
+    )?;
+    let mut record_error = None;
     let tty = std::io::stderr().is_terminal();
     let mut last_phase = None;
     let mut feet = Vec::new();
     let mut pelvis = Vec::new();
     let mut zmp = Vec::new();
     let summary = loch_sim::run(&loaded.model, &opts, |log: &TickLog| {
+        if record_error.is_none()
+            && let Err(e) = recorder.tick(log)
+        {
+            record_error = Some(e);
+        }
         let st = &log.output.status;
         pelvis.push((log.truth.w_from_pv.translation.x, log.truth.w_from_pv.translation.y));
         zmp.push((log.truth.zmp_w_m.x, log.truth.zmp_w_m.y));
@@ -104,6 +128,10 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
     if tty {
         eprintln!();
     }
+    if let Some(e) = record_error {
+        return Err(e).context("recording trace.mcap");
+    }
+    recorder.finish(&summary).context("finishing trace.mcap")?;
     let json = serde_json::to_string_pretty(&summary)?;
     std::fs::write(args.out.join("summary.json"), &json).context("writing summary.json")?;
     let sole = loaded.model.sole(Side::Left);

@@ -13,6 +13,9 @@ fn demo(out: &std::path::Path, extra: &[&str]) -> serde_json::Value {
         serde_json::from_str::<serde_json::Value>(&String::from_utf8_lossy(&o.stdout)).ok(),
         serde_json::from_str(&text).ok()
     );
+    let trace = loch_trace::TraceReader::open(out.join("trace.mcap")).expect("trace.mcap");
+    trace.require_complete().expect("a complete trace");
+    assert!(trace.attachment("loch.urdf").is_some() && trace.attachment("loch.toml").is_some());
     let svg = std::fs::read_to_string(out.join("gait.svg")).expect("gait.svg");
     assert!(svg.contains("<path"));
     assert!(String::from_utf8_lossy(&o.stderr).contains("phase 2"), "progress lines");

@@ -11,7 +11,7 @@
 //! | 4 | version, 1 |
 //! | 5 | flags (bit 0: a sensor reported a fault) |
 //! | 6..8 | the hub's sequence number (u16, wraps) |
-//! | 8..112 | 26 `f32`: ft_left[6], ft_right[6] (N, N m, the floor on the foot, foot frame at the sensor), sole_left[4], sole_right[4] (N; front left, front right, rear left, rear right), gyro_rpy[3] (rad, the pelvis in {W}), gyro_rate[3] (rad/s) |
+//! | 8..112 | 26 `f32`: `ft_left[6]`, `ft_right[6]` (N, N m, the floor on the foot, foot frame at the sensor), `sole_left[4]`, `sole_right[4]` (N; front left, front right, rear left, rear right), `gyro_rpy[3]` (rad, the pelvis in {W}), `gyro_rate[3]` (rad/s) |
 //! | 112..116 | CRC-32 (IEEE) of bytes 0..112 |
 //!
 //! The source reads whatever bytes are there without blocking, finds packets by their magic,

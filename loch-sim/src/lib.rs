@@ -4,6 +4,7 @@ pub mod error;
 pub mod floor;
 pub mod lockstep;
 pub mod robot;
+pub mod trace;
 
 pub use error::SimError;
 pub use floor::Floor;

@@ -66,8 +66,18 @@ pub struct Summary {
 /// One tick of a run, for plots and traces.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TickLog {
-    /// Time (s).
+    /// Time (s): `t_ns` in seconds.
     pub t_s: f64,
+    /// Time (ns since the run began).
+    pub t_ns: u64,
+    /// The tick index.
+    pub tick: u64,
+    /// The walk asked for at this tick, if any: steps and parameters.
+    pub walk: Option<(u32, WalkParams)>,
+    /// The sensor sample the controller read.
+    pub sensor: loch_control::SensorSample,
+    /// The joint feedback the controller read.
+    pub joints: loch_control::JointFeedback,
     /// What the controller did.
     pub output: ControlOutput,
     /// What the simulated robot did.
@@ -80,7 +90,10 @@ pub fn run(
     opts: &RunOptions,
     mut on_tick: impl FnMut(&TickLog),
 ) -> Result<Summary, SimError> {
-    let dt = opts.period_s;
+    // Times are whole nanoseconds, so that a trace of the run (which keeps nanoseconds) gives
+    // the controller the very same f64 values again on replay.
+    let period_ns = (opts.period_s * 1e9).round() as u64;
+    let dt = period_ns as f64 * 1e-9;
     let mut controller = Controller::new(model.clone(), opts.control, opts.planner, opts.params, dt, 0.0)?;
     let mut robot = SimRobot::new(
         model.clone(),
@@ -95,7 +108,8 @@ pub fn run(
     let mut k: u64 = 0;
     let mut summary_fault = None;
     loop {
-        let t = k as f64 * dt;
+        let t_ns = k * period_ns;
+        let t = t_ns as f64 * 1e-9;
         let status = *controller.status();
         let both = status.phase.kind() == PhaseKind::Dsp;
         // The swing foot may touch the floor while it lifts off (the first fifth of single
@@ -105,13 +119,15 @@ pub fn run(
             || status.phase_progress < 0.2
             || status.phase_progress >= 1.0 - opts.control.landing_fraction;
         let (sensor, joints, truth) = robot.sense(t, dt, both, window);
+        let mut walk = None;
         if !started && t >= opts.settle_s {
-            controller.walk(t, Some(opts.steps), None)?;
+            controller.walk(t, Some(opts.steps), Some(opts.params))?;
             started = true;
+            walk = Some((opts.steps, opts.params));
         }
         let out = controller.tick(t, &sensor, &joints);
         robot.step(&out.q, out.status.phase.base(), dt);
-        on_tick(&TickLog { t_s: t, output: out, truth });
+        on_tick(&TickLog { t_s: t, t_ns, tick: k, walk, sensor, joints, output: out, truth });
         if truth.zmp_margin_m.is_finite() {
             min_margin = min_margin.min(truth.zmp_margin_m);
         }

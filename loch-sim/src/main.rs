@@ -1,0 +1,58 @@
+//! `loch-sim`: the simulator's command line. `loch-sim replay FILE [--json]` runs the
+//! planning-and-control core in lockstep on a trace's sensor frames and compares its commands
+//! with the recorded ones. All logic lives in the library.
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Debug, Parser)]
+#[command(name = "loch-sim", version, about = "LOCH kinematic simulator")]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Replay a trace: recompute every joint command from the recorded sensor frames.
+    Replay {
+        /// The MCAP trace.
+        file: PathBuf,
+        /// Print `{"commands_compared", "max_deviation_rad", "first_divergence_t_s"}`.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Cmd::Replay { file, json } => match loch_sim::trace::replay(&file, None) {
+            Ok(r) => {
+                if json {
+                    match serde_json::to_string(&r) {
+                        Ok(text) => println!("{text}"),
+                        Err(e) => {
+                            eprintln!("loch-sim: {e}");
+                            return ExitCode::FAILURE;
+                        }
+                    }
+                } else {
+                    println!(
+                        "{} commands compared, largest deviation {} rad, {}",
+                        r.commands_compared,
+                        r.max_deviation_rad,
+                        r.first_divergence_t_s
+                            .map_or("identical".to_string(), |t| format!("first divergence at {t} s"))
+                    );
+                }
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("loch-sim: {e}");
+                ExitCode::from(2)
+            }
+        },
+    }
+}

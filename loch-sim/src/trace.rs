@@ -1,0 +1,241 @@
+//! Traces of the simulated runs, and replay: the planning-and-control core run again in
+//! lockstep on the recorded sensor frames and joint states, its commands compared with the
+//! recorded ones.
+//!
+//! A lockstep run records, per control tick and at that tick's time: the walk request (when
+//! one is made), the sensor frame and the joint state the core read, the joint command it
+//! wrote and its status; the URDF and the configuration go into the file as attachments
+//! `loch.urdf` and `loch.toml`, and the run's summary as metadata.
+
+use crate::lockstep::TickLog;
+use loch_control::{ControlConfig, ControlState, Controller, JointFeedback, SensorSample};
+use loch_gait::{PlannerConfig, WalkParams};
+use loch_model::{JointVector, RobotModel};
+use loch_trace::{
+    CommandRecord, JointStateRecord, Record, SensorRecord, SensorSource, StatusRecord, Topic, TraceError,
+    TraceOptions, TraceReader, TraceWriter, WalkAction, WalkParamsRecord, WalkRecord,
+};
+use nalgebra::Vector6;
+use serde::Serialize;
+use std::path::Path;
+
+/// Why a trace could not be written or replayed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    /// The trace file.
+    #[error(transparent)]
+    Trace(#[from] TraceError),
+    /// An attachment the replay needs is missing or unusable.
+    #[error("{file}: {what}")]
+    Content {
+        /// The file.
+        file: String,
+        /// What is wrong.
+        what: String,
+    },
+    /// The controller could not be set up from the trace's model and configuration.
+    #[error(transparent)]
+    Control(#[from] loch_control::ControlError),
+}
+
+/// Records a lockstep run to MCAP.
+pub struct Recorder {
+    writer: TraceWriter,
+    seq: u64,
+}
+
+fn params_record(p: &WalkParams) -> WalkParamsRecord {
+    WalkParamsRecord {
+        step_length_m: p.step_length_m,
+        step_width_m: p.step_width_m,
+        step_height_m: p.step_height_m,
+        pelvis_height_m: p.pelvis_height_m,
+        pelvis_lateral_m: p.pelvis_lateral_m,
+        ssp_s: p.ssp_s,
+        dsp_s: p.dsp_s,
+        turn_rad: p.turn_rad,
+    }
+}
+
+fn params_from(p: &WalkParamsRecord) -> WalkParams {
+    WalkParams {
+        step_length_m: p.step_length_m,
+        step_width_m: p.step_width_m,
+        step_height_m: p.step_height_m,
+        pelvis_height_m: p.pelvis_height_m,
+        pelvis_lateral_m: p.pelvis_lateral_m,
+        ssp_s: p.ssp_s,
+        dsp_s: p.dsp_s,
+        turn_rad: p.turn_rad,
+    }
+}
+
+impl Recorder {
+    /// A new trace at `path` (replaced if it exists) with the URDF and configuration inside.
+    pub fn create(path: &Path, urdf: &str, config_toml: &str) -> Result<Self, ReplayError> {
+        let mut writer =
+            TraceWriter::create(path, TraceOptions { overwrite: true, ..TraceOptions::default() })?;
+        writer.attach("loch.urdf", "application/xml", urdf.as_bytes())?;
+        writer.attach("loch.toml", "application/toml", config_toml.as_bytes())?;
+        Ok(Self { writer, seq: 0 })
+    }
+
+    /// Records one tick.
+    pub fn tick(&mut self, log: &TickLog) -> Result<(), ReplayError> {
+        self.seq += 1;
+        let (seq, t) = (self.seq, log.t_ns);
+        if let Some((steps, params)) = log.walk {
+            let w =
+                WalkRecord { seq, t_ns: t, action: WalkAction::Walk, params: params_record(&params), steps };
+            self.writer.write(Topic::Walk, t, t, &w)?;
+        }
+        let s = &log.sensor;
+        let sensor = SensorRecord {
+            seq,
+            t_ns: t,
+            source: SensorSource::Sim,
+            ft_left: s.ft[0].into(),
+            ft_right: s.ft[1].into(),
+            sole_left: s.sole_n[0],
+            sole_right: s.sole_n[1],
+            gyro_rpy: s.gyro_rpy_rad,
+            gyro_rate: s.gyro_rate_rad_s,
+        };
+        self.writer.write(Topic::Sensor, t, t, &sensor)?;
+        let j = &log.joints;
+        let mut q = [0.0; 14];
+        q.copy_from_slice(j.q.as_slice());
+        let js = JointStateRecord { seq, t_ns: t, q, fault_code: j.fault_code, buffer_fill: 0, period_ns: 0 };
+        self.writer.write(Topic::JointState, t, t, &js)?;
+        let mut cq = [0.0; 14];
+        cq.copy_from_slice(log.output.q.as_slice());
+        self.writer.write(Topic::Command, t, t, &CommandRecord { seq, t_ns: t, sensor_seq: seq, q: cq })?;
+        let st = &log.output.status;
+        let status = StatusRecord {
+            seq,
+            t_ns: t,
+            state: match st.state {
+                ControlState::Standing => loch_trace::ControlState::Standing,
+                ControlState::Walking => loch_trace::ControlState::Walking,
+                ControlState::Stopping => loch_trace::ControlState::Stopping,
+                ControlState::Fault => loch_trace::ControlState::Fault,
+            },
+            phase: st.phase.number(),
+            support: match st.phase.base() {
+                loch_model::Side::Left => loch_trace::Support::Left,
+                loch_model::Side::Right => loch_trace::Support::Right,
+            },
+            zmp_ref: [st.zmp_ref_m.x, st.zmp_ref_m.y],
+            zmp_meas: [st.zmp_meas_m.x, st.zmp_meas_m.y],
+            com: [st.com_m.x, st.com_m.y, st.com_m.z],
+            zmp_margin_m: st.zmp_margin_m,
+            steps_done: st.steps_done,
+            last_fault: st.fault.map(|f| f.to_string()),
+        };
+        self.writer.write(Topic::Status, t, t, &status)?;
+        Ok(())
+    }
+
+    /// Writes the run's summary as metadata and closes the file.
+    pub fn finish(mut self, summary: &crate::Summary) -> Result<(), ReplayError> {
+        let json = serde_json::to_string(summary)
+            .map_err(|e| ReplayError::Content { file: "summary".into(), what: e.to_string() })?;
+        let entries = std::collections::BTreeMap::from([("json".to_string(), json)]);
+        self.writer.write_metadata("summary", &entries)?;
+        self.writer.finish()?;
+        Ok(())
+    }
+}
+
+/// What `loch-sim replay --json` prints.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ReplayReport {
+    /// Commands recomputed and compared.
+    pub commands_compared: u64,
+    /// Largest difference between a recomputed and a recorded joint command (rad).
+    pub max_deviation_rad: f64,
+    /// When the first recomputed command differed from the recorded one (s); none if never.
+    pub first_divergence_t_s: Option<f64>,
+}
+
+fn attachment<'a>(reader: &'a TraceReader, file: &str, name: &str) -> Result<&'a str, ReplayError> {
+    let a = reader
+        .attachment(name)
+        .ok_or_else(|| ReplayError::Content { file: file.into(), what: format!("no `{name}` attachment") })?;
+    std::str::from_utf8(&a.data)
+        .map_err(|_| ReplayError::Content { file: file.into(), what: format!("`{name}` is not UTF-8") })
+}
+
+/// Replays a trace in lockstep: the core, built from the URDF and configuration inside the
+/// trace, reads the recorded sensor frames and joint states and serves the recorded walk
+/// requests; each command it computes is compared with the recorded one.
+pub fn replay(path: &Path, control_period_s: Option<f64>) -> Result<ReplayReport, ReplayError> {
+    let file = path.display().to_string();
+    let reader = TraceReader::open(path)?;
+    reader.require_complete()?;
+    let urdf = attachment(&reader, &file, "loch.urdf")?;
+    let toml = attachment(&reader, &file, "loch.toml")?;
+    let model = RobotModel::from_urdf_str(urdf, format!("{file}#loch.urdf"))
+        .map_err(|e| ReplayError::Content { file: file.clone(), what: e.to_string() })?;
+    let config = loch_config::LochConfig::from_toml(toml, Path::new(&format!("{file}#loch.toml")))
+        .map_err(|e| ReplayError::Content { file: file.clone(), what: e.to_string() })?;
+    let period = control_period_s.unwrap_or_else(|| config.timing.control_period_s());
+    let period = ((period * 1e9).round() as u64) as f64 * 1e-9;
+    replay_with(&reader, model, config.control, config.planner, config.walk, period)
+}
+
+fn replay_with(
+    reader: &TraceReader,
+    model: RobotModel,
+    control: ControlConfig,
+    planner: PlannerConfig,
+    params: WalkParams,
+    period_s: f64,
+) -> Result<ReplayReport, ReplayError> {
+    let mut controller = Controller::new(model, control, planner, params, period_s, 0.0)?;
+    let mut sensor: Option<SensorSample> = None;
+    let mut joints: Option<JointFeedback> = None;
+    let mut report =
+        ReplayReport { commands_compared: 0, max_deviation_rad: 0.0, first_divergence_t_s: None };
+    for m in reader.messages()? {
+        let m = m?;
+        let t = m.log_time_ns as f64 * 1e-9;
+        match m.record {
+            Record::Walk(w) if w.action == WalkAction::Walk => {
+                let steps = (w.steps > 0).then_some(w.steps);
+                let _ = controller.walk(t, steps, Some(params_from(&w.params)));
+            }
+            Record::Walk(w) if w.action == WalkAction::Stop => controller.stop(),
+            Record::Sensor(s) => {
+                sensor = Some(SensorSample {
+                    t_s: s.t_ns as f64 * 1e-9,
+                    ft: [Vector6::from(s.ft_left), Vector6::from(s.ft_right)],
+                    sole_n: [s.sole_left, s.sole_right],
+                    gyro_rpy_rad: s.gyro_rpy,
+                    gyro_rate_rad_s: s.gyro_rate,
+                });
+            }
+            Record::JointState(j) => {
+                joints = Some(JointFeedback {
+                    t_s: j.t_ns as f64 * 1e-9,
+                    q: JointVector::from(j.q),
+                    fault_code: j.fault_code,
+                });
+            }
+            Record::Command(c) => {
+                let (Some(s), Some(j)) = (&sensor, &joints) else { continue };
+                let out = controller.tick(t, s, j);
+                report.commands_compared += 1;
+                let dev = out.q.iter().zip(c.q.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+                let differs = out.q.iter().zip(c.q.iter()).any(|(a, b)| a.to_bits() != b.to_bits());
+                report.max_deviation_rad =
+                    report.max_deviation_rad.max(if dev.is_nan() { f64::INFINITY } else { dev });
+                if differs && report.first_divergence_t_s.is_none() {
+                    report.first_divergence_t_s = Some(t);
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(report)
+}

@@ -1,0 +1,70 @@
+//! Trace replay: the recorded traces in `tests/data` (made by `scripts/record-test-traces`)
+//! are replayed through `loch-sim replay`, and the planning-and-control core reproduces every
+//! recorded command bit for bit. The hump is crossed with the controllers on; without them
+//! the same walk falls.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+}
+
+fn loch_sim() -> PathBuf {
+    let exe = std::env::current_exe().expect("test binary");
+    let path = exe.parent().and_then(Path::parent).expect("target dir").join("loch-sim");
+    assert!(path.exists(), "{} is not built: run `cargo build --workspace --bins` first", path.display());
+    path
+}
+
+fn replay(name: &str) -> serde_json::Value {
+    let out =
+        Command::new(loch_sim()).args(["replay", "--json"]).arg(data(name)).output().expect("loch-sim runs");
+    assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("json")
+}
+
+fn summary(name: &str) -> serde_json::Value {
+    let reader = loch_trace::TraceReader::open(data(name)).expect("trace");
+    let meta = reader.metadata().iter().find(|m| m.name == "summary").expect("summary metadata");
+    serde_json::from_str(meta.entries.get("json").expect("json entry")).expect("summary json")
+}
+
+#[test]
+fn replays_reproduce_the_recorded_commands() {
+    for name in ["flat.mcap", "hump.mcap", "hump-off.mcap"] {
+        let size = std::fs::metadata(data(name)).expect("trace").len();
+        assert!(size < 2 << 20, "{name} is {size} bytes; keep test traces under 2 MB");
+        let r = replay(name);
+        assert!(r["commands_compared"].as_u64().expect("count") > 200, "{name}: {r}");
+        assert_eq!(r["max_deviation_rad"], 0.0, "{name}: {r}");
+        assert!(r["first_divergence_t_s"].is_null(), "{name}: {r}");
+    }
+}
+
+#[test]
+fn the_hump_needs_the_controllers() {
+    let on = summary("hump.mcap");
+    assert_eq!(on["fell"], false, "{on}");
+    assert_eq!(on["steps_completed"], on["steps_requested"], "{on}");
+    let off = summary("hump-off.mcap");
+    assert_eq!(off["fell"], true, "{off}");
+}
+
+#[test]
+fn broken_traces_are_clear_errors() {
+    let dir = std::env::temp_dir().join(format!("loch-replay-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let bytes = std::fs::read(data("flat.mcap")).expect("trace");
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).expect("write");
+    let junk = dir.join("junk.mcap");
+    std::fs::write(&junk, b"not an mcap file at all").expect("write");
+    for (file, what) in [(&cut, "cut.mcap"), (&junk, "junk.mcap")] {
+        let out = Command::new(loch_sim()).args(["replay", "--json"]).arg(file).output().expect("runs");
+        assert_eq!(out.status.code(), Some(2), "{what}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(what) && !err.contains("panicked"), "{what}: {err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -4,9 +4,14 @@ use crate::plan::{add_footprint, svg_paths};
 use anyhow::{Context, bail};
 use loch_gait::PhaseKind;
 use loch_model::{Side, vec6_from_iso};
+use loch_msg::{IpcConfig, PlannerState, WalkRequest, monotonic_ns};
 use loch_sim::{Floor, RunOptions, SimConfig, TickLog};
 use std::io::{IsTerminal, Write as _};
 use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
 /// Options of `loch-ctrl demo`.
 #[derive(Debug, clap::Args)]
@@ -54,12 +59,6 @@ fn urdf_text(config: Option<&std::path::Path>, c: &loch_config::LochConfig) -> a
 
 /// Runs the demo; returns the summary JSON to print.
 pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
-    if !args.lockstep {
-        bail!(
-            "the multi-process demo needs the sensor, planner and CAN daemons, which are not built yet; \
-             run `loch-ctrl demo --lockstep` for the same modules in one process"
-        );
-    }
     let loaded = loch_config::load(args.config.as_deref())?;
     let mut params = loaded.config.walk;
     params.step_length_m = args.step_length;
@@ -82,6 +81,9 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
         max_duration_s: 20.0 + 2.0 * f64::from(args.steps) * (params.ssp_s + params.dsp_s),
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    if !args.lockstep {
+        return processes(args, &loaded, params, control, planner);
+    }
     // The trace carries the robot and the configuration as they ran, for replay.
     let effective = loch_config::LochConfig { walk: params, control, planner, ..loaded.config.clone() };
     let mut recorder = loch_sim::trace::Recorder::create(
@@ -147,5 +149,194 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
         svg_paths(&feet, &pelvis, &zmp, sole.length_m, sole.width_m, &title),
     )
     .context("writing gait.svg")?;
+    Ok(json)
+}
+
+/// The daemons of the multi-process demo, stopped (SIGTERM, then SIGKILL) when dropped.
+struct Daemons(Vec<(&'static str, Child)>);
+
+impl Drop for Daemons {
+    fn drop(&mut self) {
+        for (_, c) in &mut self.0 {
+            let _ = Command::new("kill").arg("-TERM").arg(c.id().to_string()).status();
+        }
+        let start = Instant::now();
+        for (_, c) in &mut self.0 {
+            while start.elapsed() < Duration::from_secs(5) && matches!(c.try_wait(), Ok(None)) {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// The daemons' binaries: next to this one.
+fn sibling(name: &str) -> anyhow::Result<std::path::PathBuf> {
+    let exe = std::env::current_exe().context("finding loch-ctrl's own path")?;
+    let path = exe.parent().map(|d| d.join(name)).context("loch-ctrl has no directory")?;
+    if !path.exists() {
+        bail!(
+            "{} is not built: `cargo build --release --workspace --bins` builds the daemons the demo starts",
+            path.display()
+        );
+    }
+    Ok(path)
+}
+
+/// The demo as separate processes: loch-can (emulated drives on its buses), loch-sensor (the
+/// simulated robot), loch-planner, over iceoryx2 on a prefix and root of their own; this
+/// process asks for the walk, records every topic and reports.
+fn processes(
+    args: &DemoArgs,
+    loaded: &loch_config::Loaded,
+    params: loch_gait::WalkParams,
+    mut control: loch_control::ControlConfig,
+    planner: loch_gait::PlannerConfig,
+) -> anyhow::Result<String> {
+    // A machine without a real-time kernel: tolerate late timers (configs/sim.toml).
+    control.stale_periods = control.stale_periods.max(40);
+    let effective = loch_config::LochConfig {
+        walk: params,
+        control,
+        planner,
+        robot: loch_config::RobotSection { urdf: "loch.urdf".into() },
+        ..loaded.config.clone()
+    };
+    let urdf = urdf_text(args.config.as_deref(), &loaded.config)?;
+    let toml_text = toml::to_string(&effective)?;
+    let config_file = args.out.join("loch.toml");
+    std::fs::write(args.out.join("loch.urdf"), &urdf).context("writing loch.urdf")?;
+    std::fs::write(&config_file, &toml_text).context("writing loch.toml")?;
+    let prefix = format!("loch_demo_{}_", std::process::id());
+    let root = std::env::temp_dir().join(format!("loch-demo-{}", std::process::id()));
+    let ipc = IpcConfig::new(prefix.clone(), root.clone())?;
+    let config_arg = config_file.display().to_string();
+    let mut daemons = Daemons(Vec::new());
+    for (name, extra) in [
+        ("loch-can", vec!["run"]),
+        ("loch-sensor", vec!["--source", "sim", "--floor", args.floor.as_str()]),
+        ("loch-planner", vec![]),
+    ] {
+        let log = std::fs::File::create(args.out.join(format!("{name}.log")))?;
+        let child = Command::new(sibling(name)?)
+            .args(&extra)
+            .args(["--config", &config_arg])
+            .env("LOCH_IPC_PREFIX", &prefix)
+            .env("LOCH_IPC_ROOT", &root)
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .with_context(|| format!("starting {name}"))?;
+        daemons.0.push((name, child));
+    }
+    let node = crate::ops::node_for(&ipc)?;
+    let start = Instant::now();
+    loop {
+        if let Ok(s) = crate::ops::status_of(&node)
+            && s.state() == Ok(PlannerState::Standing)
+        {
+            break;
+        }
+        if start.elapsed() > Duration::from_secs(30) {
+            bail!("the daemons did not come up within 30 s; see {}/*.log", args.out.display());
+        }
+    }
+    // Record every topic from here on, in a thread of its own.
+    let stop = Arc::new(AtomicBool::new(false));
+    let recorder = {
+        let (ipc, stop, out) = (ipc.clone(), stop.clone(), args.out.join("trace.mcap"));
+        let (urdf, toml_text) = (urdf.clone(), toml_text.clone());
+        std::thread::spawn(move || crate::record::record_until(&ipc, &out, &urdf, &toml_text, None, &stop))
+    };
+    std::thread::sleep(Duration::from_millis(300));
+    let t0 = monotonic_ns();
+    crate::ops::request(&node, &WalkRequest::walk(1, t0, args.steps))?;
+    let tty = std::io::stderr().is_terminal();
+    let mut last = None;
+    let mut min_margin = f64::INFINITY;
+    let mut max_error = 0.0f64;
+    let mut final_status = None;
+    let limit = Duration::from_secs_f64(30.0 + 2.0 * f64::from(args.steps) * (params.ssp_s + params.dsp_s));
+    let walk_start = Instant::now();
+    let mut sub = node.subscriber::<loch_msg::PlannerStatus>(loch_msg::STATUS_SERVICE)?;
+    while walk_start.elapsed() < limit {
+        let mut done = false;
+        sub.try_recv_all(|s| {
+            if s.t_ns < t0 {
+                return;
+            }
+            if s.state() != Ok(PlannerState::Standing) {
+                min_margin = min_margin.min(s.zmp_margin_m);
+                let e =
+                    ((s.zmp_ref[0] - s.zmp_meas[0]).powi(2) + (s.zmp_ref[1] - s.zmp_meas[1]).powi(2)).sqrt();
+                max_error = max_error.max(e);
+            }
+            if last != Some((s.phase, s.steps_done)) {
+                last = Some((s.phase, s.steps_done));
+                let line = format!(
+                    "{:8}  phase {}  step {}/{}  margin {:+.4} m",
+                    s.state().map_or("?", |x| x.name()),
+                    s.phase,
+                    s.steps_done,
+                    args.steps,
+                    s.zmp_margin_m
+                );
+                let mut err = std::io::stderr();
+                let _ = if tty { write!(err, "\r{line}") } else { writeln!(err, "{line}") };
+            }
+            let finished = s.state() == Ok(PlannerState::Standing) && s.steps_done >= args.steps;
+            done |= finished || s.state() == Ok(PlannerState::Fault);
+            final_status = Some(s);
+        })?;
+        if done {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    if tty {
+        eprintln!();
+    }
+    stop.store(true, Ordering::Relaxed);
+    let recorded = recorder.join().map_err(|_| anyhow::anyhow!("the recorder thread failed"))??;
+    drop(daemons);
+    drop(sub);
+    drop(node);
+    let _ = std::fs::remove_dir_all(&root);
+    let s = final_status.context("no status from the planner during the walk")?;
+    let sensor_log = std::fs::read_to_string(args.out.join("loch-sensor.log")).unwrap_or_default();
+    let fall = sensor_log
+        .lines()
+        .find(|l| l.contains("fall:"))
+        .map(|l| l.split("fall:").nth(1).unwrap_or("").trim().to_string());
+    let summary = serde_json::json!({
+        "steps_requested": args.steps,
+        "steps_completed": s.steps_done,
+        "fell": fall.is_some(),
+        "fall_reason": fall,
+        "fault": (s.state() == Ok(PlannerState::Fault)).then(|| s.last_fault().to_string()),
+        "floor": args.floor,
+        "duration_s": walk_start.elapsed().as_secs_f64(),
+        "min_zmp_margin_m": if min_margin.is_finite() { Some(min_margin) } else { None },
+        "max_zmp_error_m": max_error,
+        "max_penetration_m": null,
+        "deadline_misses": s.deadline_misses,
+        "buffer_underruns": null,
+        "cycles": recorded.commands,
+        "mode": "processes",
+    });
+    let json = serde_json::to_string_pretty(&summary)?;
+    std::fs::write(args.out.join("summary.json"), &json).context("writing summary.json")?;
+    // The plot shows the planned walk: the planner's pelvis and cart-table ZMP paths.
+    let eval = loch_gait::evaluate_walk(
+        &loaded.model,
+        planner,
+        params,
+        args.steps,
+        loaded.config.timing.control_period_s(),
+    )?;
+    let sole = loaded.model.sole(Side::Left);
+    std::fs::write(args.out.join("gait.svg"), crate::plan::svg(&eval, sole.length_m, sole.width_m))
+        .context("writing gait.svg")?;
     Ok(json)
 }

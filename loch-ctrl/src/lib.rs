@@ -4,6 +4,7 @@ pub mod demo;
 pub mod kin;
 pub mod ops;
 pub mod plan;
+pub mod record;
 pub mod tune;
 
 use anyhow::{Context, bail};

@@ -43,6 +43,8 @@ enum Command {
         #[command(flatten)]
         ipc: loch_ctrl::ops::IpcArgs,
     },
+    /// Record the live topics to an MCAP trace.
+    Record(loch_ctrl::record::RecordArgs),
     /// Walk the simulated robot, write summary.json and gait.svg.
     Demo(loch_ctrl::demo::DemoArgs),
     /// Search the walking parameters offline for low J and a large ZMP margin (paper III.C).
@@ -57,6 +59,7 @@ fn main() -> ExitCode {
         Command::Tune(args) => loch_ctrl::tune::run(args),
         Command::Demo(args) => loch_ctrl::demo::run(args),
         Command::Walk(args) => loch_ctrl::ops::walk(args),
+        Command::Record(args) => loch_ctrl::record::run(args),
         Command::Stop { emergency, ipc } => loch_ctrl::ops::stop(ipc, *emergency),
         Command::ClearFault { ipc } => loch_ctrl::ops::clear_fault(ipc),
         Command::Status { json, ipc } => loch_ctrl::ops::status(ipc, *json),

@@ -55,8 +55,24 @@ const PEER_TIMEOUT: Duration = Duration::from_secs(2);
 
 fn node(ipc: &IpcArgs) -> anyhow::Result<loch_msg::IpcNode> {
     let config = IpcConfig::resolve(ipc.ipc_prefix.as_deref(), ipc.ipc_root.as_deref())?;
+    node_for(&config)
+}
+
+/// A node of this process on `config`.
+pub fn node_for(config: &IpcConfig) -> anyhow::Result<loch_msg::IpcNode> {
     let name = format!("loch-ctrl-{}", std::process::id());
-    Ok(loch_msg::open_node(&config, &name)?)
+    Ok(loch_msg::open_node(config, &name)?)
+}
+
+/// The newest status of the planner on `node`, waiting at most a few seconds.
+pub fn status_of(node: &loch_msg::IpcNode) -> anyhow::Result<PlannerStatus> {
+    latest_status(node)
+}
+
+/// Sends a request on `node` and keeps it until the planner read it.
+pub fn request(node: &loch_msg::IpcNode, req: &WalkRequest) -> anyhow::Result<()> {
+    linger(send(node, req)?);
+    Ok(())
 }
 
 /// The newest planner status, waiting at most [`PEER_TIMEOUT`].

@@ -54,9 +54,28 @@ fn hump_with_and_without_the_controllers() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// The same walk with the modules as separate processes (the daemons built beside
+/// loch-ctrl): on the flat floor, two steps, recorded.
 #[test]
-fn multi_process_demo_is_refused_until_the_daemons_exist() {
-    let o = Command::new(env!("CARGO_BIN_EXE_loch-ctrl")).args(["demo"]).output().expect("runs");
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--lockstep"));
+fn demo_as_separate_processes() {
+    let dir = std::env::temp_dir().join(format!("loch-demo-mp-{}", std::process::id()));
+    let o = Command::new(env!("CARGO_BIN_EXE_loch-ctrl"))
+        .args(["demo", "--floor", "flat", "--steps", "2", "--out", dir.to_str().expect("utf8")])
+        .output()
+        .expect("runs");
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary"))
+            .expect("json");
+    assert_eq!(s["steps_completed"], 2, "{s}");
+    assert_eq!(s["fell"], false, "{s}");
+    assert!(s["fault"].is_null(), "{s}");
+    let trace = loch_trace::TraceReader::open(dir.join("trace.mcap")).expect("trace.mcap");
+    trace.require_complete().expect("complete");
+    let channels: Vec<String> = trace.channels().iter().map(|c| c.name.clone()).collect();
+    for ch in ["loch/sensor", "loch/command", "loch/joint_state", "loch/status", "loch/walk"] {
+        assert!(channels.iter().any(|c| c == ch), "{ch} recorded: {channels:?}");
+    }
+    assert!(dir.join("gait.svg").exists());
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -1,6 +1,7 @@
 #![doc = include_str!("../README.md")]
 
 pub mod hardware;
+pub mod replay;
 
 use loch_model::{JointVector, RobotModel, Side};
 use loch_msg::{JointState, PlannerStatus, SensorFrame, SensorSource as SourceCode};
@@ -36,6 +37,10 @@ pub trait SensorSource {
     fn name(&self) -> &'static str;
     /// The next sample at `now_s`, if there is one.
     fn read(&mut self, now_s: f64, inputs: &SourceInputs) -> Result<Option<SensorFrame>, SourceError>;
+    /// A simulated robot's fall, once it has fallen (real sensors cannot tell).
+    fn fall(&self) -> Option<String> {
+        None
+    }
 }
 
 /// The simulated robot's sensors: a [`SimRobot`] whose joints follow the positions the drives
@@ -88,6 +93,10 @@ const MAX_STEPS_PER_READ: u32 = 20;
 impl SensorSource for SimSource {
     fn name(&self) -> &'static str {
         "sim"
+    }
+
+    fn fall(&self) -> Option<String> {
+        self.robot.fall().map(|f| f.to_string())
     }
 
     fn read(&mut self, now_s: f64, inputs: &SourceInputs) -> Result<Option<SensorFrame>, SourceError> {

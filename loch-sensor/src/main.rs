@@ -74,10 +74,14 @@ fn run(args: &Args) -> anyhow::Result<()> {
             let period = loaded.config.timing.control_period_s();
             Box::new(SimSource::new(loaded.model.clone(), floor, sim, standing, params.step_width_m, period)?)
         }
-        Source::Replay => bail!(
-            "--source replay {}: trace replay is not built yet",
-            args.file.as_ref().map_or("".into(), |f| f.display().to_string())
-        ),
+        Source::Replay => {
+            let Some(file) = &args.file else {
+                bail!("--source replay needs the trace: loch-sensor --source replay FILE")
+            };
+            let src = loch_sensor::replay::ReplaySource::open(file)?;
+            info!("replaying {} sensor frames from {}", src.len(), file.display());
+            Box::new(src)
+        }
         Source::Hardware => {
             let device = args.device.clone();
             Box::new(
@@ -107,6 +111,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut inputs = SourceInputs::default();
     let mut next = Instant::now();
     let mut refused = 0u64;
+    let mut fall_logged = false;
     while node.wait(Duration::ZERO).is_ok() {
         notify.watchdog();
         if let Some(j) = joints.try_latest()? {
@@ -127,6 +132,10 @@ fn run(args: &Args) -> anyhow::Result<()> {
                     warn!("sample not published ({refused} so far): {e}");
                 }
             }
+        }
+        if !fall_logged && let Some(f) = source.fall() {
+            error!("fall: {f}");
+            fall_logged = true;
         }
         next += period;
         let now = Instant::now();

@@ -165,7 +165,7 @@ impl<B: CanBus> ActuationCore<B> {
         let status = self.buffer.status();
         let mut js = JointState {
             seq: self.seq,
-            t_ns: crate::daemon::nanos(now_s),
+            t_ns: loch_msg::nanos(now_s),
             actuation_period_s: period_s,
             buffer_underruns: status.counters.underruns,
             buffer_fill: u32::try_from(fill).unwrap_or(u32::MAX),
@@ -208,10 +208,4 @@ fn state_code(s: DriveState) -> DriveStateCode {
         DriveState::FaultReactionActive => DriveStateCode::FaultReactionActive,
         DriveState::Fault => DriveStateCode::Fault,
     }
-}
-
-/// Nanoseconds of a time in seconds (negative and non-finite times give 0).
-#[must_use]
-pub fn nanos(t_s: f64) -> u64 {
-    if t_s.is_finite() && t_s > 0.0 { (t_s * 1e9).round() as u64 } else { 0 }
 }

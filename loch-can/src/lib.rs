@@ -35,20 +35,5 @@ pub const JOINTS: usize = 14;
 /// Most buses a configuration may use.
 pub const MAX_BUSES: usize = 4;
 
-/// Joint names by index, the DESIGN.md joint order (mirrors `loch_model::JOINT_NAMES`).
-pub const JOINT_NAMES: [&str; JOINTS] = [
-    "l_hip_yaw",
-    "l_hip_roll",
-    "l_hip_pitch",
-    "l_knee",
-    "l_ankle_pitch",
-    "l_ankle_roll",
-    "r_hip_yaw",
-    "r_hip_roll",
-    "r_hip_pitch",
-    "r_knee",
-    "r_ankle_pitch",
-    "r_ankle_roll",
-    "waist_yaw",
-    "waist_pitch",
-];
+/// Joint names by index, the DESIGN.md joint order.
+pub use loch_model::JOINT_NAMES;

@@ -11,12 +11,11 @@ use loch_can::cia301::{
 };
 use loch_can::cia402::{DriveState, MODE_CSP};
 use loch_can::master::{CommandStatus, Master, NodePhase, QuickStopReason, SdoFailure};
-use loch_can::{BusError, BusSplit, CanBus, CanConfig, JOINT_NAMES, JOINTS, Loopback, TargetError};
+use loch_can::{BusError, BusSplit, CanBus, CanConfig, JOINTS, Loopback, TargetError};
 
 #[test]
-fn joint_order_matches_loch_model() {
+fn joint_count_matches_loch_model() {
     assert_eq!(JOINTS, loch_model::JOINT_COUNT);
-    assert_eq!(JOINT_NAMES, loch_model::JOINT_NAMES);
 }
 
 #[test]

@@ -10,6 +10,8 @@ use loch_msg::{
 };
 use nalgebra::Vector6;
 
+pub use loch_msg::{nanos, seconds};
+
 /// Why a walk request was refused.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum RequestError {
@@ -33,18 +35,6 @@ pub struct PlannerCore {
     last_fault_text: Option<String>,
     refusal: Option<String>,
     sets: loch_gait::ParamSets,
-}
-
-/// Seconds from a message's monotonic nanoseconds.
-#[must_use]
-pub fn seconds(t_ns: u64) -> f64 {
-    t_ns as f64 * 1e-9
-}
-
-/// Nanoseconds of a time in seconds (negative and non-finite times give 0).
-#[must_use]
-pub fn nanos(t_s: f64) -> u64 {
-    if t_s.is_finite() && t_s > 0.0 { (t_s * 1e9).round() as u64 } else { 0 }
 }
 
 impl PlannerCore {

@@ -7,6 +7,8 @@ use loch_model::{JointVector, RobotModel, Side};
 use loch_msg::{JointState, PlannerStatus, SensorFrame, SensorSource as SourceCode};
 use loch_sim::{Floor, SimConfig, SimRobot};
 
+pub use loch_msg::nanos;
+
 /// Why a source could not give a sample.
 #[derive(Debug, thiserror::Error)]
 pub enum SourceError {
@@ -144,10 +146,4 @@ impl SensorSource for SimSource {
         frame.validate().map_err(SourceError::Invalid)?;
         Ok(Some(frame))
     }
-}
-
-/// Nanoseconds of a time in seconds (negative and non-finite times give 0).
-#[must_use]
-pub fn nanos(t_s: f64) -> u64 {
-    if t_s.is_finite() && t_s > 0.0 { (t_s * 1e9).round() as u64 } else { 0 }
 }

@@ -34,7 +34,7 @@ pub use names::{
     BusNameError, CAN_SERVICE_PREFIX, COMMAND_SERVICE, JOINT_STATE_SERVICE, MAX_BUS_NAME_LEN, SENSOR_SERVICE,
     STATUS_SERVICE, WALK_SERVICE, can_service_name,
 };
-pub use runtime::{init_logging, monotonic_ns};
+pub use runtime::{init_logging, monotonic_ns, nanos, seconds};
 pub use service::Notifier;
 pub use validate::{
     MAX_ANGLE_RAD, MAX_FORCE_N, MAX_JOINT_RAD, MAX_MARGIN_M, MAX_PERIOD_S, MAX_POSITION_M, MAX_RATE_RAD_S,

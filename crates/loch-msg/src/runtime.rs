@@ -32,6 +32,19 @@ pub fn init_logging() {
     let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
 }
 
+/// Nanoseconds of a time in seconds, for a message's `t_ns` (negative and non-finite times
+/// give 0).
+#[must_use]
+pub fn nanos(t_s: f64) -> u64 {
+    if t_s.is_finite() && t_s > 0.0 { (t_s * 1e9).round() as u64 } else { 0 }
+}
+
+/// Seconds of a message's `t_ns`.
+#[must_use]
+pub fn seconds(t_ns: u64) -> f64 {
+    t_ns as f64 * 1e-9
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -3,6 +3,7 @@
 pub mod demo;
 pub mod kin;
 pub mod ops;
+pub mod params;
 pub mod plan;
 pub mod record;
 pub mod tune;

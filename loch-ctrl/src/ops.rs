@@ -3,8 +3,7 @@
 use anyhow::{Context, bail};
 use loch_gait::{GaitLimits, WalkParams};
 use loch_msg::{
-    IpcConfig, PlannerState, PlannerStatus, STATUS_SERVICE, WALK_SERVICE, WalkKind, WalkParam, WalkRequest,
-    monotonic_ns,
+    IpcConfig, PlannerState, PlannerStatus, STATUS_SERVICE, WALK_SERVICE, WalkKind, WalkRequest, monotonic_ns,
 };
 use serde::Serialize;
 use std::path::PathBuf;
@@ -27,21 +26,9 @@ pub struct WalkArgs {
     /// Steps (swings), the last bringing the feet together; 0 walks until `loch-ctrl stop`.
     #[arg(long, default_value_t = 0)]
     pub steps: u32,
-    /// Step length l_s (m).
-    #[arg(long, allow_hyphen_values = true)]
-    pub step_length: Option<f64>,
-    /// Step width w_s (m).
-    #[arg(long, allow_hyphen_values = true)]
-    pub step_width: Option<f64>,
-    /// Single support time (s).
-    #[arg(long, allow_hyphen_values = true)]
-    pub ssp: Option<f64>,
-    /// Double support time (s).
-    #[arg(long, allow_hyphen_values = true)]
-    pub dsp: Option<f64>,
-    /// Turn per step (rad).
-    #[arg(long, allow_hyphen_values = true)]
-    pub turn: Option<f64>,
+    /// The walking parameters.
+    #[command(flatten)]
+    pub params: crate::params::WalkParamArgs,
     /// Configuration file, for the parameters' ranges (default: the built-in one).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -116,17 +103,10 @@ fn linger(publisher: loch_msg::Publisher<WalkRequest>) {
 /// `loch-ctrl walk`: checks the parameters against their ranges, then asks the planner.
 pub fn walk(args: &WalkArgs) -> anyhow::Result<String> {
     let loaded = loch_config::load(args.config.as_deref())?;
-    let mut p: WalkParams = loaded.config.walk;
+    let p: WalkParams = args.params.apply(loaded.config.walk);
     let mut req = WalkRequest::walk(1, monotonic_ns(), args.steps);
-    for (value, param, field) in [
-        (args.step_length, WalkParam::StepLengthM, &mut p.step_length_m),
-        (args.step_width, WalkParam::StepWidthM, &mut p.step_width_m),
-        (args.ssp, WalkParam::SspS, &mut p.ssp_s),
-        (args.dsp, WalkParam::DspS, &mut p.dsp_s),
-        (args.turn, WalkParam::TurnRad, &mut p.turn_rad),
-    ] {
+    for (param, value) in args.params.given() {
         if let Some(v) = value {
-            *field = v;
             req = req.with_param(param, v);
         }
     }

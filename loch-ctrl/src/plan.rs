@@ -11,30 +11,9 @@ use std::path::PathBuf;
 /// Options of `loch-ctrl plan`; every walking parameter defaults to the configuration.
 #[derive(Debug, clap::Args)]
 pub struct PlanArgs {
-    /// Step length l_s (m).
-    #[arg(long, allow_hyphen_values = true)]
-    pub step_length: Option<f64>,
-    /// Step width w_s (m).
-    #[arg(long, allow_hyphen_values = true)]
-    pub step_width: Option<f64>,
-    /// Step height h_s (m).
-    #[arg(long, allow_hyphen_values = true)]
-    pub step_height: Option<f64>,
-    /// Pelvis height h_p above the base ankle (m).
-    #[arg(long, allow_hyphen_values = true)]
-    pub pelvis_height: Option<f64>,
-    /// Pelvis lateral offset m_p at mid single support (m).
-    #[arg(long, allow_hyphen_values = true)]
-    pub pelvis_lateral: Option<f64>,
-    /// Single support time (s).
-    #[arg(long, allow_hyphen_values = true)]
-    pub ssp: Option<f64>,
-    /// Double support time (s).
-    #[arg(long, allow_hyphen_values = true)]
-    pub dsp: Option<f64>,
-    /// Turn per step (rad), positive to the left.
-    #[arg(long, allow_hyphen_values = true)]
-    pub turn: Option<f64>,
+    /// The walking parameters.
+    #[command(flatten)]
+    pub params: crate::params::WalkParamArgs,
     /// Number of steps (swings), the last bringing the feet together.
     #[arg(long, default_value_t = 4)]
     pub steps: u32,
@@ -101,22 +80,7 @@ pub struct PlanJson {
 /// Runs `plan`, writes the files it was asked for and returns the text to print.
 pub fn run(args: &PlanArgs) -> anyhow::Result<String> {
     let loaded = loch_config::load(args.config.as_deref())?;
-    let mut p = loaded.config.walk;
-    let overrides = [
-        (args.step_length, &mut p.step_length_m),
-        (args.step_width, &mut p.step_width_m),
-        (args.step_height, &mut p.step_height_m),
-        (args.pelvis_height, &mut p.pelvis_height_m),
-        (args.pelvis_lateral, &mut p.pelvis_lateral_m),
-        (args.ssp, &mut p.ssp_s),
-        (args.dsp, &mut p.dsp_s),
-        (args.turn, &mut p.turn_rad),
-    ];
-    for (value, field) in overrides {
-        if let Some(v) = value {
-            *field = v;
-        }
-    }
+    let mut p = args.params.apply(loaded.config.walk);
     if let Some(path) = &args.from_sets {
         p = loch_config::load_param_sets(path)?.choose(&p);
     }

@@ -6,7 +6,7 @@ use crate::floor::Floor;
 use crate::robot::{SimConfig, SimRobot, Truth};
 use loch_control::{ControlConfig, ControlOutput, ControlState, Controller};
 use loch_gait::{PhaseKind, PlannerConfig, WalkParams};
-use loch_model::{RobotModel, Side};
+use loch_model::RobotModel;
 use serde::Serialize;
 
 /// What to run.
@@ -149,7 +149,6 @@ pub fn run(
         }
     }
     let status = controller.status();
-    let _ = Side::Left;
     Ok(Summary {
         steps_requested: opts.steps,
         steps_completed: status.steps_done,

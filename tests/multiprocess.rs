@@ -1,13 +1,30 @@
-//! The three daemons as separate processes over iceoryx2 shared memory, driven by `loch-ctrl`:
-//! a two-step walk back to standing, and the planner killed mid-walk. Every test has its own
-//! iceoryx2 prefix and root, so tests running side by side never share services. Every wait
-//! is bounded; nothing here asserts a duration.
+//! The simulated robot as separate processes over iceoryx2 shared memory (loch-sim, loch-can
+//! on the simulator's bus, loch-sensor, loch-planner), driven by `loch-ctrl`: a two-step walk
+//! back to standing, `loch-ctrl sim up|down`, and the faults end to end: each daemon killed
+//! with SIGKILL mid-walk, the sensor stream stopping, a CAN node going silent, garbage on the
+//! walk service. Each fault ends in a defined state (safe stop, hold, refusal) with a log line
+//! that says what happened.
+//!
+//! Every test has its own iceoryx2 prefix and root, so tests never share services; they run
+//! one at a time (four 1 kHz processes each would otherwise starve one another on a small
+//! machine). Every wait is bounded; nothing here asserts a duration.
 //!
 //! The binaries must be built first (`scripts/test` does: `cargo build --workspace --bins`).
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
+use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
+
+/// One simulated robot at a time.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn serial() -> MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+const CONFIG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/sim.toml");
+const CAN_CONFIG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/can/sim.toml");
 
 fn bin(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("test binary path");
@@ -21,14 +38,16 @@ struct Setup {
     prefix: String,
     dir: PathBuf,
     children: Vec<(String, Child)>,
+    _serial: MutexGuard<'static, ()>,
 }
 
 impl Setup {
     fn new(tag: &str) -> Self {
+        let serial = serial();
         let prefix = format!("loch_test_{tag}_{}_", std::process::id());
         let dir = std::env::temp_dir().join(&prefix);
         std::fs::create_dir_all(dir.join("ipc")).expect("tmp dir");
-        Self { prefix, dir, children: Vec::new() }
+        Self { prefix, dir, children: Vec::new(), _serial: serial }
     }
 
     fn command(&self, name: &str) -> Command {
@@ -96,6 +115,68 @@ impl Setup {
         let (_, child) = self.children.iter_mut().find(|(n, _)| n == name).expect("running");
         child.kill().expect("SIGKILL");
         child.wait().expect("reaped");
+        self.children.retain(|(n, _)| n != name);
+        // Keep the log of the dead one apart from its successor's.
+        let _ = std::fs::rename(
+            self.dir.join(format!("{name}.log")),
+            self.dir.join(format!("{name}.killed.log")),
+        );
+    }
+
+    /// Waits until `name`'s log contains `text`, at most `limit`.
+    fn wait_log(&self, name: &str, text: &str, limit: Duration) {
+        let start = Instant::now();
+        while start.elapsed() < limit {
+            if self.log(name).contains(text) {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        panic!("{name} never logged `{text}`\n{}", self.logs());
+    }
+
+    fn spawn_daemon(&mut self, name: &str) {
+        match name {
+            "loch-sim" => {
+                self.spawn(name, &["run", "--floor", "flat", "--config", CONFIG, "--can-config", CAN_CONFIG])
+            }
+            "loch-can" => {
+                self.spawn(name, &["run", "--bus", "sim", "--config", CONFIG, "--can-config", CAN_CONFIG])
+            }
+            "loch-sensor" => self.spawn(name, &["--source", "sim", "--config", CONFIG]),
+            _ => self.spawn(name, &["--config", CONFIG]),
+        }
+    }
+
+    fn ctrl_ok(&self, args: &[&str]) -> String {
+        let out = self.ctrl(args);
+        assert!(
+            out.status.success(),
+            "loch-ctrl {args:?}: {}\n{}",
+            String::from_utf8_lossy(&out.stderr),
+            self.logs()
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    }
+
+    fn no_panics(&self) {
+        for (name, _) in &self.children {
+            assert!(!self.log(name).contains("panicked"), "{name} panicked:\n{}", self.log(name));
+        }
+    }
+
+    /// Clears the safe stop and waits for the planner standing again.
+    fn recover(&self) {
+        // The fault's cause may take a moment to clear (fresh data again): retry.
+        let start = Instant::now();
+        loop {
+            self.ctrl_ok(&["clear-fault"]);
+            std::thread::sleep(Duration::from_millis(300));
+            if self.status().is_some_and(|s| s["state"] == "standing") {
+                return;
+            }
+            assert!(start.elapsed() < Duration::from_secs(20), "no recovery\n{}", self.logs());
+        }
     }
 
     fn alive(&mut self, name: &str) -> bool {
@@ -104,11 +185,21 @@ impl Setup {
     }
 
     fn start_all(&mut self) {
-        let config = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/sim.toml");
-        self.spawn("loch-can", &["run", "--config", config]);
-        self.spawn("loch-sensor", &["--source", "sim", "--config", config]);
-        self.spawn("loch-planner", &["--config", config]);
+        for name in ["loch-sim", "loch-can", "loch-sensor", "loch-planner"] {
+            self.spawn_daemon(name);
+        }
         self.wait_for(Duration::from_secs(30), "the planner standing", |s| s["state"] == "standing");
+    }
+
+    fn walk_until_single_support(&self) {
+        self.ctrl_ok(&["walk", "--steps", "6"]);
+        self.wait_for(Duration::from_secs(30), "single support", |st| st["phase"] == 2);
+    }
+
+    fn wait_fault(&self, containing: &str) -> serde_json::Value {
+        self.wait_for(Duration::from_secs(20), "the safe stop", |st| {
+            st["state"] == "fault" && st["last_fault"].as_str().is_some_and(|f| f.contains(containing))
+        })
     }
 }
 
@@ -163,20 +254,162 @@ fn no_planner_running_is_refused() {
 fn planner_killed_mid_walk_actuation_holds() {
     let mut s = Setup::new("kill");
     s.start_all();
-    let out = s.ctrl(&["walk", "--steps", "6"]);
-    assert!(out.status.success(), "walk: {}", String::from_utf8_lossy(&out.stderr));
-    s.wait_for(Duration::from_secs(30), "single support", |st| st["phase"] == 2);
+    s.walk_until_single_support();
     s.kill9("loch-planner");
-    let start = Instant::now();
-    while start.elapsed() < Duration::from_secs(10) && !s.log("loch-can").contains("holding position") {
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    assert!(s.log("loch-can").contains("holding position"), "{}", s.log("loch-can"));
-    assert!(s.alive("loch-can") && s.alive("loch-sensor"), "{}", s.logs());
-    for name in ["loch-can", "loch-sensor"] {
-        assert!(!s.log(name).contains("panicked"), "{name}:\n{}", s.log(name));
-    }
+    s.wait_log("loch-can", "holding position", Duration::from_secs(10));
+    assert!(s.alive("loch-can") && s.alive("loch-sensor") && s.alive("loch-sim"), "{}", s.logs());
+    s.no_panics();
     // A new planner cleans up after the dead one and takes over.
-    s.spawn("loch-planner", &["--config", concat!(env!("CARGO_MANIFEST_DIR"), "/configs/sim.toml")]);
+    s.spawn_daemon("loch-planner");
     s.wait_for(Duration::from_secs(30), "a new planner", |st| st["state"].is_string());
+}
+
+#[test]
+fn sensor_killed_mid_walk_safe_stop_then_restart() {
+    let mut s = Setup::new("ksensor");
+    s.start_all();
+    s.walk_until_single_support();
+    s.kill9("loch-sensor");
+    s.wait_fault("sensor data stale");
+    s.wait_log("loch-planner", "safe stop: sensor data stale", Duration::from_secs(5));
+    assert!(s.alive("loch-can") && s.alive("loch-sim") && s.alive("loch-planner"), "{}", s.logs());
+    // As systemd would: start it again; the operator clears the fault.
+    s.spawn_daemon("loch-sensor");
+    s.recover();
+    s.no_panics();
+}
+
+#[test]
+fn actuation_killed_mid_walk_safe_stop_then_restart() {
+    let mut s = Setup::new("kcan");
+    s.start_all();
+    s.walk_until_single_support();
+    s.kill9("loch-can");
+    s.wait_fault("joint state invalid or stale");
+    s.wait_log("loch-planner", "safe stop: joint state", Duration::from_secs(5));
+    assert!(s.alive("loch-sensor") && s.alive("loch-sim") && s.alive("loch-planner"), "{}", s.logs());
+    s.spawn_daemon("loch-can");
+    s.recover();
+    s.no_panics();
+}
+
+#[test]
+fn simulated_robot_killed_mid_walk_safe_stop() {
+    let mut s = Setup::new("ksim");
+    s.start_all();
+    s.walk_until_single_support();
+    s.kill9("loch-sim");
+    // No sensors and no drives: the planner stops safely, the master sees the drives gone.
+    s.wait_for(Duration::from_secs(20), "the safe stop", |st| st["state"] == "fault");
+    s.wait_log("loch-can", "drive fault flagged for the planner's safe stop", Duration::from_secs(10));
+    s.wait_log("loch-sensor", "no sample from the sim source", Duration::from_secs(10));
+    s.no_panics();
+}
+
+#[test]
+fn sensor_stream_stopping_is_a_safe_stop() {
+    let mut s = Setup::new("nosense");
+    s.start_all();
+    s.walk_until_single_support();
+    s.ctrl_ok(&["sim", "fault", "sensors-stop"]);
+    s.wait_fault("sensor data stale");
+    s.wait_log("loch-sensor", "no sample from the sim source", Duration::from_secs(10));
+    s.wait_log("loch-sim", "the sensors stopped sending", Duration::from_secs(5));
+    s.ctrl_ok(&["sim", "fault", "sensors-resume"]);
+    s.wait_log("loch-sensor", "the sim source sends again", Duration::from_secs(10));
+    s.recover();
+    s.no_panics();
+}
+
+#[test]
+fn a_silent_can_node_is_a_safe_stop() {
+    let mut s = Setup::new("silent");
+    s.start_all();
+    s.walk_until_single_support();
+    s.ctrl_ok(&["sim", "fault", "drive-silent", "--joint", "3"]);
+    // The first sign is the missing position report (then the heartbeat).
+    s.wait_fault("drive fault on joint `l_knee`");
+    s.wait_log("loch-can", "safe stop: l_knee (no position report", Duration::from_secs(5));
+    s.wait_log("loch-sim", "went silent", Duration::from_secs(5));
+    // A bad fault command is refused by loch-ctrl before it is sent.
+    let out = s.ctrl(&["sim", "fault", "drive-silent", "--joint", "14"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("joint"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    s.no_panics();
+}
+
+#[test]
+fn garbage_on_the_walk_service_is_refused() {
+    use loch_msg::iceoryx2::port::update_connections::UpdateConnections as _;
+    use loch_msg::{IpcConfig, WalkRequest, open_node};
+    let mut s = Setup::new("garbage");
+    s.start_all();
+    let ipc = IpcConfig::new(s.prefix.clone(), s.dir.join("ipc")).expect("ipc config");
+    let node = open_node(&ipc, "garbage").expect("node");
+    // A raw iceoryx2 publisher, bypassing the wrapper's validation: what a buggy or hostile
+    // process could send.
+    let service = node
+        .iceoryx2()
+        .service_builder(&loch_msg::WALK_SERVICE.try_into().expect("service name"))
+        .publish_subscribe::<WalkRequest>()
+        .open()
+        .expect("the planner's walk service");
+    let raw = service.publisher_builder().create().expect("raw publisher");
+    let mut bad_kind = WalkRequest::walk(7, 1, 2);
+    bad_kind.kind = 77;
+    let mut nan = WalkRequest::walk(8, 1, 2);
+    nan.params[0] = f64::NAN;
+    nan.mask = 1;
+    let start = Instant::now();
+    while !s.log("loch-planner").contains("refused at the boundary")
+        && start.elapsed() < Duration::from_secs(10)
+    {
+        raw.update_connections().expect("connections");
+        raw.send_copy(bad_kind).expect("sent");
+        raw.send_copy(nan).expect("sent");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    s.wait_log("loch-planner", "refused at the boundary", Duration::from_secs(1));
+    // Nothing moved: the planner still stands and takes a good request.
+    let st = s.status().expect("status");
+    assert_eq!(st["state"], "standing", "{st}\n{}", s.logs());
+    s.ctrl_ok(&["walk", "--steps", "2"]);
+    s.wait_for(Duration::from_secs(60), "two steps and standing", |st| {
+        st["state"] == "standing" && st["steps_done"] == 2
+    });
+    s.no_panics();
+}
+
+#[test]
+fn sim_up_walk_and_down() {
+    let s = Setup::new("up");
+    let out = s.ctrl_ok(&["sim", "up", "--floor", "flat"]);
+    assert!(out.contains("is up on the flat floor"), "{out}");
+    let state_file = s.dir.join("ipc/sim-up/state.json");
+    let state: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&state_file).expect("state file")).expect("json");
+    let pids: Vec<u64> =
+        state["pids"].as_array().expect("pids").iter().map(|p| p[1].as_u64().expect("pid")).collect();
+    assert_eq!(pids.len(), 4, "{state}");
+    // A second one on the same prefix is refused.
+    let again = s.ctrl(&["sim", "up"]);
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("already up"));
+    s.ctrl_ok(&["walk", "--steps", "2"]);
+    s.wait_for(Duration::from_secs(60), "two steps and standing", |st| {
+        st["state"] == "standing" && st["steps_done"] == 2
+    });
+    let out = s.ctrl_ok(&["sim", "down"]);
+    assert!(out.contains("stopped 4 process(es)"), "{out}");
+    for pid in pids {
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+        assert!(stat.is_empty() || stat.contains(") Z"), "process {pid} still runs: {stat}");
+    }
+    let out = s.ctrl(&["sim", "down"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no simulated robot is up"));
 }

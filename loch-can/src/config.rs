@@ -560,6 +560,20 @@ mod tests {
     }
 
     #[test]
+    fn the_simulator_file_is_the_one_bus_config_with_tolerant_timeouts() {
+        let sim = CanConfig::from_toml_str(include_str!("../../configs/can/sim.toml"), None).unwrap();
+        sim.validate().unwrap();
+        let tolerant = CanConfig {
+            heartbeat_timeout_s: 1.0,
+            hold_timeout_s: 0.5,
+            sdo_timeout_s: 0.5,
+            pdo_timeout_s: 0.5,
+            ..CanConfig::loch(BusSplit::OneBus, false)
+        };
+        assert_eq!(sim, tolerant);
+    }
+
+    #[test]
     fn unknown_keys_and_bad_values_are_named() {
         let text = CanConfig::default().to_toml_string().unwrap();
         let e = CanConfig::from_toml_str(&format!("max_lod = 0.5\n{text}"), Some(Path::new("x.toml")))

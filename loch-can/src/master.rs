@@ -93,6 +93,37 @@ impl JointFlags {
             || self.rebooted
             || self.statusword_invalid
     }
+
+    /// What is wrong, for the log: the reasons for a safe stop, most telling first ("" if none).
+    #[must_use]
+    pub fn describe(&self) -> String {
+        let mut why: Vec<String> = Vec::new();
+        if self.heartbeat_lost {
+            why.push("heartbeat lost".into());
+        }
+        if let Some(e) = self.emcy {
+            why.push(format!("EMCY {:#06x}", e.code));
+        }
+        if self.drive_fault {
+            why.push("drive in fault".into());
+        }
+        if self.bus_off {
+            why.push("bus off".into());
+        }
+        if self.pdo_stale {
+            why.push("no position report (stale TPDO)".into());
+        }
+        if self.sdo_failed.is_some() {
+            why.push("start-up SDO failed".into());
+        }
+        if self.rebooted {
+            why.push("drive rebooted".into());
+        }
+        if self.statusword_invalid {
+            why.push("invalid statusword".into());
+        }
+        why.join(", ")
+    }
 }
 
 /// What the master knows of one joint after a cycle.

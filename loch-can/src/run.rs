@@ -19,11 +19,12 @@ pub struct RunArgs {
     /// CAN configuration (default: the built-in one: 14 joints on can0).
     #[arg(long)]
     pub can_config: Option<PathBuf>,
-    /// `loopback`: emulated drives answer in this process (the simulated robot);
-    /// `socketcan`: the buses named in the CAN configuration.
+    /// `loopback`: emulated drives answer in this process; `sim`: the simulator's buses
+    /// (`loch/can/<bus>`), where the drives of `loch-sim run` answer; `socketcan`: the buses
+    /// named in the CAN configuration.
     #[arg(long, default_value = "loopback")]
     pub bus: String,
-    /// Time constant of the emulated drives (s).
+    /// Time constant of the emulated drives of `--bus loopback` (s).
     #[arg(long, default_value_t = 0.01)]
     pub drive_lag: f64,
     /// iceoryx2 prefix (default: LOCH_IPC_PREFIX, else the configured one).
@@ -50,12 +51,30 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         loch_gait::evaluate::standing_posture(&loaded.model, loaded.config.planner, loaded.config.walk)?;
     let mut start = [0.0; crate::JOINTS];
     start.copy_from_slice(standing.as_slice());
+    let ipc = IpcConfig::resolve(args.ipc_prefix.as_deref(), args.ipc_root.as_deref())?;
+    let cleaned = loch_msg::cleanup_dead_nodes(&ipc)?;
+    if cleaned.cleaned > 0 {
+        warn!("removed the resources of {} dead node(s) of a crashed predecessor", cleaned.cleaned);
+    }
+    let node = loch_msg::open_node(&ipc, "loch-can")?;
     match args.bus.as_str() {
         "loopback" => serve(
             args,
+            &ipc,
+            &node,
             ActuationCore::loopback(setup, limits, start, args.drive_lag, buffer)?,
             setup.bus_count,
         ),
+        "sim" => {
+            let mut buses = Vec::new();
+            for bus in &can.buses {
+                buses.push(
+                    crate::IpcCanBus::open(&node, &bus.name, bus.fd)
+                        .with_context(|| format!("joining the simulator's bus {}", bus.name))?,
+                );
+            }
+            serve(args, &ipc, &node, ActuationCore::new(setup, limits, buses, buffer)?, setup.bus_count)
+        }
         "socketcan" => {
             let mut buses = Vec::new();
             for bus in &can.buses {
@@ -64,24 +83,20 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                         .with_context(|| format!("opening {}", bus.name))?,
                 );
             }
-            serve(args, ActuationCore::new(setup, limits, buses, buffer)?, setup.bus_count)
+            serve(args, &ipc, &node, ActuationCore::new(setup, limits, buses, buffer)?, setup.bus_count)
         }
-        other => bail!("--bus {other}: expected loopback or socketcan"),
+        other => bail!("--bus {other}: expected loopback, sim or socketcan"),
     }
 }
 
 /// The loop, over any bus.
 fn serve<B: crate::CanBus>(
     args: &RunArgs,
+    ipc: &IpcConfig,
+    node: &loch_msg::IpcNode,
     mut core: ActuationCore<B>,
     bus_count: usize,
 ) -> anyhow::Result<()> {
-    let ipc = IpcConfig::resolve(args.ipc_prefix.as_deref(), args.ipc_root.as_deref())?;
-    let cleaned = loch_msg::cleanup_dead_nodes(&ipc)?;
-    if cleaned.cleaned > 0 {
-        warn!("removed the resources of {} dead node(s) of a crashed predecessor", cleaned.cleaned);
-    }
-    let node = loch_msg::open_node(&ipc, "loch-can")?;
     let mut commands = node.subscriber::<JointCommand>(COMMAND_SERVICE)?;
     let mut states = node.publisher::<JointState>(JOINT_STATE_SERVICE)?;
     info!("actuation on {bus_count} bus(es), {} (ipc prefix `{}`)", args.bus, ipc.effective_prefix());
@@ -115,7 +130,16 @@ fn serve<B: crate::CanBus>(
         {
             safe_logged = r.safe_stop_required;
             if safe_logged {
-                error!("drive fault flagged for the planner's safe stop: {:?}", js.fault_code);
+                let joints: Vec<String> = r
+                    .joints
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, j)| j.flags.needs_safe_stop())
+                    .map(|(k, j)| {
+                        format!("{} ({})", crate::JOINT_NAMES.get(k).unwrap_or(&"?"), j.flags.describe())
+                    })
+                    .collect();
+                error!("drive fault flagged for the planner's safe stop: {}", joints.join("; "));
             }
         }
         next += Duration::from_secs_f64(period);

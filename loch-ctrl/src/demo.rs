@@ -1,14 +1,13 @@
 //! `loch-ctrl demo`: the simulated robot walking, with a summary, a plot and progress.
 
 use crate::plan::{add_footprint, svg_paths};
-use anyhow::{Context, bail};
+use anyhow::Context;
 use loch_gait::PhaseKind;
 use loch_model::{Side, vec6_from_iso};
 use loch_msg::{IpcConfig, PlannerState, WalkRequest, monotonic_ns};
 use loch_sim::{Floor, RunOptions, SimConfig, TickLog};
 use std::io::{IsTerminal, Write as _};
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -47,7 +46,7 @@ pub struct DemoArgs {
 }
 
 /// The URDF the run used, as text.
-fn urdf_text(config: Option<&std::path::Path>, c: &loch_config::LochConfig) -> anyhow::Result<String> {
+pub fn urdf_text(config: Option<&std::path::Path>, c: &loch_config::LochConfig) -> anyhow::Result<String> {
     Ok(match config {
         Some(file) => {
             let path = file.parent().unwrap_or(std::path::Path::new(".")).join(&c.robot.urdf);
@@ -152,96 +151,40 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
     Ok(json)
 }
 
-/// The daemons of the multi-process demo, stopped (SIGTERM, then SIGKILL) when dropped.
-struct Daemons(Vec<(&'static str, Child)>);
-
-impl Drop for Daemons {
-    fn drop(&mut self) {
-        for (_, c) in &mut self.0 {
-            let _ = Command::new("kill").arg("-TERM").arg(c.id().to_string()).status();
-        }
-        let start = Instant::now();
-        for (_, c) in &mut self.0 {
-            while start.elapsed() < Duration::from_secs(5) && matches!(c.try_wait(), Ok(None)) {
-                std::thread::sleep(Duration::from_millis(20));
-            }
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
-
-/// The daemons' binaries: next to this one.
-fn sibling(name: &str) -> anyhow::Result<std::path::PathBuf> {
-    let exe = std::env::current_exe().context("finding loch-ctrl's own path")?;
-    let path = exe.parent().map(|d| d.join(name)).context("loch-ctrl has no directory")?;
-    if !path.exists() {
-        bail!(
-            "{} is not built: `cargo build --release --workspace --bins` builds the daemons the demo starts",
-            path.display()
-        );
-    }
-    Ok(path)
-}
-
-/// The demo as separate processes: loch-can (emulated drives on its buses), loch-sensor (the
-/// simulated robot), loch-planner, over iceoryx2 on a prefix and root of their own; this
-/// process asks for the walk, records every topic and reports.
+/// The demo as separate processes ([`crate::sim::start`]): loch-sim (the robot and its
+/// emulated drives), loch-can on the simulator's bus, loch-sensor, loch-planner, over iceoryx2
+/// on a prefix and root of their own; this process asks for the walk, records every topic and
+/// reports.
 fn processes(
     args: &DemoArgs,
     loaded: &loch_config::Loaded,
     params: loch_gait::WalkParams,
-    mut control: loch_control::ControlConfig,
+    control: loch_control::ControlConfig,
     planner: loch_gait::PlannerConfig,
 ) -> anyhow::Result<String> {
-    // A machine without a real-time kernel: tolerate late timers (configs/sim.toml).
-    control.stale_periods = control.stale_periods.max(40);
-    let effective = loch_config::LochConfig {
-        walk: params,
-        control,
-        planner,
-        robot: loch_config::RobotSection { urdf: "loch.urdf".into() },
-        ..loaded.config.clone()
-    };
-    let urdf = urdf_text(args.config.as_deref(), &loaded.config)?;
+    // The daemons read the effective configuration, tolerant of late timers (configs/sim.toml).
+    let config_file = crate::sim::write_config(args.config.as_deref(), &args.out)?;
+    let mut effective = loch_config::load(Some(&config_file))?.config;
+    effective.walk = params;
+    effective.control =
+        loch_control::ControlConfig { stale_periods: effective.control.stale_periods, ..control };
+    effective.planner = planner;
     let toml_text = toml::to_string(&effective)?;
-    let config_file = args.out.join("loch.toml");
-    std::fs::write(args.out.join("loch.urdf"), &urdf).context("writing loch.urdf")?;
     std::fs::write(&config_file, &toml_text).context("writing loch.toml")?;
+    let urdf = urdf_text(args.config.as_deref(), &loaded.config)?;
     let prefix = format!("loch_demo_{}_", std::process::id());
     let root = std::env::temp_dir().join(format!("loch-demo-{}", std::process::id()));
     let ipc = IpcConfig::new(prefix.clone(), root.clone())?;
-    let config_arg = config_file.display().to_string();
-    let mut daemons = Daemons(Vec::new());
-    for (name, extra) in [
-        ("loch-can", vec!["run"]),
-        ("loch-sensor", vec!["--source", "sim", "--floor", args.floor.as_str()]),
-        ("loch-planner", vec![]),
-    ] {
-        let log = std::fs::File::create(args.out.join(format!("{name}.log")))?;
-        let child = Command::new(sibling(name)?)
-            .args(&extra)
-            .args(["--config", &config_arg])
-            .env("LOCH_IPC_PREFIX", &prefix)
-            .env("LOCH_IPC_ROOT", &root)
-            .stdout(Stdio::null())
-            .stderr(log)
-            .spawn()
-            .with_context(|| format!("starting {name}"))?;
-        daemons.0.push((name, child));
-    }
+    let spec = crate::sim::Spec {
+        floor: args.floor.clone(),
+        config_file,
+        can_config_file: args.out.join("can.toml"),
+        ipc: ipc.clone(),
+        log_dir: args.out.clone(),
+        detach: false,
+    };
+    let daemons = crate::sim::start(&spec)?;
     let node = crate::ops::node_for(&ipc)?;
-    let start = Instant::now();
-    loop {
-        if let Ok(s) = crate::ops::status_of(&node)
-            && s.state() == Ok(PlannerState::Standing)
-        {
-            break;
-        }
-        if start.elapsed() > Duration::from_secs(30) {
-            bail!("the daemons did not come up within 30 s; see {}/*.log", args.out.display());
-        }
-    }
     // Record every topic from here on, in a thread of its own.
     let stop = Arc::new(AtomicBool::new(false));
     let recorder = {
@@ -260,8 +203,18 @@ fn processes(
     let limit = Duration::from_secs_f64(30.0 + 2.0 * f64::from(args.steps) * (params.ssp_s + params.dsp_s));
     let walk_start = Instant::now();
     let mut sub = node.subscriber::<loch_msg::PlannerStatus>(loch_msg::STATUS_SERVICE)?;
+    let mut truth_sub = node.subscriber::<loch_msg::SimState>(loch_msg::SIM_STATE_SERVICE)?;
+    let mut joints_sub = node.subscriber::<loch_msg::JointState>(loch_msg::JOINT_STATE_SERVICE)?;
+    let mut truth: Option<loch_msg::SimState> = None;
+    let mut underruns = None;
     while walk_start.elapsed() < limit {
-        let mut done = false;
+        if let Some(t) = truth_sub.try_latest()? {
+            truth = Some(t);
+        }
+        if let Some(j) = joints_sub.try_latest()? {
+            underruns = Some(j.buffer_underruns);
+        }
+        let mut done = truth.is_some_and(|t| t.fallen == 1);
         sub.try_recv_all(|s| {
             if s.t_ns < t0 {
                 return;
@@ -300,15 +253,11 @@ fn processes(
     stop.store(true, Ordering::Relaxed);
     let recorded = recorder.join().map_err(|_| anyhow::anyhow!("the recorder thread failed"))??;
     drop(daemons);
-    drop(sub);
+    drop((sub, truth_sub, joints_sub));
     drop(node);
     let _ = std::fs::remove_dir_all(&root);
     let s = final_status.context("no status from the planner during the walk")?;
-    let sensor_log = std::fs::read_to_string(args.out.join("loch-sensor.log")).unwrap_or_default();
-    let fall = sensor_log
-        .lines()
-        .find(|l| l.contains("fall:"))
-        .map(|l| l.split("fall:").nth(1).unwrap_or("").trim().to_string());
+    let fall = truth.filter(|t| t.fallen == 1).map(|t| t.fall().to_string());
     let summary = serde_json::json!({
         "steps_requested": args.steps,
         "steps_completed": s.steps_done,
@@ -319,9 +268,9 @@ fn processes(
         "duration_s": walk_start.elapsed().as_secs_f64(),
         "min_zmp_margin_m": if min_margin.is_finite() { Some(min_margin) } else { None },
         "max_zmp_error_m": max_error,
-        "max_penetration_m": null,
+        "max_penetration_m": truth.map(|t| t.max_penetration_m),
         "deadline_misses": s.deadline_misses,
-        "buffer_underruns": null,
+        "buffer_underruns": underruns,
         "cycles": recorded.commands,
         "mode": "processes",
     });

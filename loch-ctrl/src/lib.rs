@@ -6,6 +6,7 @@ pub mod ops;
 pub mod params;
 pub mod plan;
 pub mod record;
+pub mod sim;
 pub mod tune;
 
 use anyhow::{Context, bail};

@@ -47,6 +47,9 @@ enum Command {
     Record(loch_ctrl::record::RecordArgs),
     /// Walk the simulated robot, write summary.json and gait.svg.
     Demo(loch_ctrl::demo::DemoArgs),
+    /// The simulated robot in the background: `sim up [--floor ..]`, `sim down`, `sim fault`.
+    #[command(subcommand)]
+    Sim(loch_ctrl::sim::SimCommandArgs),
     /// Search the walking parameters offline for low J and a large ZMP margin (paper III.C).
     Tune(loch_ctrl::tune::TuneArgs),
 }
@@ -58,6 +61,7 @@ fn main() -> ExitCode {
         Command::Plan(args) => loch_ctrl::plan::run(args),
         Command::Tune(args) => loch_ctrl::tune::run(args),
         Command::Demo(args) => loch_ctrl::demo::run(args),
+        Command::Sim(cmd) => loch_ctrl::sim::run(cmd),
         Command::Walk(args) => loch_ctrl::ops::walk(args),
         Command::Record(args) => loch_ctrl::record::run(args),
         Command::Stop { emergency, ipc } => loch_ctrl::ops::stop(ipc, *emergency),

@@ -77,25 +77,47 @@ fn latest_status(node: &loch_msg::IpcNode) -> anyhow::Result<PlannerStatus> {
     }
 }
 
-/// Sends a request once it reaches the planner: a new publisher is connected to the
-/// subscribers only after a moment, and requests keep no history (a restarted planner must not
-/// act on an old one), so until then a sample reaches no one. The sample lives in the
-/// publisher's memory: the returned publisher must be kept until the planner has read it.
+/// Sends a request once it reaches the planner (see [`deliver`]).
 fn send(node: &loch_msg::IpcNode, req: &WalkRequest) -> anyhow::Result<loch_msg::Publisher<WalkRequest>> {
-    let mut publisher = node.publisher::<WalkRequest>(WALK_SERVICE)?;
+    publish_when_heard(node, WALK_SERVICE, req, "no planner running")
+}
+
+/// Publishes `msg` on `service` once a subscriber hears it, and keeps it long enough for the
+/// subscriber to read it. `nobody` starts the error when no one subscribes.
+pub fn deliver<T: loch_msg::Message>(
+    node: &loch_msg::IpcNode,
+    service: &str,
+    msg: &T,
+    nobody: &str,
+) -> anyhow::Result<()> {
+    linger(publish_when_heard(node, service, msg, nobody)?);
+    Ok(())
+}
+
+/// A new publisher is connected to the subscribers only after a moment, and requests keep no
+/// history (a restarted peer must not act on an old one), so until then a sample reaches no
+/// one: publish until it reaches someone. The sample lives in the publisher's memory: the
+/// returned publisher must be kept until the peer has read it.
+fn publish_when_heard<T: loch_msg::Message>(
+    node: &loch_msg::IpcNode,
+    service: &str,
+    msg: &T,
+    nobody: &str,
+) -> anyhow::Result<loch_msg::Publisher<T>> {
+    let mut publisher = node.publisher::<T>(service)?;
     let start = Instant::now();
     while start.elapsed() < PEER_TIMEOUT {
         publisher.update_connections()?;
-        if publisher.publish_copy(req)? > 0 {
+        if publisher.publish_copy(msg)? > 0 {
             return Ok(publisher);
         }
         std::thread::sleep(Duration::from_millis(10));
     }
-    bail!("no planner running: nobody subscribes to {WALK_SERVICE}")
+    bail!("{nobody}: nobody subscribes to {service}")
 }
 
-/// Keeps a sent request's publisher a few control periods, for the planner to read it.
-fn linger(publisher: loch_msg::Publisher<WalkRequest>) {
+/// Keeps a sent message's publisher a few control periods, for the peer to read it.
+fn linger<T: loch_msg::Message>(publisher: loch_msg::Publisher<T>) {
     std::thread::sleep(Duration::from_millis(200));
     drop(publisher);
 }

@@ -17,7 +17,7 @@
 //! The source reads whatever bytes are there without blocking, finds packets by their magic,
 //! drops those whose CRC, version or values are wrong (counted), and gives the newest good one.
 
-use crate::{SensorSource, SourceError, SourceInputs, nanos};
+use crate::{SensorSource, SourceError, nanos};
 use loch_msg::{SensorFrame, SensorSource as SourceCode};
 use std::fs::File;
 use std::io::{ErrorKind, Read};
@@ -116,7 +116,7 @@ impl SensorSource for HardwareSource {
         "hardware"
     }
 
-    fn read(&mut self, now_s: f64, _inputs: &SourceInputs) -> Result<Option<SensorFrame>, SourceError> {
+    fn read(&mut self, now_s: f64) -> Result<Option<SensorFrame>, SourceError> {
         loop {
             if self.len == BUFFER {
                 // Full of bytes that hold no packet: keep the last packet's worth.
@@ -198,19 +198,19 @@ mod tests {
         bytes.extend_from_slice(&encode_packet(3, 0, &values(320.0)));
         std::fs::write(&path, &bytes).expect("write");
         let mut src = HardwareSource::open(&path).expect("open");
-        let frame = src.read(1.0, &SourceInputs::default()).expect("reads").expect("a frame");
+        let frame = src.read(1.0).expect("reads").expect("a frame");
         assert_eq!(frame.ft_left[2], 320.0, "the newest good packet");
         assert_eq!(frame.source, SourceCode::Hardware as u8);
         let c = src.counters();
         assert_eq!((c.packets, c.crc_errors), (2, 1));
         assert!(c.skipped_bytes >= 5);
-        assert!(src.read(1.1, &SourceInputs::default()).expect("reads").is_none(), "nothing new");
+        assert!(src.read(1.1).expect("reads").is_none(), "nothing new");
         // A packet with a NaN is refused at the boundary.
         let mut v = values(300.0);
         v[3] = f32::NAN;
         std::fs::write(&path, encode_packet(4, 0, &v)).expect("write");
         let mut src = HardwareSource::open(&path).expect("open");
-        assert!(matches!(src.read(2.0, &SourceInputs::default()), Err(SourceError::Invalid(_))));
+        assert!(matches!(src.read(2.0), Err(SourceError::Invalid(_))));
         std::fs::remove_dir_all(&dir).ok();
         assert!(HardwareSource::open(Path::new("/nonexistent/ttyACM0")).is_err());
     }

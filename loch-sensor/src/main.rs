@@ -3,12 +3,8 @@
 
 use anyhow::{Context, bail};
 use clap::{Parser, ValueEnum};
-use loch_msg::{
-    IpcConfig, JOINT_STATE_SERVICE, JointState, PlannerStatus, SENSOR_SERVICE, STATUS_SERVICE, SensorFrame,
-    monotonic_ns,
-};
-use loch_sensor::{SensorSource, SimSource, SourceInputs};
-use loch_sim::{Floor, SimConfig};
+use loch_msg::{IpcConfig, SENSOR_SERVICE, SensorFrame, monotonic_ns};
+use loch_sensor::{SensorSource, SimLinkSource};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -16,7 +12,7 @@ use tracing::{error, info, warn};
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum Source {
-    /// The kinematic simulator, following the drives' reported positions.
+    /// The simulated robot of `loch-sim run` (its raw frames on `loch/sim/sensor`).
     Sim,
     /// A recorded MCAP trace.
     Replay,
@@ -35,9 +31,6 @@ struct Args {
     /// The sensor hub's serial device (with --source hardware).
     #[arg(long, default_value = "/dev/ttyACM0")]
     device: PathBuf,
-    /// The simulated floor (with --source sim): flat, hump, steps, slope or a height-map CSV.
-    #[arg(long, default_value = "flat")]
-    floor: String,
     /// Configuration file (default: the built-in configs/loch.toml).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -48,6 +41,9 @@ struct Args {
     #[arg(long)]
     ipc_root: Option<PathBuf>,
 }
+
+/// A source silent this long is logged (once, until it sends again).
+const SILENT_AFTER: Duration = Duration::from_millis(500);
 
 fn main() -> ExitCode {
     loch_msg::init_logging();
@@ -62,18 +58,14 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> anyhow::Result<()> {
     let loaded = loch_config::load(args.config.as_deref())?;
+    let ipc = IpcConfig::resolve(args.ipc_prefix.as_deref(), args.ipc_root.as_deref())?;
+    let cleaned = loch_msg::cleanup_dead_nodes(&ipc)?;
+    if cleaned.cleaned > 0 {
+        warn!("removed the resources of {} dead node(s) of a crashed predecessor", cleaned.cleaned);
+    }
+    let node = loch_msg::open_node(&ipc, "loch-sensor")?;
     let mut source: Box<dyn SensorSource> = match args.source {
-        Source::Sim => {
-            let params = loaded.config.walk;
-            let standing =
-                loch_gait::evaluate::standing_posture(&loaded.model, loaded.config.planner, params)?;
-            let floor = Floor::by_name(&args.floor, params.step_length_m, params.step_width_m)?;
-            // This process sees the drives only through joint states that come in bursts when a
-            // daemon is scheduled late: a 3 Hz force-sensing bandwidth keeps those out of the ZMP.
-            let sim = SimConfig { force_bandwidth_hz: 3.0, ..SimConfig::default() };
-            let period = loaded.config.timing.control_period_s();
-            Box::new(SimSource::new(loaded.model.clone(), floor, sim, standing, params.step_width_m, period)?)
-        }
+        Source::Sim => Box::new(SimLinkSource::open(&node)?),
         Source::Replay => {
             let Some(file) = &args.file else {
                 bail!("--source replay needs the trace: loch-sensor --source replay FILE")
@@ -90,15 +82,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
             )
         }
     };
-    let ipc = IpcConfig::resolve(args.ipc_prefix.as_deref(), args.ipc_root.as_deref())?;
-    let cleaned = loch_msg::cleanup_dead_nodes(&ipc)?;
-    if cleaned.cleaned > 0 {
-        warn!("removed the resources of {} dead node(s) of a crashed predecessor", cleaned.cleaned);
-    }
-    let node = loch_msg::open_node(&ipc, "loch-sensor")?;
     let mut frames = node.publisher::<SensorFrame>(SENSOR_SERVICE)?;
-    let mut joints = node.subscriber::<JointState>(JOINT_STATE_SERVICE)?;
-    let mut status = node.subscriber::<PlannerStatus>(STATUS_SERVICE)?;
     let period = Duration::from_secs_f64(1.0 / loaded.config.timing.sensor_rate_hz);
     info!(
         "source {} at {} Hz (ipc prefix `{}`)",
@@ -108,22 +92,21 @@ fn run(args: &Args) -> anyhow::Result<()> {
     );
     let mut notify = loch_msg::Notifier::from_env();
     notify.ready();
-    let mut inputs = SourceInputs::default();
     let mut next = Instant::now();
     let mut refused = 0u64;
-    let mut fall_logged = false;
+    let mut last_frame = Instant::now();
+    let mut silent_logged = false;
     while node.wait(Duration::ZERO).is_ok() {
         notify.watchdog();
-        if let Some(j) = joints.try_latest()? {
-            inputs.joints = Some(j);
-        }
-        if let Some(s) = status.try_latest()? {
-            inputs.status = Some(s);
-        }
         let now_s = monotonic_ns() as f64 * 1e-9;
-        match source.read(now_s, &inputs) {
+        match source.read(now_s) {
             Ok(Some(frame)) => {
                 frames.publish_copy(&frame)?;
+                last_frame = Instant::now();
+                if silent_logged {
+                    info!("the {} source sends again", source.name());
+                    silent_logged = false;
+                }
             }
             Ok(None) => {}
             Err(e) => {
@@ -133,9 +116,13 @@ fn run(args: &Args) -> anyhow::Result<()> {
                 }
             }
         }
-        if !fall_logged && let Some(f) = source.fall() {
-            error!("fall: {f}");
-            fall_logged = true;
+        if !silent_logged && last_frame.elapsed() > SILENT_AFTER {
+            warn!(
+                "no sample from the {} source for {} ms: nothing published (the planner stops safely on stale sensors)",
+                source.name(),
+                SILENT_AFTER.as_millis()
+            );
+            silent_logged = true;
         }
         next += period;
         let now = Instant::now();

@@ -1,7 +1,7 @@
 //! A recorded trace as the sensor source: the sensor frames of an MCAP trace (`loch/sensor`),
 //! published again at their recorded pace from the moment the replay starts.
 
-use crate::{SensorSource, SourceError, SourceInputs, nanos};
+use crate::{SensorSource, SourceError, nanos};
 use loch_msg::{SensorFrame, SensorSource as SourceCode};
 use loch_trace::{Record, TraceReader};
 use std::path::Path;
@@ -70,7 +70,7 @@ impl SensorSource for ReplaySource {
         "replay"
     }
 
-    fn read(&mut self, now_s: f64, _inputs: &SourceInputs) -> Result<Option<SensorFrame>, SourceError> {
+    fn read(&mut self, now_s: f64) -> Result<Option<SensorFrame>, SourceError> {
         let first = self.frames.first().map_or(0, |f| f.0);
         let (t0, trace0) = *self.start.get_or_insert((now_s, first));
         let due = trace0 + nanos(now_s - t0);
@@ -99,15 +99,14 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/data/flat.mcap");
         let mut src = ReplaySource::open(&path).expect("opens");
         assert!(src.len() > 500);
-        let inputs = SourceInputs::default();
-        let first = src.read(100.0, &inputs).expect("reads").expect("the first frame");
+        let first = src.read(100.0).expect("reads").expect("the first frame");
         assert_eq!(first.source, SourceCode::Replay as u8);
         assert_eq!(first.t_ns, nanos(100.0));
         // Nothing more is due at the same instant; 0.1 s later about 20 frames (200 Hz) are.
-        assert!(src.read(100.0, &inputs).expect("reads").is_none());
-        let later = src.read(100.1, &inputs).expect("reads").expect("a frame");
+        assert!(src.read(100.0).expect("reads").is_none());
+        let later = src.read(100.1).expect("reads").expect("a frame");
         assert!(later.seq > first.seq + 15 && later.seq < first.seq + 25, "{} -> {}", first.seq, later.seq);
-        assert!(src.read(1e6, &inputs).expect("reads").is_some());
+        assert!(src.read(1e6).expect("reads").is_some());
         assert!(src.finished());
         assert!(ReplaySource::open(Path::new("/nonexistent.mcap")).is_err());
     }

@@ -25,6 +25,9 @@ pub enum SimError {
         /// Highest allowed.
         max: f64,
     },
+    /// The simulated robot's process could not be set up (the message says why).
+    #[error("{0}")]
+    Setup(String),
     /// The controller could not be set up.
     #[error(transparent)]
     Control(#[from] loch_control::ControlError),

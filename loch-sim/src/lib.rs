@@ -3,10 +3,13 @@
 pub mod error;
 pub mod floor;
 pub mod lockstep;
+pub mod process;
 pub mod robot;
+pub mod serve;
 pub mod trace;
 
 pub use error::SimError;
 pub use floor::Floor;
 pub use lockstep::{RunOptions, Summary, TickLog, run};
+pub use process::{SimCore, SimOutput, SimStart};
 pub use robot::{Fall, SimConfig, SimRobot, Truth};

@@ -1,6 +1,7 @@
-//! `loch-sim`: the simulator's command line. `loch-sim replay FILE [--json]` runs the
-//! planning-and-control core in lockstep on a trace's sensor frames and compares its commands
-//! with the recorded ones. All logic lives in the library.
+//! `loch-sim`: the simulator's command line. `loch-sim run` is the simulated robot as a process
+//! (emulated drives on the simulator's CAN buses, synthesised sensors); `loch-sim replay FILE
+//! [--json]` runs the planning-and-control core in lockstep on a trace's sensor frames and
+//! compares its commands with the recorded ones. All logic lives in the library.
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -15,6 +16,9 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Cmd {
+    /// Run the simulated robot: its drives answer `loch-can run --bus sim`, its sensors feed
+    /// `loch-sensor --source sim`.
+    Run(loch_sim::serve::RunArgs),
     /// Replay a trace: recompute every joint command from the recorded sensor frames.
     Replay {
         /// The MCAP trace.
@@ -28,6 +32,16 @@ enum Cmd {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Cmd::Run(args) => {
+            loch_msg::init_logging();
+            match loch_sim::serve::run(&args) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    tracing::error!("{e:#}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         Cmd::Replay { file, json } => match loch_sim::trace::replay(&file, None) {
             Ok(r) => {
                 if json {

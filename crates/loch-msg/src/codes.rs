@@ -160,6 +160,23 @@ code_enum! {
     }
 }
 
+code_enum! {
+    /// What a [`SimCommand`](crate::SimCommand) asks the simulated robot to do: faults on
+    /// demand (`SimCommand::kind`).
+    SimCommandKind, "simulator command kind" {
+        /// Drive `joint` faults with EMCY `code` (CiA 402 Fault until a fault reset).
+        DriveFault = 1 => "drive-fault",
+        /// Drive `joint` goes silent, as with a cut cable: it neither receives nor sends.
+        DriveSilent = 2 => "drive-silent",
+        /// Drive `joint` is connected again.
+        DriveConnect = 3 => "drive-connect",
+        /// The simulated sensors stop sending.
+        SensorsStop = 4 => "sensors-stop",
+        /// The simulated sensors send again.
+        SensorsResume = 5 => "sensors-resume",
+    }
+}
+
 /// The highest walking phase number in `PlannerStatus::phase`: 0 is standing, starting or
 /// stopping (phase "0" of Table I), 1..=4 are the phases of the walking cycle.
 pub const MAX_PHASE: u8 = 4;
@@ -253,6 +270,7 @@ mod tests {
     #[test]
     fn codes_round_trip_and_zero_is_invalid() {
         round_trip(SensorSource::ALL);
+        round_trip(SimCommandKind::ALL);
         round_trip(WalkKind::ALL);
         round_trip(PlannerState::ALL);
         round_trip(Side::ALL);

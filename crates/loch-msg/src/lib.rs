@@ -13,8 +13,8 @@ pub mod text;
 mod validate;
 
 pub use codes::{
-    DriveStateCode, InvalidCode, MAX_PHASE, PlannerState, SensorSource, Side, WalkKind, bus_flags, can_flags,
-    command_flags, sensor_flags,
+    DriveStateCode, InvalidCode, MAX_PHASE, PlannerState, SensorSource, Side, SimCommandKind, WalkKind,
+    bus_flags, can_flags, command_flags, sensor_flags,
 };
 pub use config::{
     DEFAULT_PREFIX, DEFAULT_ROOT, IpcConfig, MAX_PREFIX_LEN, MAX_ROOT_LEN, PREFIX_ENV, ROOT_ENV, ROOT_MODE,
@@ -27,12 +27,13 @@ pub use ipc::{
 };
 pub use messages::{
     CAN_MAX_CLASSIC_DATA, CAN_MAX_DATA, CAN_MAX_EXTENDED_ID, CAN_MAX_STANDARD_ID, CanFrameMsg,
-    FAULT_TEXT_LEN, JOINTS, JointCommand, JointState, Message, PlannerStatus, Qos, SensorFrame, WalkParam,
-    WalkRequest,
+    FAULT_TEXT_LEN, JOINTS, JointCommand, JointState, Message, PlannerStatus, Qos, SensorFrame, SimCommand,
+    SimState, WalkParam, WalkRequest,
 };
 pub use names::{
     BusNameError, CAN_SERVICE_PREFIX, COMMAND_SERVICE, JOINT_STATE_SERVICE, MAX_BUS_NAME_LEN, SENSOR_SERVICE,
-    STATUS_SERVICE, WALK_SERVICE, can_service_name,
+    SIM_CONTROL_SERVICE, SIM_SENSOR_SERVICE, SIM_STATE_SERVICE, STATUS_SERVICE, WALK_SERVICE,
+    can_service_name,
 };
 pub use runtime::{init_logging, monotonic_ns, nanos, seconds};
 pub use service::Notifier;

@@ -7,8 +7,8 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::codes::{
-    DriveStateCode, MAX_PHASE, PlannerState, SensorSource, Side, WalkKind, bus_flags, can_flags,
-    command_flags, sensor_flags,
+    DriveStateCode, MAX_PHASE, PlannerState, SensorSource, Side, SimCommandKind, WalkKind, bus_flags,
+    can_flags, command_flags, sensor_flags,
 };
 use crate::error::{MsgError, Problem};
 use crate::text;
@@ -797,6 +797,192 @@ impl CanFrameMsg {
     }
 }
 
+// ---------------------------------------------------------------------------------------------
+// SimState
+// ---------------------------------------------------------------------------------------------
+
+/// The simulated robot's ground truth, published by `loch-sim run` on `loch/sim/state` at the
+/// control rate: what the sensors cannot tell, for the demo's summary and for traces.
+///
+/// - `zmp`: the true cart-table ZMP, x, y in {W} (m); `zmp_margin_m`: its distance to the
+///   edge of the support polygon of the feet in contact (m), positive inside.
+/// - `com`: the true centre of mass in {W} (m); `pelvis`: the origin of {PV} in {W} (m).
+/// - `penetration_m`: the deepest sole point below the floor now, `max_penetration_m`: since
+///   the start (m).
+/// - `fallen`: 1 once the robot has fallen (the run is over), else 0; `fall`: why, UTF-8,
+///   NUL-padded ([`fall`](Self::fall)).
+///
+/// 176 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("loch::SimState.v1")]
+pub struct SimState {
+    /// The publisher's sequence number.
+    pub seq: u64,
+    /// The publisher's monotonic timestamp (ns).
+    pub t_ns: u64,
+    /// True ZMP x, y in {W} (m).
+    pub zmp: [f64; 2],
+    /// True centre of mass x, y, z in {W} (m).
+    pub com: [f64; 3],
+    /// Pelvis x, y, z in {W} (m).
+    pub pelvis: [f64; 3],
+    /// True ZMP to the support polygon's edge (m), positive inside.
+    pub zmp_margin_m: f64,
+    /// Deepest sole point below the floor now (m).
+    pub penetration_m: f64,
+    /// Deepest since the start (m).
+    pub max_penetration_m: f64,
+    /// 1 once fallen, else 0.
+    pub fallen: u8,
+    /// Always zero.
+    pub reserved: [u8; 7],
+    /// Why it fell, UTF-8, NUL-padded ("" while standing).
+    pub fall: [u8; FAULT_TEXT_LEN],
+}
+
+impl_message!(
+    SimState,
+    "loch::SimState.v1",
+    Qos { history: 1, buffer: 16, max_publishers: 2, max_subscribers: 8, max_nodes: 16 }
+);
+
+impl Default for SimState {
+    fn default() -> Self {
+        Self {
+            seq: 0,
+            t_ns: 0,
+            zmp: [0.0; 2],
+            com: [0.0; 3],
+            pelvis: [0.0; 3],
+            zmp_margin_m: 0.0,
+            penetration_m: 0.0,
+            max_penetration_m: 0.0,
+            fallen: 0,
+            reserved: [0; 7],
+            fall: [0; FAULT_TEXT_LEN],
+        }
+    }
+}
+
+impl SimState {
+    const CHECK: Checker = Checker { message: "SimState" };
+
+    /// Sets the fall text (cut at a character boundary to fit); returns the bytes written.
+    pub fn set_fall(&mut self, text: &str) -> usize {
+        self.fallen = 1;
+        text::write_text(&mut self.fall, text)
+    }
+
+    /// Why it fell ("" while standing).
+    #[must_use]
+    pub fn fall(&self) -> &str {
+        text::read_text_lossy(&self.fall)
+    }
+
+    /// Checks: positions within [`MAX_POSITION_M`], the margin within [`MAX_MARGIN_M`],
+    /// depths finite and within [0, [`MAX_POSITION_M`]], `fallen` 0 or 1, the fall text UTF-8,
+    /// reserved bytes zero.
+    ///
+    /// # Errors
+    /// The first bad field.
+    pub fn validate(&self) -> Result<(), MsgError> {
+        let c = Self::CHECK;
+        c.all_within("zmp", &self.zmp, MAX_POSITION_M)?;
+        c.all_within("com", &self.com, MAX_POSITION_M)?;
+        c.all_within("pelvis", &self.pelvis, MAX_POSITION_M)?;
+        c.range("zmp_margin_m", None, self.zmp_margin_m, -MAX_MARGIN_M, MAX_MARGIN_M)?;
+        c.range("penetration_m", None, self.penetration_m, 0.0, MAX_POSITION_M)?;
+        c.range("max_penetration_m", None, self.max_penetration_m, 0.0, MAX_POSITION_M)?;
+        if self.fallen > 1 {
+            return Err(c.err("fallen", None, Problem::InvalidCode(self.fallen)));
+        }
+        c.zeros("reserved", &self.reserved, 0)?;
+        if let Err(at) = text::read_text(&self.fall) {
+            return Err(c.err("fall", None, Problem::BadText { at: index(at) }));
+        }
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// SimCommand
+// ---------------------------------------------------------------------------------------------
+
+/// A fault on demand for the simulated robot, from `loch-ctrl sim fault` on `loch/sim/control`.
+///
+/// - `kind`: a [`SimCommandKind`] code; `joint`: the joint (0..=13) for the drive commands;
+///   `code`: the EMCY error code of a drive fault (e.g. 0x2310 over-current), else 0.
+///
+/// 24 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("loch::SimCommand.v1")]
+pub struct SimCommand {
+    /// The publisher's sequence number.
+    pub seq: u64,
+    /// The publisher's monotonic timestamp (ns).
+    pub t_ns: u64,
+    /// A [`SimCommandKind`] code.
+    pub kind: u8,
+    /// The joint, for the drive commands.
+    pub joint: u8,
+    /// The EMCY code of a drive fault.
+    pub code: u16,
+    /// Always zero.
+    pub reserved: [u8; 4],
+}
+
+impl_message!(
+    SimCommand,
+    "loch::SimCommand.v1",
+    // No history: a restarted simulator must not act on an old fault.
+    Qos { history: 0, buffer: 16, max_publishers: 8, max_subscribers: 4, max_nodes: 16 }
+);
+
+impl SimCommand {
+    const CHECK: Checker = Checker { message: "SimCommand" };
+
+    /// A command of `kind` for `joint` (ignored by the sensor commands) with EMCY `code`.
+    #[must_use]
+    pub const fn new(seq: u64, t_ns: u64, kind: SimCommandKind, joint: u8, code: u16) -> Self {
+        Self { seq, t_ns, kind: kind as u8, joint, code, reserved: [0; 4] }
+    }
+
+    /// The command kind, if its code is valid.
+    ///
+    /// # Errors
+    /// [`crate::InvalidCode`] for an unknown byte.
+    pub fn kind(&self) -> Result<SimCommandKind, crate::InvalidCode> {
+        SimCommandKind::try_from(self.kind)
+    }
+
+    /// Checks: `kind` a valid code, `joint` below [`JOINTS`], a non-zero `code` for a drive
+    /// fault, reserved bytes zero.
+    ///
+    /// # Errors
+    /// The first bad field.
+    pub fn validate(&self) -> Result<(), MsgError> {
+        let c = Self::CHECK;
+        let kind = c.code::<SimCommandKind>("kind", None, self.kind)?;
+        if usize::from(self.joint) >= JOINTS {
+            return Err(c.err(
+                "joint",
+                None,
+                Problem::OutOfRange { value: f64::from(self.joint), min: 0.0, max: (JOINTS - 1) as f64 },
+            ));
+        }
+        if kind == SimCommandKind::DriveFault && self.code == 0 {
+            return Err(c.err(
+                "code",
+                None,
+                Problem::Inconsistent("a drive fault needs a non-zero EMCY code"),
+            ));
+        }
+        c.zeros("reserved", &self.reserved, 0)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -844,6 +1030,9 @@ mod tests {
         assert_eq!(size_of::<WalkRequest>(), 88);
         assert_eq!(size_of::<PlannerStatus>(), 192);
         assert_eq!(size_of::<CanFrameMsg>(), 88);
+        assert_eq!(size_of::<SimState>(), 8 + 8 + 16 + 24 + 24 + 8 * 3 + 1 + 7 + 64);
+        assert_eq!(size_of::<SimState>(), 176);
+        assert_eq!(size_of::<SimCommand>(), 8 + 8 + 1 + 1 + 2 + 4);
         assert_eq!(align_of::<SensorFrame>(), 8);
         assert_eq!(align_of::<CanFrameMsg>(), 8);
         // Sum of the field sizes equals the struct size: no hidden padding bytes.
@@ -863,6 +1052,8 @@ mod tests {
             assert_eq!(<WalkRequest as ZeroCopySend>::type_name(), WalkRequest::TYPE_NAME);
             assert_eq!(<PlannerStatus as ZeroCopySend>::type_name(), PlannerStatus::TYPE_NAME);
             assert_eq!(<CanFrameMsg as ZeroCopySend>::type_name(), CanFrameMsg::TYPE_NAME);
+            assert_eq!(<SimState as ZeroCopySend>::type_name(), SimState::TYPE_NAME);
+            assert_eq!(<SimCommand as ZeroCopySend>::type_name(), SimCommand::TYPE_NAME);
         }
     }
 
@@ -1033,6 +1224,34 @@ mod tests {
         s.last_fault[63] = b'x';
         assert_eq!(field_of(s.validate()), ("last_fault", None));
         assert_eq!(s.last_fault(), "none");
+    }
+
+    #[test]
+    fn sim_messages_validation() {
+        let mut st = SimState::default();
+        assert_eq!(st.validate(), Ok(()));
+        assert_eq!(st.set_fall("ZMP outside the support polygon for 0.21 s"), 42);
+        assert_eq!(st.fall(), "ZMP outside the support polygon for 0.21 s");
+        assert_eq!(st.validate(), Ok(()));
+        let bad = SimState { fallen: 2, ..st };
+        assert_eq!(field_of(bad.validate()), ("fallen", None));
+        let bad = SimState { max_penetration_m: -0.001, ..st };
+        assert_eq!(field_of(bad.validate()), ("max_penetration_m", None));
+        let bad = SimState { com: [0.0, f64::NAN, 0.0], ..st };
+        assert_eq!(field_of(bad.validate()), ("com", Some(1)));
+        let bad = SimState { reserved: [0, 0, 3, 0, 0, 0, 0], ..st };
+        assert_eq!(field_of(bad.validate()), ("reserved", Some(2)));
+
+        let ok = SimCommand::new(1, 2, SimCommandKind::DriveFault, 3, 0x2310);
+        assert_eq!(ok.validate(), Ok(()));
+        assert_eq!(ok.kind(), Ok(SimCommandKind::DriveFault));
+        let no_code = SimCommand { code: 0, ..ok };
+        assert_eq!(field_of(no_code.validate()), ("code", None));
+        let joint = SimCommand { joint: 14, ..ok };
+        assert_eq!(field_of(joint.validate()), ("joint", None));
+        let kind = SimCommand { kind: 0, ..ok };
+        assert_eq!(field_of(kind.validate()), ("kind", None));
+        assert_eq!(SimCommand::new(1, 2, SimCommandKind::SensorsStop, 0, 0).validate(), Ok(()));
     }
 
     #[test]

@@ -11,6 +11,13 @@ pub const JOINT_STATE_SERVICE: &str = "loch/joint_state";
 pub const WALK_SERVICE: &str = "loch/walk";
 /// [`PlannerStatus`](crate::PlannerStatus) from loch-planner.
 pub const STATUS_SERVICE: &str = "loch/status";
+/// Raw [`SensorFrame`](crate::SensorFrame)s of the simulated robot from `loch-sim run`, read
+/// by `loch-sensor --source sim` as it would read a sensor hub.
+pub const SIM_SENSOR_SERVICE: &str = "loch/sim/sensor";
+/// [`SimState`](crate::SimState): the simulated robot's ground truth, from `loch-sim run`.
+pub const SIM_STATE_SERVICE: &str = "loch/sim/state";
+/// [`SimCommand`](crate::SimCommand)s: faults on demand for the simulated robot.
+pub const SIM_CONTROL_SERVICE: &str = "loch/sim/control";
 /// The prefix of the simulator's CAN buses: `loch/can/<bus>`.
 pub const CAN_SERVICE_PREFIX: &str = "loch/can/";
 /// Longest accepted bus name.

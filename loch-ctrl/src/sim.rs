@@ -1,0 +1,333 @@
+//! The simulated robot as separate processes: `loch-sim run` (the robot and its emulated
+//! drives), `loch-can run --bus sim`, `loch-sensor --source sim` and `loch-planner`, over
+//! iceoryx2 on one prefix and root. Used by `loch-ctrl demo` and by `loch-ctrl sim up|down|fault`.
+
+use anyhow::{Context, bail};
+use loch_msg::{IpcConfig, PlannerState, SIM_CONTROL_SERVICE, SimCommand, SimCommandKind, monotonic_ns};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// The processes of the simulated robot, in start order.
+pub const PROCESSES: [&str; 4] = ["loch-sim", "loch-can", "loch-sensor", "loch-planner"];
+
+/// How long the daemons may take to come up (the planner standing).
+const UP_TIMEOUT: Duration = Duration::from_secs(30);
+/// How long a daemon may take to stop after SIGTERM before it is killed.
+const STOP_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// What to start.
+#[derive(Debug, Clone)]
+pub struct Spec {
+    /// The floor (`loch-sim run --floor`).
+    pub floor: String,
+    /// The LOCH configuration every daemon reads.
+    pub config_file: PathBuf,
+    /// The CAN configuration of loch-sim's drives and loch-can's master.
+    pub can_config_file: PathBuf,
+    /// Where the daemons meet.
+    pub ipc: IpcConfig,
+    /// Where each daemon's log (`<name>.log`) goes.
+    pub log_dir: PathBuf,
+    /// In a process group of their own, so that a terminal's Ctrl-C does not reach them
+    /// (`sim up`: they outlive this process).
+    pub detach: bool,
+}
+
+/// The started daemons, stopped (SIGTERM, then SIGKILL) when dropped.
+pub struct Daemons(pub Vec<(&'static str, Child)>);
+
+impl Daemons {
+    /// The process ids, by name.
+    #[must_use]
+    pub fn pids(&self) -> Vec<(&'static str, u32)> {
+        self.0.iter().map(|(n, c)| (*n, c.id())).collect()
+    }
+
+    /// Leaves the daemons running (for `sim up`).
+    pub fn release(mut self) {
+        self.0.clear();
+    }
+}
+
+impl Drop for Daemons {
+    fn drop(&mut self) {
+        // The planner first: it brings the robot to its safe stop while the others still run.
+        for (_, c) in self.0.iter_mut().rev() {
+            signal(c.id(), "TERM");
+        }
+        let start = Instant::now();
+        for (_, c) in &mut self.0 {
+            while start.elapsed() < STOP_TIMEOUT && matches!(c.try_wait(), Ok(None)) {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+fn signal(pid: u32, name: &str) {
+    let _ = Command::new("kill").arg(format!("-{name}")).arg(pid.to_string()).stderr(Stdio::null()).status();
+}
+
+/// A daemon's binary: next to this one.
+pub fn sibling(name: &str) -> anyhow::Result<PathBuf> {
+    let exe = std::env::current_exe().context("finding loch-ctrl's own path")?;
+    let path = exe.parent().map(|d| d.join(name)).context("loch-ctrl has no directory")?;
+    if !path.exists() {
+        bail!(
+            "{} is not built: `cargo build --release --workspace --bins` builds the daemons the simulated robot needs",
+            path.display()
+        );
+    }
+    Ok(path)
+}
+
+/// Starts the four processes and waits until the planner stands (at most 30 s).
+///
+/// # Errors
+/// A binary missing, a process that does not start, or the planner not standing in time (the
+/// processes started are stopped again).
+pub fn start(spec: &Spec) -> anyhow::Result<Daemons> {
+    use std::os::unix::process::CommandExt as _;
+    std::fs::create_dir_all(&spec.log_dir).with_context(|| format!("creating {}", spec.log_dir.display()))?;
+    let config = spec.config_file.display().to_string();
+    let can_config = spec.can_config_file.display().to_string();
+    let mut daemons = Daemons(Vec::new());
+    for name in PROCESSES {
+        let extra: &[&str] = match name {
+            "loch-sim" => &["run", "--floor", spec.floor.as_str(), "--can-config", can_config.as_str()],
+            "loch-can" => &["run", "--bus", "sim", "--can-config", can_config.as_str()],
+            "loch-sensor" => &["--source", "sim"],
+            _ => &[],
+        };
+        let log_file = spec.log_dir.join(format!("{name}.log"));
+        let log =
+            std::fs::File::create(&log_file).with_context(|| format!("creating {}", log_file.display()))?;
+        let mut cmd = Command::new(sibling(name)?);
+        cmd.args(extra)
+            .args(["--config", &config])
+            .env("LOCH_IPC_PREFIX", spec.ipc.prefix())
+            .env("LOCH_IPC_ROOT", spec.ipc.root())
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(log);
+        if spec.detach {
+            cmd.process_group(0);
+        }
+        let child = cmd.spawn().with_context(|| format!("starting {name}"))?;
+        daemons.0.push((name, child));
+    }
+    let node = crate::ops::node_for(&spec.ipc)?;
+    let start = Instant::now();
+    loop {
+        if let Ok(s) = crate::ops::status_of(&node)
+            && s.state() == Ok(PlannerState::Standing)
+        {
+            return Ok(daemons);
+        }
+        for (name, child) in &mut daemons.0 {
+            if let Ok(Some(status)) = child.try_wait() {
+                bail!("{name} exited ({status}) while starting; see {}/{name}.log", spec.log_dir.display());
+            }
+        }
+        if start.elapsed() > UP_TIMEOUT {
+            bail!(
+                "the simulated robot did not come up within {} s; see {}/*.log",
+                UP_TIMEOUT.as_secs(),
+                spec.log_dir.display()
+            );
+        }
+    }
+}
+
+/// Options of `loch-ctrl sim`.
+#[derive(Debug, clap::Subcommand)]
+pub enum SimCommandArgs {
+    /// Start the simulated robot in the background; drive it with walk, stop and status.
+    Up {
+        /// The floor: flat, hump, steps, slope, or a height-map CSV file.
+        #[arg(long, default_value = "flat")]
+        floor: String,
+        /// Configuration file (default: the built-in configs/loch.toml, made tolerant of late
+        /// timers as configs/sim.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Where the daemons meet.
+        #[command(flatten)]
+        ipc: crate::ops::IpcArgs,
+    },
+    /// Stop the simulated robot that `sim up` started.
+    Down {
+        /// Where the daemons meet.
+        #[command(flatten)]
+        ipc: crate::ops::IpcArgs,
+    },
+    /// A fault on demand in the running simulated robot.
+    Fault {
+        /// drive-fault, drive-silent, drive-connect, sensors-stop or sensors-resume.
+        kind: String,
+        /// The joint (0..=13) of a drive fault.
+        #[arg(long, default_value_t = 0)]
+        joint: u8,
+        /// The EMCY code of a drive fault (e.g. 0x2310: over-current).
+        #[arg(long, default_value = "0x2310")]
+        code: String,
+        /// Where the daemons meet.
+        #[command(flatten)]
+        ipc: crate::ops::IpcArgs,
+    },
+}
+
+/// What `sim up` leaves for `sim down`: `<ipc root>/sim-up/state.json`.
+#[derive(Debug, Serialize, Deserialize)]
+struct UpState {
+    floor: String,
+    prefix: String,
+    pids: Vec<(String, u32)>,
+}
+
+fn up_dir(ipc: &IpcConfig) -> PathBuf {
+    ipc.root().join("sim-up")
+}
+
+/// The shipped `configs/can/sim.toml`: the CAN configuration of the simulated robot.
+pub const SIM_CAN_TOML: &str = include_str!("../../configs/can/sim.toml");
+
+/// The configuration the simulated daemons run with, written to `dir`: the given one (or the
+/// built-in one) with its URDF beside it, tolerant of late timers on a machine without a
+/// real-time kernel (configs/sim.toml), and the simulated robot's CAN configuration
+/// (configs/can/sim.toml) as `can.toml`. Returns the LOCH configuration file.
+pub fn write_config(config: Option<&Path>, dir: &Path) -> anyhow::Result<PathBuf> {
+    let loaded = loch_config::load(config)?;
+    let mut effective = loch_config::LochConfig {
+        robot: loch_config::RobotSection { urdf: "loch.urdf".into() },
+        ..loaded.config.clone()
+    };
+    effective.control.stale_periods = effective.control.stale_periods.max(40);
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    std::fs::write(dir.join("loch.urdf"), crate::demo::urdf_text(config, &loaded.config)?)
+        .context("writing loch.urdf")?;
+    std::fs::write(dir.join("can.toml"), SIM_CAN_TOML).context("writing can.toml")?;
+    let file = dir.join("loch.toml");
+    std::fs::write(&file, toml::to_string(&effective)?)
+        .with_context(|| format!("writing {}", file.display()))?;
+    Ok(file)
+}
+
+/// `loch-ctrl sim ...`.
+pub fn run(cmd: &SimCommandArgs) -> anyhow::Result<String> {
+    match cmd {
+        SimCommandArgs::Up { floor, config, ipc } => up(floor, config.as_deref(), ipc),
+        SimCommandArgs::Down { ipc } => down(ipc),
+        SimCommandArgs::Fault { kind, joint, code, ipc } => fault(kind, *joint, code, ipc),
+    }
+}
+
+fn resolve(ipc: &crate::ops::IpcArgs) -> anyhow::Result<IpcConfig> {
+    Ok(IpcConfig::resolve(ipc.ipc_prefix.as_deref(), ipc.ipc_root.as_deref())?)
+}
+
+fn up(floor: &str, config: Option<&Path>, ipc_args: &crate::ops::IpcArgs) -> anyhow::Result<String> {
+    let ipc = resolve(ipc_args)?;
+    let dir = up_dir(&ipc);
+    let state_file = dir.join("state.json");
+    if let Ok(text) = std::fs::read_to_string(&state_file)
+        && let Ok(state) = serde_json::from_str::<UpState>(&text)
+        && state.pids.iter().any(|(n, p)| is_ours(*p, n))
+    {
+        bail!(
+            "a simulated robot is already up on prefix `{}` ({}); `loch-ctrl sim down` stops it",
+            state.prefix,
+            state_file.display()
+        );
+    }
+    // Check the floor here, for a clear error before anything starts.
+    let loaded = loch_config::load(config)?;
+    loch_sim::Floor::by_name(floor, loaded.config.walk.step_length_m, loaded.config.walk.step_width_m)?;
+    let config_file = write_config(config, &dir)?;
+    let spec = Spec {
+        floor: floor.to_string(),
+        config_file,
+        can_config_file: dir.join("can.toml"),
+        ipc: ipc.clone(),
+        log_dir: dir.clone(),
+        detach: true,
+    };
+    let daemons = start(&spec)?;
+    let state = UpState {
+        floor: floor.to_string(),
+        prefix: ipc.prefix().to_string(),
+        pids: daemons.pids().into_iter().map(|(n, p)| (n.to_string(), p)).collect(),
+    };
+    std::fs::write(&state_file, serde_json::to_string_pretty(&state)?)
+        .with_context(|| format!("writing {}", state_file.display()))?;
+    daemons.release();
+    Ok(format!(
+        "the simulated robot is up on the {floor} floor (ipc prefix `{}`), standing; logs in {}; \
+         drive it with `loch-ctrl walk`, `stop` and `status`; `loch-ctrl sim down` stops it",
+        ipc.prefix(),
+        dir.display()
+    ))
+}
+
+/// Whether `pid` is a running process of binary `name` (not a recycled pid).
+fn is_ours(pid: u32, name: &str) -> bool {
+    std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| {
+        let argv0 = c.split(|b| *b == 0).next().unwrap_or_default();
+        Path::new(std::str::from_utf8(argv0).unwrap_or_default()).file_name().is_some_and(|f| f == name)
+    }) && !std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .is_ok_and(|s| s.rsplit(')').next().is_some_and(|rest| rest.trim_start().starts_with('Z')))
+}
+
+fn down(ipc_args: &crate::ops::IpcArgs) -> anyhow::Result<String> {
+    let ipc = resolve(ipc_args)?;
+    let state_file = up_dir(&ipc).join("state.json");
+    let text = std::fs::read_to_string(&state_file).with_context(|| {
+        format!("no simulated robot is up on prefix `{}` (no {})", ipc.prefix(), state_file.display())
+    })?;
+    let state: UpState =
+        serde_json::from_str(&text).with_context(|| format!("reading {}", state_file.display()))?;
+    let running: Vec<_> = state.pids.iter().filter(|(n, p)| is_ours(*p, n)).collect();
+    for (_, pid) in running.iter().rev() {
+        signal(*pid, "TERM");
+    }
+    let start = Instant::now();
+    while start.elapsed() < STOP_TIMEOUT && running.iter().any(|(n, p)| is_ours(*p, n)) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut killed = Vec::new();
+    for (name, pid) in &running {
+        if is_ours(*pid, name) {
+            signal(*pid, "KILL");
+            killed.push(name.as_str());
+        }
+    }
+    std::fs::remove_file(&state_file).with_context(|| format!("removing {}", state_file.display()))?;
+    let mut text =
+        format!("stopped {} process(es) of the simulated robot on prefix `{}`", running.len(), state.prefix);
+    if !killed.is_empty() {
+        text.push_str(&format!("; killed after {} s: {}", STOP_TIMEOUT.as_secs(), killed.join(", ")));
+    }
+    Ok(text)
+}
+
+fn fault(kind: &str, joint: u8, code: &str, ipc_args: &crate::ops::IpcArgs) -> anyhow::Result<String> {
+    let Some(k) = SimCommandKind::ALL.iter().copied().find(|k| k.name() == kind) else {
+        let names: Vec<_> = SimCommandKind::ALL.iter().map(|k| k.name()).collect();
+        bail!("fault `{kind}`: expected one of {}", names.join(", "));
+    };
+    let code_value = match code.strip_prefix("0x").or_else(|| code.strip_prefix("0X")) {
+        Some(hex) => u16::from_str_radix(hex, 16),
+        None => code.parse(),
+    }
+    .with_context(|| format!("--code {code}: expected a 16-bit EMCY code, e.g. 0x2310"))?;
+    let code_value = if k == SimCommandKind::DriveFault { code_value } else { 0 };
+    let cmd = SimCommand::new(1, monotonic_ns(), k, joint, code_value);
+    cmd.validate().context("fault refused")?;
+    let node = crate::ops::node_for(&resolve(ipc_args)?)?;
+    crate::ops::deliver(&node, SIM_CONTROL_SERVICE, &cmd, "no simulated robot running")?;
+    Ok(format!("{} sent", k.name()))
+}

@@ -7,7 +7,6 @@ use loch_model::{JointVector, Side};
 use loch_msg::{SimCommand, SimCommandKind};
 use loch_sim::{Floor, SimConfig, SimCore, SimStart};
 
-const PERIOD_S: f64 = 0.005;
 const SIM_PERIOD_S: f64 = 0.001;
 
 struct Rig {
@@ -20,12 +19,12 @@ struct Rig {
 
 impl Rig {
     fn new() -> Self {
-        let loaded = loch_config::load(None).unwrap();
-        let setup = CanConfig::default().validate().unwrap();
+        let loaded = loch_config::load(None).expect("the built-in config");
+        let setup = CanConfig::default().validate().expect("the built-in CAN config");
         let limits = loaded.model.limits.map(|l| JointLimit::new(l.lower_rad, l.upper_rad));
         let standing =
             loch_gait::evaluate::standing_posture(&loaded.model, loaded.config.planner, loaded.config.walk)
-                .unwrap();
+                .expect("a standing posture");
         let (m, d) = Loopback::pair_classic(512);
         let core = SimCore::new(
             loaded.model.clone(),
@@ -35,8 +34,8 @@ impl Rig {
             vec![d],
             SimStart { q: standing, step_width_m: loaded.config.walk.step_width_m, period_s: SIM_PERIOD_S },
         )
-        .unwrap();
-        let mut master = Master::new(setup, limits).unwrap();
+        .expect("the simulated robot");
+        let mut master = Master::new(setup, limits).expect("the master");
         master.request_enable();
         Self { master, master_bus: vec![m], core, t_s: 0.0, standing }
     }

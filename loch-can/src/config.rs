@@ -27,6 +27,12 @@ pub const DEFAULT_SDO_TIMEOUT_S: f64 = 0.05;
 pub const DEFAULT_SDO_RETRIES: u8 = 3;
 /// Default time without a TPDO1 before a joint is flagged stale (s).
 pub const DEFAULT_PDO_TIMEOUT_S: f64 = 0.05;
+/// Default lower edge of the adaptive buffer's fill band between the planner and the bus
+/// cycle (commands).
+pub const DEFAULT_BUFFER_LOW_FILL: usize = 1;
+/// Default upper edge of that band (commands): the actuation steers to the middle, 2.5
+/// commands, 12.5 ms at 200 Hz.
+pub const DEFAULT_BUFFER_HIGH_FILL: usize = 4;
 /// Default CAN FD data-phase bitrate of the built-in FD configurations (bit/s).
 pub const DEFAULT_FD_DATA_BITRATE_BPS: u32 = 5_000_000;
 
@@ -108,6 +114,15 @@ pub struct CanConfig {
     /// An enabled drive whose last TPDO1 is older than this is flagged stale (s), > 0.
     #[serde(default = "d_pdo_timeout")]
     pub pdo_timeout_s: f64,
+    /// Lower edge of the adaptive buffer's fill band (commands), below `buffer_high_fill`.
+    #[serde(default = "d_low_fill")]
+    pub buffer_low_fill: usize,
+    /// Upper edge of the fill band (commands), at most the buffer's capacity
+    /// ([`crate::daemon::BUFFER_CAPACITY`]). The actuation steers the fill to the middle of
+    /// the band: a deeper band rides out longer stalls of the planner, at the price of that
+    /// many periods of latency.
+    #[serde(default = "d_high_fill")]
+    pub buffer_high_fill: usize,
     /// Object order in RPDO1 and TPDO1.
     #[serde(default)]
     pub pdo: PdoLayout,
@@ -139,6 +154,12 @@ fn d_sdo_retries() -> u8 {
 }
 fn d_pdo_timeout() -> f64 {
     DEFAULT_PDO_TIMEOUT_S
+}
+fn d_low_fill() -> usize {
+    DEFAULT_BUFFER_LOW_FILL
+}
+fn d_high_fill() -> usize {
+    DEFAULT_BUFFER_HIGH_FILL
 }
 
 /// How the built-in LOCH configurations spread the joints over buses.
@@ -190,6 +211,8 @@ impl CanConfig {
             sdo_timeout_s: DEFAULT_SDO_TIMEOUT_S,
             sdo_retries: DEFAULT_SDO_RETRIES,
             pdo_timeout_s: DEFAULT_PDO_TIMEOUT_S,
+            buffer_low_fill: DEFAULT_BUFFER_LOW_FILL,
+            buffer_high_fill: DEFAULT_BUFFER_HIGH_FILL,
             pdo: PdoLayout::default(),
             buses,
             joints,
@@ -278,6 +301,21 @@ impl CanConfig {
         }
         positive_finite("sdo_timeout_s", self.sdo_timeout_s)?;
         positive_finite("pdo_timeout_s", self.pdo_timeout_s)?;
+        let capacity = crate::daemon::BUFFER_CAPACITY;
+        if !(1..=capacity).contains(&self.buffer_high_fill) {
+            return Err(invalid(
+                "buffer_high_fill".into(),
+                self.buffer_high_fill.to_string(),
+                "must be in 1..=32 (the buffer's capacity)",
+            ));
+        }
+        if self.buffer_low_fill >= self.buffer_high_fill {
+            return Err(invalid(
+                "buffer_low_fill".into(),
+                self.buffer_low_fill.to_string(),
+                "must be below buffer_high_fill",
+            ));
+        }
         if !self.pdo.is_valid() {
             return Err(invalid(
                 "pdo".into(),
@@ -568,6 +606,8 @@ mod tests {
             hold_timeout_s: 0.5,
             sdo_timeout_s: 0.5,
             pdo_timeout_s: 0.5,
+            buffer_low_fill: 8,
+            buffer_high_fill: 24,
             ..CanConfig::loch(BusSplit::OneBus, false)
         };
         assert_eq!(sim, tolerant);

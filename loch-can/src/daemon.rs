@@ -12,7 +12,7 @@ use loch_buffer::{AdaptiveBuffer, AdaptiveConfig, ConfigError as BufferConfigErr
 use loch_msg::{DriveStateCode, JointCommand, JointState, MsgError};
 
 /// Slots of the adaptive buffer between the planner's commands and the bus cycle.
-pub const BUFFER_CAPACITY: usize = 16;
+pub const BUFFER_CAPACITY: usize = 32;
 
 /// Fault codes reported per joint in `JointState::fault_code` (CiA 301 emergency codes where
 /// one fits): heartbeat lost.

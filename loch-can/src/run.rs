@@ -45,8 +45,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let setup = can.validate().context("checking the CAN config")?;
     let limits = loaded.model.limits.map(|l| JointLimit::new(l.lower_rad, l.upper_rad));
     let period_s = loaded.config.timing.control_period_s();
-    let buffer =
-        AdaptiveConfig { nominal_period_s: period_s, low_fill: 1, high_fill: 4, ..AdaptiveConfig::default() };
+    let buffer = AdaptiveConfig {
+        nominal_period_s: period_s,
+        low_fill: can.buffer_low_fill,
+        high_fill: can.buffer_high_fill,
+        ..AdaptiveConfig::default()
+    };
     let standing =
         loch_gait::evaluate::standing_posture(&loaded.model, loaded.config.planner, loaded.config.walk)?;
     let mut start = [0.0; crate::JOINTS];

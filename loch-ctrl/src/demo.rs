@@ -182,6 +182,7 @@ fn processes(
         ipc: ipc.clone(),
         log_dir: args.out.clone(),
         detach: false,
+        bin_dir: crate::sim::bin_dir()?,
     };
     let daemons = crate::sim::start(&spec)?;
     let node = crate::ops::node_for(&ipc)?;

@@ -7,6 +7,7 @@ pub mod params;
 pub mod plan;
 pub mod record;
 pub mod sim;
+pub mod soak;
 pub mod tune;
 
 use anyhow::{Context, bail};

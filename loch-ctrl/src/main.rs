@@ -50,6 +50,9 @@ enum Command {
     /// The simulated robot in the background: `sim up [--floor ..]`, `sim down`, `sim fault`.
     #[command(subcommand)]
     Sim(loch_ctrl::sim::SimCommandArgs),
+    /// Walk the simulated robot for a long time with scheduling jitter injected; check for
+    /// buffer underruns, memory growth and trace loss.
+    Soak(loch_ctrl::soak::SoakArgs),
     /// Search the walking parameters offline for low J and a large ZMP margin (paper III.C).
     Tune(loch_ctrl::tune::TuneArgs),
 }
@@ -62,6 +65,7 @@ fn main() -> ExitCode {
         Command::Tune(args) => loch_ctrl::tune::run(args),
         Command::Demo(args) => loch_ctrl::demo::run(args),
         Command::Sim(cmd) => loch_ctrl::sim::run(cmd),
+        Command::Soak(args) => loch_ctrl::soak::run(args),
         Command::Walk(args) => loch_ctrl::ops::walk(args),
         Command::Record(args) => loch_ctrl::record::run(args),
         Command::Stop { emergency, ipc } => loch_ctrl::ops::stop(ipc, *emergency),

@@ -44,6 +44,9 @@ pub struct Recorded {
     pub sensor: u64,
     /// Joint commands among them.
     pub commands: u64,
+    /// Messages the recorder missed: gaps in a publisher's sequence numbers (samples
+    /// overwritten in a full queue before they were read).
+    pub lost: u64,
 }
 
 fn sensor_record(f: &SensorFrame) -> SensorRecord {
@@ -188,6 +191,10 @@ pub fn record_until(
         std::thread::sleep(Duration::from_millis(1));
     }
     w.finish()?;
+    n.lost = sensors.counters().seq_gaps
+        + commands.counters().seq_gaps
+        + states.counters().seq_gaps
+        + status.counters().seq_gaps;
     Ok(n)
 }
 
@@ -205,10 +212,11 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<String> {
     let stop = Arc::new(AtomicBool::new(false));
     let n = record_until(&ipc, &args.out, &urdf, &config, args.seconds, &stop)?;
     Ok(format!(
-        "{} messages ({} sensor frames, {} commands) written to {}",
+        "{} messages ({} sensor frames, {} commands) written to {}; {} missed",
         n.messages,
         n.sensor,
         n.commands,
-        args.out.display()
+        args.out.display(),
+        n.lost
     ))
 }

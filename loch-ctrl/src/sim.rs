@@ -33,6 +33,17 @@ pub struct Spec {
     /// In a process group of their own, so that a terminal's Ctrl-C does not reach them
     /// (`sim up`: they outlive this process).
     pub detach: bool,
+    /// Where the daemons' binaries are (see [`bin_dir`]).
+    pub bin_dir: PathBuf,
+}
+
+/// The directory of this executable, where the daemons' binaries are built beside it.
+///
+/// # Errors
+/// The path of this executable cannot be found.
+pub fn bin_dir() -> anyhow::Result<PathBuf> {
+    let exe = std::env::current_exe().context("finding loch-ctrl's own path")?;
+    exe.parent().map(Path::to_path_buf).context("loch-ctrl has no directory")
 }
 
 /// The started daemons, stopped (SIGTERM, then SIGKILL) when dropped.
@@ -72,10 +83,12 @@ fn signal(pid: u32, name: &str) {
     let _ = Command::new("kill").arg(format!("-{name}")).arg(pid.to_string()).stderr(Stdio::null()).status();
 }
 
-/// A daemon's binary: next to this one.
-pub fn sibling(name: &str) -> anyhow::Result<PathBuf> {
-    let exe = std::env::current_exe().context("finding loch-ctrl's own path")?;
-    let path = exe.parent().map(|d| d.join(name)).context("loch-ctrl has no directory")?;
+/// A daemon's binary in `dir`.
+///
+/// # Errors
+/// It is not there.
+pub fn daemon_binary(dir: &Path, name: &str) -> anyhow::Result<PathBuf> {
+    let path = dir.join(name);
     if !path.exists() {
         bail!(
             "{} is not built: `cargo build --release --workspace --bins` builds the daemons the simulated robot needs",
@@ -106,7 +119,7 @@ pub fn start(spec: &Spec) -> anyhow::Result<Daemons> {
         let log_file = spec.log_dir.join(format!("{name}.log"));
         let log =
             std::fs::File::create(&log_file).with_context(|| format!("creating {}", log_file.display()))?;
-        let mut cmd = Command::new(sibling(name)?);
+        let mut cmd = Command::new(daemon_binary(&spec.bin_dir, name)?);
         cmd.args(extra)
             .args(["--config", &config])
             .env("LOCH_IPC_PREFIX", spec.ipc.prefix())
@@ -255,6 +268,7 @@ fn up(floor: &str, config: Option<&Path>, ipc_args: &crate::ops::IpcArgs) -> any
         ipc: ipc.clone(),
         log_dir: dir.clone(),
         detach: true,
+        bin_dir: bin_dir()?,
     };
     let daemons = start(&spec)?;
     let state = UpState {

@@ -36,6 +36,10 @@ struct Args {
 /// sees the safe stop before the stream ends (s).
 const SHUTDOWN_HOLD_S: f64 = 0.2;
 
+/// A loop woken late runs the missed ticks back to back, up to this many periods late (the
+/// actuation's buffer then fills again); later than that it starts the clock again from now.
+const CATCH_UP_PERIODS: u32 = 40;
+
 fn main() -> ExitCode {
     loch_msg::init_logging();
     match run(&Args::parse()) {
@@ -164,7 +168,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
             std::thread::sleep(next - now);
         } else {
             deadline_misses += 1;
-            if now - next > period * 10 {
+            if now - next > period * CATCH_UP_PERIODS {
                 next = now;
             }
         }

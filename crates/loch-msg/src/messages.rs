@@ -133,7 +133,9 @@ pub struct SensorFrame {
 impl_message!(
     SensorFrame,
     "loch::SensorFrame.v1",
-    Qos { history: 1, buffer: 64, max_publishers: 2, max_subscribers: 8, max_nodes: 16 }
+    // Deep queues (here half a second at 1 kHz, elsewhere about as long at the control rate):
+    // a reader woken late, such as the recorder on a loaded machine, loses nothing.
+    Qos { history: 1, buffer: 512, max_publishers: 2, max_subscribers: 8, max_nodes: 16 }
 );
 
 impl Default for SensorFrame {
@@ -232,7 +234,7 @@ impl_message!(
     "loch::JointCommand.v1",
     // No history: a restarted actuation must not act on a command from before. One publisher:
     // a second planner cannot command the drives.
-    Qos { history: 0, buffer: 64, max_publishers: 1, max_subscribers: 4, max_nodes: 8 }
+    Qos { history: 0, buffer: 128, max_publishers: 1, max_subscribers: 4, max_nodes: 8 }
 );
 
 impl Default for JointCommand {
@@ -297,7 +299,7 @@ pub struct JointState {
 impl_message!(
     JointState,
     "loch::JointState.v1",
-    Qos { history: 1, buffer: 16, max_publishers: 2, max_subscribers: 8, max_nodes: 16 }
+    Qos { history: 1, buffer: 128, max_publishers: 2, max_subscribers: 8, max_nodes: 16 }
 );
 
 impl Default for JointState {
@@ -587,7 +589,7 @@ pub struct PlannerStatus {
 impl_message!(
     PlannerStatus,
     "loch::PlannerStatus.v1",
-    Qos { history: 1, buffer: 16, max_publishers: 2, max_subscribers: 8, max_nodes: 16 }
+    Qos { history: 1, buffer: 128, max_publishers: 2, max_subscribers: 8, max_nodes: 16 }
 );
 
 impl Default for PlannerStatus {
@@ -844,7 +846,7 @@ pub struct SimState {
 impl_message!(
     SimState,
     "loch::SimState.v1",
-    Qos { history: 1, buffer: 16, max_publishers: 2, max_subscribers: 8, max_nodes: 16 }
+    Qos { history: 1, buffer: 128, max_publishers: 2, max_subscribers: 8, max_nodes: 16 }
 );
 
 impl Default for SimState {

@@ -179,7 +179,7 @@ fn nothing_is_lost_with_try_recv_all_under_the_buffer() {
     let mut sub = node.subscriber::<JointCommand>(COMMAND_SERVICE).unwrap();
     let mut publ = node.publisher::<JointCommand>(COMMAND_SERVICE).unwrap();
     let buffer = sub.buffer_size();
-    assert_eq!(buffer, 64);
+    assert_eq!(buffer, <JointCommand as loch_msg::Message>::QOS.buffer);
 
     let mut got = Vec::new();
     let mut seq = 0;

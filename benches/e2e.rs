@@ -1,0 +1,184 @@
+//! End to end on the simulated robot as separate processes (loch-sim, loch-can on the
+//! simulator's bus, loch-sensor, loch-planner), walking 6 steps on the flat floor:
+//!
+//! - latency from a sensor sample (the time loch-sim sensed it, kept in `SensorFrame::t_ns`)
+//!   to the command that used it (`JointCommand::sensor_seq`; the planner's tick time
+//!   `JointCommand::t_ns`), and from that command to the CAN frames that carry it (its target
+//!   in the RPDO1 of the knee's drive on `loch/can/can0`, stamped by loch-can when sent; the
+//!   cycle's SYNC follows its RPDO1s). Every time is its publisher's stamp on the one
+//!   monotonic clock, so this process's own lateness does not count. The part beyond the wait
+//!   for the actuation period is the sample-to-command time plus the time the cycle takes to
+//!   put its frames on the bus (the first RPDO1 to the SYNC);
+//! - resident memory of each daemon (VmRSS, and the peak VmHWM) after the walk.
+//!
+//! Run with `cargo bench --bench e2e`; it builds the release binaries first.
+
+use loch_can::{CanConfig, ipc_bus};
+use loch_msg::{
+    CanFrameMsg, IpcConfig, JointCommand, PlannerState, PlannerStatus, SensorFrame, WalkRequest, monotonic_ns,
+};
+use std::collections::{BTreeMap, VecDeque};
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+/// The joint whose RPDO1 targets are matched to commands: the left knee, which moves in every
+/// tick of a walk.
+const JOINT: usize = 3;
+
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let i = ((v.len() - 1) as f64 * p).round() as usize;
+    v[i.min(v.len() - 1)]
+}
+
+fn release_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("the bench's own path");
+    // target/release/deps/e2e-... -> target/release
+    exe.parent().and_then(std::path::Path::parent).expect("target dir").to_path_buf()
+}
+
+fn main() {
+    if std::env::args().any(|a| a == "--list") {
+        println!("e2e: benchmark");
+        return;
+    }
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let built = Command::new(cargo)
+        .args(["build", "--release", "--workspace", "--bins"])
+        .status()
+        .expect("cargo runs");
+    assert!(built.success(), "building the release binaries failed");
+
+    let out = std::env::temp_dir().join(format!("loch-e2e-{}", std::process::id()));
+    let config_file = loch_ctrl::sim::write_config(None, &out).expect("the configuration");
+    let ipc = IpcConfig::new(format!("loch_e2e_{}_", std::process::id()), out.join("ipc")).expect("ipc");
+    let spec = loch_ctrl::sim::Spec {
+        floor: "flat".into(),
+        config_file,
+        can_config_file: out.join("can.toml"),
+        ipc: ipc.clone(),
+        log_dir: out.clone(),
+        detach: false,
+        bin_dir: release_dir(),
+    };
+    let daemons = loch_ctrl::sim::start(&spec).expect("the simulated robot comes up");
+    let setup = CanConfig::default().validate().expect("the CAN config");
+    let can_cfg: CanConfig =
+        CanConfig::from_file(&out.join("can.toml")).map(|(c, _)| c).expect("the simulator's CAN config");
+    let joint = setup.joints[JOINT];
+    let node = loch_ctrl::ops::node_for(&ipc).expect("node");
+    let mut sensors = node.subscriber::<SensorFrame>(loch_msg::SENSOR_SERVICE).expect("sensor");
+    let mut commands = node.subscriber::<JointCommand>(loch_msg::COMMAND_SERVICE).expect("command");
+    let mut status = node.subscriber::<PlannerStatus>(loch_msg::STATUS_SERVICE).expect("status");
+    let bus = loch_msg::can_service_name(&can_cfg.buses[0].name).expect("bus name");
+    let mut frames = node.subscriber::<CanFrameMsg>(&bus).expect("can");
+    std::thread::sleep(Duration::from_millis(300));
+    loch_ctrl::ops::request(&node, &WalkRequest::walk(1, monotonic_ns(), 6)).expect("walk");
+
+    let mut sensed_ns: BTreeMap<u64, u64> = BTreeMap::new();
+    // Commands seen, waiting for their frames: (tick time, sensed at, target counts).
+    let mut pending: VecDeque<(u64, u64, i32)> = VecDeque::new();
+    let mut sample_to_command = Vec::new();
+    let mut command_to_frames = Vec::new();
+    let mut end_to_end = Vec::new();
+    let mut emission = Vec::new();
+    let mut first_rpdo_ns = None;
+    let start = Instant::now();
+    let mut walking = false;
+    while start.elapsed() < Duration::from_secs(60) {
+        sensors
+            .try_recv_all(|f| {
+                sensed_ns.insert(f.seq, f.t_ns);
+            })
+            .expect("sensors");
+        commands
+            .try_recv_all(|c| {
+                if let (Some(&t), Ok(counts)) =
+                    (sensed_ns.get(&c.sensor_seq), joint.transmission.to_counts(c.q[JOINT]))
+                {
+                    pending.push_back((c.t_ns, t, counts));
+                }
+            })
+            .expect("commands");
+        frames
+            .try_recv_all(|m| {
+                let Some(frame) = ipc_bus::from_msg(&m) else { return };
+                if frame.id().raw() == u32::from(loch_can::cia301::COB_SYNC) {
+                    if let Some(first) = first_rpdo_ns.take() {
+                        emission.push((m.t_ns.saturating_sub(first)) as f64 * 1e-9);
+                    }
+                    return;
+                }
+                let Ok((n, pdo)) = loch_can::cia402::decode_rpdo1(&frame, &setup.pdo) else { return };
+                first_rpdo_ns.get_or_insert(m.t_ns);
+                if n != joint.node {
+                    return;
+                }
+                // The oldest pending command with this target, once it is on the bus.
+                if let Some(k) = pending.iter().position(|p| p.2 == pdo.target_position && p.0 <= m.t_ns) {
+                    let (seen, sensed, _) = pending[k];
+                    pending.drain(..=k);
+                    sample_to_command.push((seen.saturating_sub(sensed)) as f64 * 1e-9);
+                    command_to_frames.push((m.t_ns.saturating_sub(seen)) as f64 * 1e-9);
+                    end_to_end.push((m.t_ns.saturating_sub(sensed)) as f64 * 1e-9);
+                }
+            })
+            .expect("frames");
+        while sensed_ns.len() > 4096 {
+            sensed_ns.pop_first();
+        }
+        while pending.len() > 256 {
+            pending.pop_front();
+        }
+        if let Some(s) = status.try_latest().expect("status") {
+            walking |= s.state() == Ok(PlannerState::Walking);
+            if walking && s.state() == Ok(PlannerState::Standing) {
+                break;
+            }
+            if s.state() == Ok(PlannerState::Fault) {
+                eprintln!("e2e: safe stop during the walk: {}", s.last_fault());
+                break;
+            }
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    let memory: Vec<(String, u64, u64)> = daemons
+        .pids()
+        .iter()
+        .map(|(name, pid)| {
+            (
+                (*name).to_string(),
+                loch_ctrl::soak::proc_kib(*pid, "VmRSS:").unwrap_or(0),
+                loch_ctrl::soak::proc_kib(*pid, "VmHWM:").unwrap_or(0),
+            )
+        })
+        .collect();
+    drop(daemons);
+    drop((sensors, commands, status, frames));
+    drop(node);
+    let _ = std::fs::remove_dir_all(&out);
+
+    let n = end_to_end.len();
+    let emission_p50 = percentile(&mut emission.clone(), 0.5);
+    let beyond: Vec<f64> = sample_to_command.iter().map(|a| a + emission_p50).collect();
+    println!("e2e latency over {n} commands of a 6-step walk (p50 / p99, µs):");
+    for (name, mut v) in [
+        ("sensor sample -> command", sample_to_command),
+        ("command -> its CAN frame (buffer wait)", command_to_frames),
+        ("sensor sample -> CAN frame", end_to_end),
+        ("cycle emission, first RPDO1 -> SYNC", emission),
+        ("beyond the wait for the actuation period", beyond),
+    ] {
+        let p50 = percentile(&mut v, 0.5) * 1e6;
+        let p99 = percentile(&mut v, 0.99) * 1e6;
+        println!("  {name:44} {p50:10.0} / {p99:10.0}");
+    }
+    println!("resident memory (VmRSS now / VmHWM peak, MiB):");
+    for (name, rss, hwm) in memory {
+        println!("  {name:14} {:6.1} / {:6.1}", rss as f64 / 1024.0, hwm as f64 / 1024.0);
+    }
+}

@@ -1,0 +1,319 @@
+//! `loch-ctrl soak`: the simulated robot walking for a long time (10 minutes by default) with
+//! scheduling jitter injected, checked for buffer underruns, memory growth and trace loss.
+//!
+//! The jitter comes from busy threads of this process that compete with the daemons for the
+//! CPUs in random bursts (each spins for up to `--jitter-ms`, then sleeps up to twice that), so
+//! the daemons are woken late as on a loaded machine. Every 10 s the resident memory of each
+//! daemon, the actuation's underrun count and the planner's state are sampled. At the end the
+//! trace is read back and every channel checked for gaps in its sequence numbers.
+
+use anyhow::{Context, bail};
+use loch_msg::{IpcConfig, JointState, PlannerState, PlannerStatus, SimState, WalkKind, WalkRequest, monotonic_ns};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Options of `loch-ctrl soak`.
+#[derive(Debug, clap::Args)]
+pub struct SoakArgs {
+    /// How long to walk (min).
+    #[arg(long, default_value_t = 10.0)]
+    pub minutes: f64,
+    /// Busy threads that inject the scheduling jitter (0: none).
+    #[arg(long, default_value_t = 1)]
+    pub jitter_threads: usize,
+    /// Longest burst of a jitter thread (ms).
+    #[arg(long, default_value_t = 4.0)]
+    pub jitter_ms: f64,
+    /// Memory growth of a daemon between the first sample after the warm-up and the last
+    /// that fails the soak (KiB).
+    #[arg(long, default_value_t = 1024)]
+    pub max_growth_kib: u64,
+    /// Where to write soak.json, trace.mcap and the daemons' logs.
+    #[arg(long, default_value = "out/soak")]
+    pub out: PathBuf,
+    /// Configuration file (default: the built-in configs/loch.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+/// One sample of the run.
+#[derive(Debug, Clone, Serialize)]
+pub struct Sample {
+    /// Since the walk started (s).
+    pub t_s: f64,
+    /// Resident memory per daemon (KiB).
+    pub rss_kib: BTreeMap<String, u64>,
+    /// Buffer underruns since the walk started.
+    pub buffer_underruns: u64,
+    /// Planner deadline misses since it started.
+    pub deadline_misses: u64,
+    /// The planner's control period jitter (s).
+    pub period_jitter_s: f64,
+    /// Steps done.
+    pub steps_done: u32,
+}
+
+/// `soak.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct SoakReport {
+    /// Whether every check passed.
+    pub passed: bool,
+    /// The checks that failed.
+    pub failures: Vec<String>,
+    /// Walking time (s).
+    pub walked_s: f64,
+    /// Steps done.
+    pub steps_done: u32,
+    /// Buffer underruns while walking.
+    pub buffer_underruns: u64,
+    /// Planner deadline misses while walking.
+    pub deadline_misses: u64,
+    /// The largest period jitter the planner reported (s).
+    pub max_period_jitter_s: f64,
+    /// Per daemon: resident memory after the warm-up and at the end (KiB), and the peak.
+    pub memory_kib: BTreeMap<String, (u64, u64, u64)>,
+    /// Messages the recorder wrote.
+    pub trace_messages: u64,
+    /// Messages the recorder missed (sequence gaps seen live).
+    pub trace_missed_live: u64,
+    /// Sequence gaps per channel in the trace as read back.
+    pub trace_gaps: BTreeMap<String, u64>,
+    /// Messages read back from the trace.
+    pub trace_read_back: u64,
+    /// The samples.
+    pub samples: Vec<Sample>,
+}
+
+/// The warm-up before the memory baseline (s): start-up allocations are done by then.
+const WARM_UP_S: f64 = 30.0;
+/// How often the run is sampled.
+const SAMPLE_EVERY: Duration = Duration::from_secs(10);
+
+/// `/proc/<pid>/status` field `key` (kB), if the process exists.
+pub fn proc_kib(pid: u32, key: &str) -> Option<u64> {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    text.lines()
+        .find(|l| l.starts_with(key))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|v| v.parse().ok())
+}
+
+/// A small xorshift generator for the jitter threads.
+struct Rng(u64);
+
+impl Rng {
+    fn unit(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+fn jitter_thread(seed: u64, max_ms: f64, stop: &AtomicBool) {
+    let mut rng = Rng(seed | 1);
+    while !stop.load(Ordering::Relaxed) {
+        let burst = Duration::from_secs_f64(rng.unit() * max_ms * 1e-3);
+        let start = Instant::now();
+        while start.elapsed() < burst {
+            std::hint::spin_loop();
+        }
+        std::thread::sleep(Duration::from_secs_f64(rng.unit() * 2.0 * max_ms * 1e-3));
+    }
+}
+
+/// Sequence gaps per channel of a trace, and the number of messages read.
+///
+/// # Errors
+/// The trace cannot be read.
+pub fn trace_gaps(path: &Path) -> anyhow::Result<(BTreeMap<String, u64>, u64)> {
+    let reader = loch_trace::TraceReader::open(path)?;
+    reader.require_complete()?;
+    let mut last: BTreeMap<String, u32> = BTreeMap::new();
+    let mut gaps: BTreeMap<String, u64> = BTreeMap::new();
+    let mut n = 0;
+    for m in reader.messages()? {
+        let m = m?;
+        n += 1;
+        let name = m.topic.to_string();
+        if name == loch_msg::WALK_SERVICE {
+            continue; // each loch-ctrl request is a publisher of its own
+        }
+        let gap = gaps.entry(name.clone()).or_insert(0);
+        if let Some(prev) = last.insert(name, m.sequence)
+            && m.sequence != prev.wrapping_add(1)
+        {
+            *gap += 1;
+        }
+    }
+    Ok((gaps, n))
+}
+
+/// Runs the soak; returns the report (also written to `soak.json`).
+pub fn run(args: &SoakArgs) -> anyhow::Result<String> {
+    if !(args.minutes > 0.0 && args.minutes.is_finite()) {
+        bail!("--minutes {}: expected a positive number", args.minutes);
+    }
+    if !(0.0..=50.0).contains(&args.jitter_ms) {
+        bail!("--jitter-ms {}: expected 0..=50", args.jitter_ms);
+    }
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let config_file = crate::sim::write_config(args.config.as_deref(), &args.out)?;
+    let prefix = format!("loch_soak_{}_", std::process::id());
+    let root = std::env::temp_dir().join(format!("loch-soak-{}", std::process::id()));
+    let ipc = IpcConfig::new(prefix, root.clone())?;
+    let spec = crate::sim::Spec {
+        floor: "flat".into(),
+        config_file: config_file.clone(),
+        can_config_file: args.out.join("can.toml"),
+        ipc: ipc.clone(),
+        log_dir: args.out.clone(),
+        detach: false,
+        bin_dir: crate::sim::bin_dir()?,
+    };
+    let daemons = crate::sim::start(&spec)?;
+    let pids = daemons.pids();
+    let stop = Arc::new(AtomicBool::new(false));
+    let recorder = {
+        let (ipc, stop, out) = (ipc.clone(), stop.clone(), args.out.join("trace.mcap"));
+        let urdf = std::fs::read_to_string(args.out.join("loch.urdf"))?;
+        let toml_text = std::fs::read_to_string(&config_file)?;
+        std::thread::spawn(move || crate::record::record_until(&ipc, &out, &urdf, &toml_text, None, &stop))
+    };
+    let jitter: Vec<_> = (0..args.jitter_threads)
+        .map(|k| {
+            let (stop, max_ms) = (stop.clone(), args.jitter_ms);
+            std::thread::spawn(move || jitter_thread(0x9E37_79B9 + k as u64, max_ms, &stop))
+        })
+        .collect();
+    let node = crate::ops::node_for(&ipc)?;
+    let mut status = node.subscriber::<PlannerStatus>(loch_msg::STATUS_SERVICE)?;
+    let mut joints = node.subscriber::<JointState>(loch_msg::JOINT_STATE_SERVICE)?;
+    let mut truth = node.subscriber::<SimState>(loch_msg::SIM_STATE_SERVICE)?;
+    std::thread::sleep(Duration::from_millis(300));
+    crate::ops::request(&node, &WalkRequest::walk(1, monotonic_ns(), 0))?;
+    let walk_start = Instant::now();
+    let duration = Duration::from_secs_f64(args.minutes * 60.0);
+    let mut failures = Vec::new();
+    let mut samples: Vec<Sample> = Vec::new();
+    let mut last_status: Option<PlannerStatus> = None;
+    let mut last_joints: Option<JointState> = None;
+    let mut underruns_at_start = None;
+    let mut misses_at_start = None;
+    let mut max_jitter = 0.0f64;
+    let mut next_sample = Instant::now() + SAMPLE_EVERY;
+    while walk_start.elapsed() < duration {
+        if let Some(s) = status.try_latest()? {
+            misses_at_start.get_or_insert(s.deadline_misses);
+            if s.state() == Ok(PlannerState::Fault) {
+                failures.push(format!("safe stop after {:.1} s: {}", walk_start.elapsed().as_secs_f64(), s.last_fault()));
+                break;
+            }
+            max_jitter = max_jitter.max(s.period_jitter_s);
+            last_status = Some(s);
+        }
+        if let Some(j) = joints.try_latest()? {
+            underruns_at_start.get_or_insert(j.buffer_underruns);
+            last_joints = Some(j);
+        }
+        if let Some(t) = truth.try_latest()?
+            && t.fallen == 1
+        {
+            failures.push(format!("fell after {:.1} s: {}", walk_start.elapsed().as_secs_f64(), t.fall()));
+            break;
+        }
+        if Instant::now() >= next_sample {
+            next_sample += SAMPLE_EVERY;
+            let rss_kib = pids.iter().filter_map(|(n, p)| Some((n.to_string(), proc_kib(*p, "VmRSS:")?))).collect();
+            let sample = Sample {
+                t_s: walk_start.elapsed().as_secs_f64(),
+                rss_kib,
+                buffer_underruns: last_joints
+                    .map_or(0, |j| j.buffer_underruns - underruns_at_start.unwrap_or(j.buffer_underruns)),
+                deadline_misses: last_status
+                    .map_or(0, |s| s.deadline_misses - misses_at_start.unwrap_or(s.deadline_misses)),
+                period_jitter_s: last_status.map_or(0.0, |s| s.period_jitter_s),
+                steps_done: last_status.map_or(0, |s| s.steps_done),
+            };
+            eprintln!(
+                "soak {:6.0} s  steps {:5}  underruns {}  deadline misses {}  jitter {:.4} s  rss {:?} KiB",
+                sample.t_s,
+                sample.steps_done,
+                sample.buffer_underruns,
+                sample.deadline_misses,
+                sample.period_jitter_s,
+                sample.rss_kib
+            );
+            samples.push(sample);
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let walked_s = walk_start.elapsed().as_secs_f64();
+    let _ = crate::ops::request(&node, &WalkRequest::new(2, monotonic_ns(), WalkKind::Stop));
+    std::thread::sleep(Duration::from_secs(3));
+    let peaks: BTreeMap<String, u64> =
+        pids.iter().filter_map(|(n, p)| Some((n.to_string(), proc_kib(*p, "VmHWM:")?))).collect();
+    stop.store(true, Ordering::Relaxed);
+    for j in jitter {
+        let _ = j.join();
+    }
+    let recorded = recorder.join().map_err(|_| anyhow::anyhow!("the recorder thread failed"))??;
+    drop(daemons);
+    drop((status, joints, truth));
+    drop(node);
+    let _ = std::fs::remove_dir_all(&root);
+
+    let (trace_gaps, read_back) = trace_gaps(&args.out.join("trace.mcap"))?;
+    let last = samples.last().cloned();
+    let baseline = samples.iter().find(|s| s.t_s >= WARM_UP_S).or(samples.first()).cloned();
+    let mut memory_kib = BTreeMap::new();
+    if let (Some(b), Some(l)) = (&baseline, &last) {
+        for (name, first) in &b.rss_kib {
+            let end = l.rss_kib.get(name).copied().unwrap_or(0);
+            memory_kib.insert(name.clone(), (*first, end, peaks.get(name).copied().unwrap_or(0)));
+            if end > first + args.max_growth_kib {
+                failures.push(format!("{name} grew from {first} KiB to {end} KiB"));
+            }
+        }
+    }
+    let buffer_underruns = last.as_ref().map_or(0, |s| s.buffer_underruns);
+    if buffer_underruns > 0 {
+        failures.push(format!("{buffer_underruns} buffer underrun(s)"));
+    }
+    if recorded.lost > 0 {
+        failures.push(format!("the recorder missed {} message(s)", recorded.lost));
+    }
+    if read_back != recorded.messages {
+        failures.push(format!("{} messages written, {read_back} read back", recorded.messages));
+    }
+    for (channel, gaps) in &trace_gaps {
+        if *gaps > 0 {
+            failures.push(format!("{gaps} sequence gap(s) on {channel} in the trace"));
+        }
+    }
+    let report = SoakReport {
+        passed: failures.is_empty(),
+        failures,
+        walked_s,
+        steps_done: last_status.map_or(0, |s| s.steps_done),
+        buffer_underruns,
+        deadline_misses: last.as_ref().map_or(0, |s| s.deadline_misses),
+        max_period_jitter_s: max_jitter,
+        memory_kib,
+        trace_messages: recorded.messages,
+        trace_missed_live: recorded.lost,
+        trace_gaps,
+        trace_read_back: read_back,
+        samples,
+    };
+    let json = serde_json::to_string_pretty(&report)?;
+    std::fs::write(args.out.join("soak.json"), &json).context("writing soak.json")?;
+    if !report.passed {
+        bail!("soak failed: {}; see {}/soak.json", report.failures.join("; "), args.out.display());
+    }
+    Ok(json)
+}

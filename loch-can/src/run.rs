@@ -37,6 +37,10 @@ pub struct RunArgs {
 /// Runs the daemon until SIGTERM or SIGINT.
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let loaded = loch_config::load(args.config.as_deref())?;
+    // First, before any thread starts: the threads started later inherit policy and affinity.
+    let rt = loch_msg::realtime::apply(&loaded.config.realtime.can.settings());
+    rt.applied.iter().for_each(|a| info!("real-time: {a}"));
+    rt.warnings.iter().for_each(|w| warn!("real-time: {w}"));
     let can = match &args.can_config {
         Some(p) => CanConfig::from_file(p).map(|(c, _)| c).context("loading the CAN config")?,
         None => CanConfig::default(),

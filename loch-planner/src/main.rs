@@ -49,6 +49,10 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> anyhow::Result<()> {
     let loaded = loch_config::load(args.config.as_deref())?;
+    // First, before any thread starts: the threads started later inherit policy and affinity.
+    let rt = loch_msg::realtime::apply(&loaded.config.realtime.planner.settings());
+    rt.applied.iter().for_each(|a| info!("real-time: {a}"));
+    rt.warnings.iter().for_each(|w| warn!("real-time: {w}"));
     let ipc = IpcConfig::resolve(args.ipc_prefix.as_deref(), args.ipc_root.as_deref())?;
     let cleaned = loch_msg::cleanup_dead_nodes(&ipc)?;
     if cleaned.cleaned > 0 {

@@ -62,6 +62,10 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> anyhow::Result<()> {
     let loaded = loch_config::load(args.config.as_deref())?;
+    // First, before any thread starts: the threads started later inherit policy and affinity.
+    let rt = loch_msg::realtime::apply(&loaded.config.realtime.sensor.settings());
+    rt.applied.iter().for_each(|a| info!("real-time: {a}"));
+    rt.warnings.iter().for_each(|w| warn!("real-time: {w}"));
     let mut source: Box<dyn SensorSource> = match args.source {
         Source::Sim => {
             let params = loaded.config.walk;

@@ -89,6 +89,86 @@ impl TimingSection {
     }
 }
 
+/// `[realtime.sensor]`, `[realtime.planner]`, `[realtime.can]`: the real-time set-up of one
+/// daemon, applied by [`loch_msg::realtime::apply`] first thing in its `main`. The default
+/// asks for nothing (the normal scheduler, all CPUs, pageable memory), so the simulator and
+/// CI runs do not depend on privileges.
+///
+/// The numbers are TOML integers of any size here so that a value out of range is refused by
+/// [`LochConfig::from_toml`] with the key, the value and the range, not by the parser.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct DaemonRealtime {
+    /// `SCHED_FIFO` priority, 1..=99; 0 leaves the daemon on the normal scheduler.
+    pub fifo_priority: i64,
+    /// The CPUs the daemon may run on (indices 0..=1023); empty: all CPUs.
+    pub cpus: Vec<i64>,
+    /// Lock all the daemon's memory (`mlockall(MCL_CURRENT | MCL_FUTURE)`).
+    pub lock_memory: bool,
+}
+
+impl DaemonRealtime {
+    /// The settings for [`loch_msg::realtime::apply`]. Values out of range (which a validated
+    /// configuration does not hold) become requests that `apply` refuses with a warning.
+    #[must_use]
+    pub fn settings(&self) -> loch_msg::realtime::RealtimeSettings {
+        loch_msg::realtime::RealtimeSettings {
+            fifo_priority: u8::try_from(self.fifo_priority).unwrap_or(u8::MAX),
+            cpus: self.cpus.iter().map(|&c| usize::try_from(c).unwrap_or(usize::MAX)).collect(),
+            lock_memory: self.lock_memory,
+        }
+    }
+
+    fn validate(&self, section: &'static str, file: &Path) -> Result<(), ConfigError> {
+        let max_priority = f64::from(loch_msg::realtime::MAX_FIFO_PRIORITY);
+        if !(0..=i64::from(loch_msg::realtime::MAX_FIFO_PRIORITY)).contains(&self.fifo_priority) {
+            return Err(ConfigError::OutOfRange {
+                file: file.to_path_buf(),
+                section,
+                key: "fifo_priority",
+                value: self.fifo_priority as f64,
+                min: 0.0,
+                max: max_priority,
+                unit: "(0: the normal scheduler)",
+            });
+        }
+        let max_cpu = loch_msg::realtime::MAX_CPUS as i64 - 1;
+        if let Some(&cpu) = self.cpus.iter().find(|&&c| !(0..=max_cpu).contains(&c)) {
+            return Err(ConfigError::OutOfRange {
+                file: file.to_path_buf(),
+                section,
+                key: "cpus",
+                value: cpu as f64,
+                min: 0.0,
+                max: max_cpu as f64,
+                unit: "(a CPU index)",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// `[realtime]`: the real-time set-up of each daemon.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct RealtimeSection {
+    /// `[realtime.sensor]`: loch-sensor.
+    pub sensor: DaemonRealtime,
+    /// `[realtime.planner]`: loch-planner.
+    pub planner: DaemonRealtime,
+    /// `[realtime.can]`: loch-can.
+    pub can: DaemonRealtime,
+}
+
+impl RealtimeSection {
+    /// Checks every daemon's priority and CPU indices.
+    pub fn validate(&self, file: &Path) -> Result<(), ConfigError> {
+        self.sensor.validate("realtime.sensor", file)?;
+        self.planner.validate("realtime.planner", file)?;
+        self.can.validate("realtime.can", file)
+    }
+}
+
 /// The whole configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
@@ -103,6 +183,8 @@ pub struct LochConfig {
     pub planner: PlannerConfig,
     /// `[control]`: the controllers and the supervisor.
     pub control: ControlConfig,
+    /// `[realtime]`: scheduling, CPU affinity and locked memory of each daemon.
+    pub realtime: RealtimeSection,
 }
 
 /// The parameter sets found by `loch-ctrl tune`, from a TOML file (`configs/gait_sets.toml`).
@@ -127,12 +209,24 @@ pub struct Loaded {
 impl LochConfig {
     /// Parses and validates TOML text; `file` names it in errors. Does not load the URDF.
     pub fn from_toml(text: &str, file: &Path) -> Result<Self, ConfigError> {
-        let config: LochConfig = toml::from_str(text).map_err(|e| ConfigError::Syntax {
-            file: file.to_path_buf(),
-            message: one_line(&e.to_string()),
-        })?;
+        let config = Self::parse(text, file)?;
         config.validate_timing(file)?;
-        config.control.validate().map_err(|(key, value, min, max)| ConfigError::OutOfRange {
+        config.validate_control(file)?;
+        config.realtime.validate(file)?;
+        Ok(config)
+    }
+
+    /// Parses TOML text without checking the ranges: not TOML, an unknown key or a value of
+    /// the wrong type is an error naming the key. [`from_toml`](Self::from_toml) parses and
+    /// checks; this is for tools that report each check on its own (`loch-ctrl check-config`).
+    pub fn parse(text: &str, file: &Path) -> Result<Self, ConfigError> {
+        toml::from_str(text)
+            .map_err(|e| ConfigError::Syntax { file: file.to_path_buf(), message: one_line(&e.to_string()) })
+    }
+
+    /// Checks `[control]`: gains, filters and limits in their ranges.
+    pub fn validate_control(&self, file: &Path) -> Result<(), ConfigError> {
+        self.control.validate().map_err(|(key, value, min, max)| ConfigError::OutOfRange {
             file: file.to_path_buf(),
             section: "control",
             key,
@@ -140,11 +234,11 @@ impl LochConfig {
             min,
             max,
             unit: "",
-        })?;
-        Ok(config)
+        })
     }
 
-    fn validate_timing(&self, file: &Path) -> Result<(), ConfigError> {
+    /// Checks `[timing]`: the control and sensor rates.
+    pub fn validate_timing(&self, file: &Path) -> Result<(), ConfigError> {
         let t = &self.timing;
         let checks = [
             ("control_rate_hz", t.control_rate_hz, 50.0, 1000.0),
@@ -248,6 +342,49 @@ mod tests {
         let text = DEFAULT_TOML.replace("ssp_s = 0.9", "ssp_s = \"slow\"");
         let err = LochConfig::from_toml(&text, Path::new("x.toml")).expect_err("type").to_string();
         assert!(err.contains("ssp_s") || err.contains("invalid type"), "{err}");
+    }
+
+    #[test]
+    fn realtime_is_off_by_default_and_checked() {
+        let c = LochConfig::default();
+        for d in [&c.realtime.sensor, &c.realtime.planner, &c.realtime.can] {
+            assert!(d.settings().is_empty(), "{d:?}");
+        }
+        // Every key left out takes its default: a file of one section is a whole config.
+        let text = "[realtime.planner]\nfifo_priority = 50\ncpus = [0, 1]\nlock_memory = true\n";
+        let c = LochConfig::from_toml(text, Path::new("x.toml")).expect("in range");
+        let s = c.realtime.planner.settings();
+        assert_eq!((s.fifo_priority, s.cpus.as_slice(), s.lock_memory), (50, [0, 1].as_slice(), true));
+        assert!(c.realtime.can.settings().is_empty() && c.realtime.sensor.settings().is_empty());
+        let bad = [
+            (
+                "[realtime.planner]\nfifo_priority = 120",
+                "x.toml: [realtime.planner] fifo_priority = 120 is outside [0, 99] (0: the normal scheduler)",
+            ),
+            (
+                "[realtime.can]\nfifo_priority = -1",
+                "x.toml: [realtime.can] fifo_priority = -1 is outside [0, 99]",
+            ),
+            (
+                "[realtime.can]\ncpus = [0, 2048]",
+                "x.toml: [realtime.can] cpus = 2048 is outside [0, 1023] (a CPU index)",
+            ),
+            (
+                "[realtime.sensor]\ncpus = [1024]",
+                "x.toml: [realtime.sensor] cpus = 1024 is outside [0, 1023]",
+            ),
+            ("[realtime.sensor]\ncpus = [-3]", "x.toml: [realtime.sensor] cpus = -3 is outside [0, 1023]"),
+        ];
+        for (text, want) in bad {
+            let err = LochConfig::from_toml(text, Path::new("x.toml")).expect_err(want).to_string();
+            assert!(err.starts_with(want), "{err}");
+        }
+        for (text, key) in
+            [("[realtime.can]\npriority = 5", "priority"), ("[realtime.arm]\ncpus = [1]", "arm")]
+        {
+            let err = LochConfig::from_toml(text, Path::new("x.toml")).expect_err("unknown").to_string();
+            assert!(err.starts_with("x.toml: ") && err.contains(key), "{err}");
+        }
     }
 
     #[test]

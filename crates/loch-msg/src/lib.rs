@@ -7,6 +7,7 @@ mod error;
 mod ipc;
 mod messages;
 mod names;
+pub mod realtime;
 mod runtime;
 pub mod service;
 pub mod text;

@@ -1,5 +1,6 @@
 #![doc = include_str!("../README.md")]
 
+pub mod check;
 pub mod demo;
 pub mod kin;
 pub mod ops;

@@ -49,6 +49,10 @@ enum Command {
     Demo(loch_ctrl::demo::DemoArgs),
     /// Search the walking parameters offline for low J and a large ZMP margin (paper III.C).
     Tune(loch_ctrl::tune::TuneArgs),
+    /// Check a configuration before it goes on the robot: keys, ranges, the URDF, the walking
+    /// parameters against the model, the real-time set-up and the CAN bus load; exit 2 on any
+    /// failure.
+    CheckConfig(loch_ctrl::check::CheckArgs),
 }
 
 fn main() -> ExitCode {
@@ -57,6 +61,7 @@ fn main() -> ExitCode {
         Command::Kin(cmd) => loch_ctrl::kin::run(cmd),
         Command::Plan(args) => loch_ctrl::plan::run(args),
         Command::Tune(args) => loch_ctrl::tune::run(args),
+        Command::CheckConfig(args) => loch_ctrl::check::run(args),
         Command::Demo(args) => loch_ctrl::demo::run(args),
         Command::Walk(args) => loch_ctrl::ops::walk(args),
         Command::Record(args) => loch_ctrl::record::run(args),

@@ -57,16 +57,20 @@ fn params_record(p: &WalkParams) -> WalkParamsRecord {
     }
 }
 
-fn params_from(p: &WalkParamsRecord) -> WalkParams {
+/// The walking parameters of a recorded request. A value the request left out is NaN in the
+/// trace (`loch-ctrl record` writes the requests of `loch-ctrl walk` so): it keeps the
+/// configured one, as the planner did.
+fn params_from(p: &WalkParamsRecord, configured: &WalkParams) -> WalkParams {
+    let pick = |recorded: f64, configured: f64| if recorded.is_nan() { configured } else { recorded };
     WalkParams {
-        step_length_m: p.step_length_m,
-        step_width_m: p.step_width_m,
-        step_height_m: p.step_height_m,
-        pelvis_height_m: p.pelvis_height_m,
-        pelvis_lateral_m: p.pelvis_lateral_m,
-        ssp_s: p.ssp_s,
-        dsp_s: p.dsp_s,
-        turn_rad: p.turn_rad,
+        step_length_m: pick(p.step_length_m, configured.step_length_m),
+        step_width_m: pick(p.step_width_m, configured.step_width_m),
+        step_height_m: pick(p.step_height_m, configured.step_height_m),
+        pelvis_height_m: pick(p.pelvis_height_m, configured.pelvis_height_m),
+        pelvis_lateral_m: pick(p.pelvis_lateral_m, configured.pelvis_lateral_m),
+        ssp_s: pick(p.ssp_s, configured.ssp_s),
+        dsp_s: pick(p.dsp_s, configured.dsp_s),
+        turn_rad: pick(p.turn_rad, configured.turn_rad),
     }
 }
 
@@ -203,7 +207,7 @@ fn replay_with(
         match m.record {
             Record::Walk(w) if w.action == WalkAction::Walk => {
                 let steps = (w.steps > 0).then_some(w.steps);
-                let _ = controller.walk(t, steps, Some(params_from(&w.params)));
+                let _ = controller.walk(t, steps, Some(params_from(&w.params, &params)));
             }
             Record::Walk(w) if w.action == WalkAction::Stop => controller.stop(),
             Record::Sensor(s) => {
@@ -238,4 +242,22 @@ fn replay_with(
         }
     }
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parameters_left_out_keep_the_configured_ones() {
+        let configured = WalkParams::default();
+        let mut recorded = params_record(&configured);
+        recorded.step_length_m = 0.05;
+        recorded.ssp_s = f64::NAN;
+        recorded.turn_rad = f64::NAN;
+        let p = params_from(&recorded, &configured);
+        assert_eq!(p.step_length_m, 0.05);
+        assert_eq!((p.ssp_s, p.turn_rad), (configured.ssp_s, configured.turn_rad));
+        assert_eq!(params_from(&params_record(&configured), &configured), configured);
+    }
 }

@@ -257,11 +257,22 @@ fn planner_killed_mid_walk_actuation_holds() {
     s.walk_until_single_support();
     s.kill9("loch-planner");
     s.wait_log("loch-can", "holding position", Duration::from_secs(10));
+    // Past the hold timeout the drives are asked for quick stop, latched.
+    s.wait_log("loch-can", "drives in quick stop (CommandTimeout)", Duration::from_secs(10));
     assert!(s.alive("loch-can") && s.alive("loch-sensor") && s.alive("loch-sim"), "{}", s.logs());
     s.no_panics();
     // A new planner cleans up after the dead one and takes over.
     s.spawn_daemon("loch-planner");
     s.wait_for(Duration::from_secs(30), "a new planner", |st| st["state"].is_string());
+    // The drives stay in their quick stop until the operator clears the fault; then the robot
+    // walks again.
+    s.recover();
+    s.wait_log("loch-can", "clear-fault: drive faults reset", Duration::from_secs(5));
+    s.wait_log("loch-can", "quick stop released", Duration::from_secs(5));
+    s.ctrl_ok(&["walk", "--steps", "2"]);
+    s.wait_for(Duration::from_secs(60), "two steps and standing", |st| {
+        st["state"] == "standing" && st["steps_done"] == 2
+    });
 }
 
 #[test]
@@ -373,7 +384,28 @@ fn garbage_on_the_walk_service_is_refused() {
         raw.send_copy(nan).expect("sent");
         std::thread::sleep(Duration::from_millis(100));
     }
-    s.wait_log("loch-planner", "refused at the boundary", Duration::from_secs(1));
+    s.wait_log("loch-planner", "walk request(s) refused at the boundary", Duration::from_secs(1));
+    // Bad sensor frames too: refused, counted, logged; the planner goes on with good ones.
+    let sensor_service = node
+        .iceoryx2()
+        .service_builder(&loch_msg::SENSOR_SERVICE.try_into().expect("service name"))
+        .publish_subscribe::<loch_msg::SensorFrame>()
+        .open()
+        .expect("the sensor service");
+    let raw_sensor = sensor_service.publisher_builder().create().expect("raw sensor publisher");
+    let bad_frame =
+        loch_msg::SensorFrame { seq: 1, gyro_rpy: [f64::NAN; 3], ..loch_msg::SensorFrame::default() };
+    let start = Instant::now();
+    while !s.log("loch-planner").contains("sensor frame 1 refused")
+        && start.elapsed() < Duration::from_secs(10)
+    {
+        raw_sensor.update_connections().expect("connections");
+        raw_sensor.send_copy(bad_frame).expect("sent");
+        std::thread::sleep(Duration::from_micros(500));
+    }
+    s.wait_log("loch-planner", "sensor frame 1 refused at the boundary", Duration::from_secs(1));
+    drop(raw_sensor);
+    assert!(s.alive("loch-planner"), "{}", s.logs());
     // Nothing moved: the planner still stands and takes a good request.
     let st = s.status().expect("status");
     assert_eq!(st["state"], "standing", "{st}\n{}", s.logs());

@@ -5,7 +5,10 @@ use crate::daemon::ActuationCore;
 use crate::{CanConfig, JointLimit};
 use anyhow::{Context, bail};
 use loch_buffer::AdaptiveConfig;
-use loch_msg::{COMMAND_SERVICE, IpcConfig, JOINT_STATE_SERVICE, JointCommand, JointState, monotonic_ns};
+use loch_msg::{
+    COMMAND_SERVICE, IpcConfig, JOINT_STATE_SERVICE, JointCommand, JointState, WALK_SERVICE, WalkKind,
+    WalkRequest, monotonic_ns,
+};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use tracing::{error, info, warn};
@@ -38,6 +41,10 @@ pub struct RunArgs {
 /// Runs the daemon until SIGTERM or SIGINT.
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let loaded = loch_config::load(args.config.as_deref())?;
+    // First, before any thread starts: the threads started later inherit policy and affinity.
+    let rt = loch_msg::realtime::apply(&loaded.config.realtime.can.settings());
+    rt.applied.iter().for_each(|a| info!("real-time: {a}"));
+    rt.warnings.iter().for_each(|w| warn!("real-time: {w}"));
     let can = match &args.can_config {
         Some(p) => CanConfig::from_file(p).map(|(c, _)| c).context("loading the CAN config")?,
         None => CanConfig::default(),
@@ -45,6 +52,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let setup = can.validate().context("checking the CAN config")?;
     let limits = loaded.model.limits.map(|l| JointLimit::new(l.lower_rad, l.upper_rad));
     let period_s = loaded.config.timing.control_period_s();
+    // A bus the cycle would overload is refused before anything is sent.
+    crate::busload::check(&can, loaded.config.timing.control_rate_hz)
+        .map_err(|e| anyhow::anyhow!("{e}"))
+        .context("checking the bus load at the control rate")?;
     let buffer = AdaptiveConfig {
         nominal_period_s: period_s,
         low_fill: can.buffer_low_fill,
@@ -103,6 +114,9 @@ fn serve<B: crate::CanBus>(
 ) -> anyhow::Result<()> {
     let mut commands = node.subscriber::<JointCommand>(COMMAND_SERVICE)?;
     let mut states = node.publisher::<JointState>(JOINT_STATE_SERVICE)?;
+    // The operator's clear-fault (`loch-ctrl clear-fault`) also clears the drives: a quick
+    // stop latched when the commands stopped, and CiA 402 faults. Nothing else re-enables them.
+    let mut walks = node.subscriber::<WalkRequest>(WALK_SERVICE)?;
     info!("actuation on {bus_count} bus(es), {} (ipc prefix `{}`)", args.bus, ipc.effective_prefix());
     let mut notify = loch_msg::Notifier::from_env();
     notify.ready();
@@ -110,9 +124,18 @@ fn serve<B: crate::CanBus>(
     let mut last_command = Instant::now();
     let mut silent_logged = false;
     let mut safe_logged = false;
+    let mut quick_stop_logged = None;
     while node.wait(Duration::ZERO).is_ok() {
         notify.watchdog();
         let now_s = monotonic_ns() as f64 * 1e-9;
+        walks.try_recv_all(|req| {
+            if req.kind() == Ok(WalkKind::ClearFault) {
+                let m = core.master_mut();
+                m.request_fault_reset();
+                m.request_enable();
+                info!("clear-fault: drive faults reset, quick stop released, drives enabled again");
+            }
+        })?;
         commands.try_recv_all(|cmd| {
             last_command = Instant::now();
             if let Err(e) = core.push(&cmd) {
@@ -128,6 +151,15 @@ fn serve<B: crate::CanBus>(
             }
         } else {
             silent_logged = false;
+        }
+        if let Some(r) = core.last_report()
+            && r.quick_stop != quick_stop_logged
+        {
+            quick_stop_logged = r.quick_stop;
+            match r.quick_stop {
+                Some(why) => warn!("drives in quick stop ({why:?}): they hold until `loch-ctrl clear-fault`"),
+                None => info!("quick stop released"),
+            }
         }
         if let Some(r) = core.last_report()
             && r.safe_stop_required != safe_logged

@@ -61,3 +61,20 @@ fn table_prints_the_readme_table() {
     assert_eq!(code, 0);
     assert_eq!(stdout, loch_can::busload::readme_table());
 }
+
+#[test]
+fn run_refuses_a_bus_the_control_rate_would_overload() {
+    let dir = std::env::temp_dir().join(format!("loch-can-run-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("loch.toml");
+    let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/loch.urdf");
+    std::fs::write(
+        &config,
+        format!("[robot]\nurdf = \"{urdf}\"\n[timing]\ncontrol_rate_hz = 1000.0\nsensor_rate_hz = 1000.0\n"),
+    )
+    .unwrap();
+    let (code, stdout, stderr) = loch_can(&["run", "--config", config.to_str().unwrap()]);
+    assert_eq!(code, 1, "{stdout}{stderr}");
+    assert!(stderr.contains("bus load") && stderr.contains("328.4 %"), "{stderr}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -55,6 +55,10 @@ enum Command {
     Soak(loch_ctrl::soak::SoakArgs),
     /// Search the walking parameters offline for low J and a large ZMP margin (paper III.C).
     Tune(loch_ctrl::tune::TuneArgs),
+    /// Check a configuration before it goes on the robot: keys, ranges, the URDF, the walking
+    /// parameters against the model, the real-time set-up and the CAN bus load; exit 2 on any
+    /// failure.
+    CheckConfig(loch_ctrl::check::CheckArgs),
 }
 
 fn main() -> ExitCode {
@@ -63,6 +67,7 @@ fn main() -> ExitCode {
         Command::Kin(cmd) => loch_ctrl::kin::run(cmd),
         Command::Plan(args) => loch_ctrl::plan::run(args),
         Command::Tune(args) => loch_ctrl::tune::run(args),
+        Command::CheckConfig(args) => loch_ctrl::check::run(args),
         Command::Demo(args) => loch_ctrl::demo::run(args),
         Command::Sim(cmd) => loch_ctrl::sim::run(cmd),
         Command::Soak(args) => loch_ctrl::soak::run(args),

@@ -8,7 +8,9 @@
 //! trace is read back and every channel checked for gaps in its sequence numbers.
 
 use anyhow::{Context, bail};
-use loch_msg::{IpcConfig, JointState, PlannerState, PlannerStatus, SimState, WalkKind, WalkRequest, monotonic_ns};
+use loch_msg::{
+    IpcConfig, JointState, PlannerState, PlannerStatus, SimState, WalkKind, WalkRequest, monotonic_ns,
+};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -210,7 +212,11 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<String> {
         if let Some(s) = status.try_latest()? {
             misses_at_start.get_or_insert(s.deadline_misses);
             if s.state() == Ok(PlannerState::Fault) {
-                failures.push(format!("safe stop after {:.1} s: {}", walk_start.elapsed().as_secs_f64(), s.last_fault()));
+                failures.push(format!(
+                    "safe stop after {:.1} s: {}",
+                    walk_start.elapsed().as_secs_f64(),
+                    s.last_fault()
+                ));
                 break;
             }
             max_jitter = max_jitter.max(s.period_jitter_s);
@@ -228,7 +234,8 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<String> {
         }
         if Instant::now() >= next_sample {
             next_sample += SAMPLE_EVERY;
-            let rss_kib = pids.iter().filter_map(|(n, p)| Some((n.to_string(), proc_kib(*p, "VmRSS:")?))).collect();
+            let rss_kib =
+                pids.iter().filter_map(|(n, p)| Some((n.to_string(), proc_kib(*p, "VmRSS:")?))).collect();
             let sample = Sample {
                 t_s: walk_start.elapsed().as_secs_f64(),
                 rss_kib,

@@ -53,6 +53,10 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> anyhow::Result<()> {
     let loaded = loch_config::load(args.config.as_deref())?;
+    // First, before any thread starts: the threads started later inherit policy and affinity.
+    let rt = loch_msg::realtime::apply(&loaded.config.realtime.planner.settings());
+    rt.applied.iter().for_each(|a| info!("real-time: {a}"));
+    rt.warnings.iter().for_each(|w| warn!("real-time: {w}"));
     let ipc = IpcConfig::resolve(args.ipc_prefix.as_deref(), args.ipc_root.as_deref())?;
     let cleaned = loch_msg::cleanup_dead_nodes(&ipc)?;
     if cleaned.cleaned > 0 {
@@ -101,6 +105,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut jitter_s = 0.0f64;
     let mut last_tick: Option<Instant> = None;
     let mut last_state = None;
+    let mut refusals = loch_msg::Refusals::default();
     loop {
         if shutdown_at.is_none() && node.wait(Duration::ZERO).is_err() {
             warn!("termination requested: safe stop, then exit");
@@ -116,10 +121,12 @@ fn run(args: &Args) -> anyhow::Result<()> {
             return Ok(());
         }
         notify.watchdog();
-        if let Some(f) = sensors.try_latest()? {
+        // A bad sample is refused and logged; the tick goes on with the last good one, whose
+        // age the supervisor checks.
+        if let Some(f) = sensors.try_latest_or(|seq, e| refusals.log("sensor frame", seq, e))? {
             last_sensor = Some(f);
         }
-        if let Some(j) = joints.try_latest()? {
+        if let Some(j) = joints.try_latest_or(|seq, e| refusals.log("joint state", seq, e))? {
             last_joints = Some(j);
         }
         let drained = walks.try_recv_all(|req| match core.handle(now_s, &req) {

@@ -124,10 +124,11 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let (mut support, mut phase) = (loch_model::Side::Right, 0u8);
     let mut seq = 0u64;
     let mut fall_logged = false;
+    let mut refusals = loch_msg::Refusals::default();
     let mut next = Instant::now();
     while node.wait(Duration::ZERO).is_ok() {
         notify.watchdog();
-        if let Some(s) = status.try_latest()? {
+        if let Some(s) = status.try_latest_or(|seq, e| refusals.log("planner status", seq, e))? {
             if let Ok(side) = loch_msg::Side::try_from(s.support) {
                 support = match side {
                     loch_msg::Side::Left => loch_model::Side::Left,

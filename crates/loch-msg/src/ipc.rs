@@ -323,6 +323,22 @@ impl<T: Message> Subscriber<T> {
         }
     }
 
+    /// As [`try_latest`](Self::try_latest), for a loop that must go on: a newest sample that
+    /// fails `validate` is not returned (`Ok(None)`, as if nothing new had come) but handed to
+    /// `refused` with its `seq` and what is wrong; only a failure to receive is an error.
+    ///
+    /// # Errors
+    /// [`IpcError::Receive`].
+    pub fn try_latest_or(&mut self, refused: impl FnOnce(u64, &MsgError)) -> Result<Option<T>, IpcError> {
+        match self.try_latest() {
+            Err(IpcError::Invalid { seq, error }) => {
+                refused(seq, &error);
+                Ok(None)
+            }
+            other => other,
+        }
+    }
+
     /// Drains the queue and returns the newest sample (what the planner does each tick with
     /// `loch/sensor`); older ones are dropped (counted as `superseded`). `Ok(None)`: nothing
     /// new since the last call. Takes at most `2 * buffer + 1` samples per call, so a fast
@@ -583,5 +599,23 @@ impl core::ops::Deref for IsolatedIpc {
 impl Drop for IsolatedIpc {
     fn drop(&mut self) {
         let _ = remove_leftovers(&self.config);
+    }
+}
+
+/// Samples refused at a daemon's boundary, logged at the 1st, 2nd, 4th, 8th.. refusal so a
+/// flood of bad samples cannot flood the log.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Refusals {
+    /// Refused so far.
+    pub count: u64,
+}
+
+impl Refusals {
+    /// Counts one refused `what` (e.g. "sensor frame") and logs it when due.
+    pub fn log(&mut self, what: &str, seq: u64, error: &MsgError) {
+        self.count += 1;
+        if self.count.is_power_of_two() {
+            tracing::warn!("{what} {seq} refused at the boundary ({} so far): {error}", self.count);
+        }
     }
 }

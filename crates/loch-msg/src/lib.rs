@@ -7,6 +7,7 @@ mod error;
 mod ipc;
 mod messages;
 mod names;
+pub mod realtime;
 mod runtime;
 pub mod service;
 pub mod text;
@@ -22,8 +23,8 @@ pub use config::{
 };
 pub use error::{IpcError, IpcSetupError, MsgError, Problem};
 pub use ipc::{
-    CleanupReport, Drained, IpcNode, IsolatedIpc, NodeCounts, Publisher, PublisherId, RecvCounters, Rejected,
-    Subscriber, cleanup_dead_nodes, list_nodes, open_node, remove_leftovers,
+    CleanupReport, Drained, IpcNode, IsolatedIpc, NodeCounts, Publisher, PublisherId, RecvCounters, Refusals,
+    Rejected, Subscriber, cleanup_dead_nodes, list_nodes, open_node, remove_leftovers,
 };
 pub use messages::{
     CAN_MAX_CLASSIC_DATA, CAN_MAX_DATA, CAN_MAX_EXTENDED_ID, CAN_MAX_STANDARD_ID, CanFrameMsg,

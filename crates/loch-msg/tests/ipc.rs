@@ -288,7 +288,7 @@ fn invalid_messages_are_refused_at_both_ends() {
         .publish_subscribe::<SensorFrame>()
         .enable_safe_overflow(true)
         .history_size(1)
-        .subscriber_max_buffer_size(64)
+        .subscriber_max_buffer_size(<SensorFrame as loch_msg::Message>::QOS.buffer)
         .open_or_create()
         .unwrap();
     let raw = raw_service.publisher_builder().create().unwrap();

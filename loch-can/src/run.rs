@@ -41,10 +41,6 @@ pub struct RunArgs {
 /// Runs the daemon until SIGTERM or SIGINT.
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let loaded = loch_config::load(args.config.as_deref())?;
-    // First, before any thread starts: the threads started later inherit policy and affinity.
-    let rt = loch_msg::realtime::apply(&loaded.config.realtime.can.settings());
-    rt.applied.iter().for_each(|a| info!("real-time: {a}"));
-    rt.warnings.iter().for_each(|w| warn!("real-time: {w}"));
     let can = match &args.can_config {
         Some(p) => CanConfig::from_file(p).map(|(c, _)| c).context("loading the CAN config")?,
         None => CanConfig::default(),
@@ -66,12 +62,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         loch_gait::evaluate::standing_posture(&loaded.model, loaded.config.planner, loaded.config.walk)?;
     let mut start = [0.0; crate::JOINTS];
     start.copy_from_slice(standing.as_slice());
-    let ipc = IpcConfig::resolve(args.ipc_prefix.as_deref(), args.ipc_root.as_deref())?;
-    let cleaned = loch_msg::cleanup_dead_nodes(&ipc)?;
-    if cleaned.cleaned > 0 {
-        warn!("removed the resources of {} dead node(s) of a crashed predecessor", cleaned.cleaned);
-    }
-    let node = loch_msg::open_node(&ipc, "loch-can")?;
+    let (ipc, node) = loch_msg::start_daemon(
+        "loch-can",
+        &loaded.config.realtime.can.settings(),
+        args.ipc_prefix.as_deref(),
+        args.ipc_root.as_deref(),
+    )?;
     match args.bus.as_str() {
         "loopback" => serve(
             args,
@@ -120,7 +116,7 @@ fn serve<B: crate::CanBus>(
     info!("actuation on {bus_count} bus(es), {} (ipc prefix `{}`)", args.bus, ipc.effective_prefix());
     let mut notify = loch_msg::Notifier::from_env();
     notify.ready();
-    let mut next = Instant::now();
+    let mut pacer = loch_msg::Pacer::new(Duration::ZERO, 10); // each period from the buffer
     let mut last_command = Instant::now();
     let mut silent_logged = false;
     let mut safe_logged = false;
@@ -178,13 +174,7 @@ fn serve<B: crate::CanBus>(
                 error!("drive fault flagged for the planner's safe stop: {}", joints.join("; "));
             }
         }
-        next += Duration::from_secs_f64(period);
-        let now = Instant::now();
-        if next > now {
-            std::thread::sleep(next - now);
-        } else if now - next > Duration::from_secs_f64(period * 10.0) {
-            next = now;
-        }
+        pacer.wait_for(Duration::from_secs_f64(period));
     }
     notify.stopping();
     info!("stopped; the drives hold their last target");

@@ -175,15 +175,7 @@ fn processes(
     let prefix = format!("loch_demo_{}_", std::process::id());
     let root = std::env::temp_dir().join(format!("loch-demo-{}", std::process::id()));
     let ipc = IpcConfig::new(prefix.clone(), root.clone())?;
-    let spec = crate::sim::Spec {
-        floor: args.floor.clone(),
-        config_file,
-        can_config_file: args.out.join("can.toml"),
-        ipc: ipc.clone(),
-        log_dir: args.out.clone(),
-        detach: false,
-        bin_dir: crate::sim::bin_dir()?,
-    };
+    let spec = crate::sim::Spec::in_dir(&args.floor, &args.out, ipc.clone(), false)?;
     let daemons = crate::sim::start(&spec)?;
     let node = crate::ops::node_for(&ipc)?;
     // Record every topic from here on, in a thread of its own.

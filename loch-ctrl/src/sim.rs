@@ -37,6 +37,25 @@ pub struct Spec {
     pub bin_dir: PathBuf,
 }
 
+impl Spec {
+    /// The daemons of a run in `dir`, as [`write_config`] left it there (`loch.toml`,
+    /// `can.toml`), with their logs beside, from the binaries next to this one.
+    ///
+    /// # Errors
+    /// The path of this executable cannot be found.
+    pub fn in_dir(floor: &str, dir: &Path, ipc: IpcConfig, detach: bool) -> anyhow::Result<Self> {
+        Ok(Self {
+            floor: floor.to_string(),
+            config_file: dir.join("loch.toml"),
+            can_config_file: dir.join("can.toml"),
+            ipc,
+            log_dir: dir.to_path_buf(),
+            detach,
+            bin_dir: bin_dir()?,
+        })
+    }
+}
+
 /// The directory of this executable, where the daemons' binaries are built beside it.
 ///
 /// # Errors
@@ -260,16 +279,8 @@ fn up(floor: &str, config: Option<&Path>, ipc_args: &crate::ops::IpcArgs) -> any
     // Check the floor here, for a clear error before anything starts.
     let loaded = loch_config::load(config)?;
     loch_sim::Floor::by_name(floor, loaded.config.walk.step_length_m, loaded.config.walk.step_width_m)?;
-    let config_file = write_config(config, &dir)?;
-    let spec = Spec {
-        floor: floor.to_string(),
-        config_file,
-        can_config_file: dir.join("can.toml"),
-        ipc: ipc.clone(),
-        log_dir: dir.clone(),
-        detach: true,
-        bin_dir: bin_dir()?,
-    };
+    write_config(config, &dir)?;
+    let spec = Spec::in_dir(floor, &dir, ipc.clone(), true)?;
     let daemons = start(&spec)?;
     let state = UpState {
         floor: floor.to_string(),

@@ -5,7 +5,7 @@ use anyhow::Context;
 use clap::Parser;
 use loch_control::Controller;
 use loch_msg::{
-    COMMAND_SERVICE, IpcConfig, JOINT_STATE_SERVICE, JointCommand, JointState, PlannerStatus, SENSOR_SERVICE,
+    COMMAND_SERVICE, JOINT_STATE_SERVICE, JointCommand, JointState, PlannerStatus, SENSOR_SERVICE,
     STATUS_SERVICE, SensorFrame, WALK_SERVICE, WalkRequest, monotonic_ns,
 };
 use loch_planner::{PlannerCore, seconds};
@@ -53,16 +53,12 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> anyhow::Result<()> {
     let loaded = loch_config::load(args.config.as_deref())?;
-    // First, before any thread starts: the threads started later inherit policy and affinity.
-    let rt = loch_msg::realtime::apply(&loaded.config.realtime.planner.settings());
-    rt.applied.iter().for_each(|a| info!("real-time: {a}"));
-    rt.warnings.iter().for_each(|w| warn!("real-time: {w}"));
-    let ipc = IpcConfig::resolve(args.ipc_prefix.as_deref(), args.ipc_root.as_deref())?;
-    let cleaned = loch_msg::cleanup_dead_nodes(&ipc)?;
-    if cleaned.cleaned > 0 {
-        warn!("removed the resources of {} dead node(s) of a crashed predecessor", cleaned.cleaned);
-    }
-    let node = loch_msg::open_node(&ipc, "loch-planner")?;
+    let (ipc, node) = loch_msg::start_daemon(
+        "loch-planner",
+        &loaded.config.realtime.planner.settings(),
+        args.ipc_prefix.as_deref(),
+        args.ipc_root.as_deref(),
+    )?;
     let mut sensors = node.subscriber::<SensorFrame>(SENSOR_SERVICE)?;
     let mut joints = node.subscriber::<JointState>(JOINT_STATE_SERVICE)?;
     let mut walks = node.subscriber::<WalkRequest>(WALK_SERVICE)?;
@@ -96,7 +92,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut notify = loch_msg::Notifier::from_env();
     notify.ready();
     let period = Duration::from_secs_f64(period_s);
-    let mut next = Instant::now();
+    let mut pacer = loch_msg::Pacer::new(period, CATCH_UP_PERIODS);
     let mut last_sensor: Option<SensorFrame> = None;
     let mut last_joints: Option<JointState> = None;
     let mut waiting_logged = Instant::now() - Duration::from_secs(10);
@@ -169,15 +165,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
             jitter_s = dev.max(jitter_s * 0.999);
         }
         last_tick = Some(tick);
-        next += period;
-        let now = Instant::now();
-        if next > now {
-            std::thread::sleep(next - now);
-        } else {
+        if !pacer.wait() {
             deadline_misses += 1;
-            if now - next > period * CATCH_UP_PERIODS {
-                next = now;
-            }
         }
     }
 }

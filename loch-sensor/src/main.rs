@@ -3,7 +3,7 @@
 
 use anyhow::{Context, bail};
 use clap::{Parser, ValueEnum};
-use loch_msg::{IpcConfig, SENSOR_SERVICE, SensorFrame, monotonic_ns};
+use loch_msg::{SENSOR_SERVICE, SensorFrame, monotonic_ns};
 use loch_sensor::{SensorSource, SimLinkSource};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -58,16 +58,12 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> anyhow::Result<()> {
     let loaded = loch_config::load(args.config.as_deref())?;
-    // First, before any thread starts: the threads started later inherit policy and affinity.
-    let rt = loch_msg::realtime::apply(&loaded.config.realtime.sensor.settings());
-    rt.applied.iter().for_each(|a| info!("real-time: {a}"));
-    rt.warnings.iter().for_each(|w| warn!("real-time: {w}"));
-    let ipc = IpcConfig::resolve(args.ipc_prefix.as_deref(), args.ipc_root.as_deref())?;
-    let cleaned = loch_msg::cleanup_dead_nodes(&ipc)?;
-    if cleaned.cleaned > 0 {
-        warn!("removed the resources of {} dead node(s) of a crashed predecessor", cleaned.cleaned);
-    }
-    let node = loch_msg::open_node(&ipc, "loch-sensor")?;
+    let (ipc, node) = loch_msg::start_daemon(
+        "loch-sensor",
+        &loaded.config.realtime.sensor.settings(),
+        args.ipc_prefix.as_deref(),
+        args.ipc_root.as_deref(),
+    )?;
     let mut source: Box<dyn SensorSource> = match args.source {
         Source::Sim => Box::new(SimLinkSource::open(&node)?),
         Source::Replay => {
@@ -96,7 +92,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
     );
     let mut notify = loch_msg::Notifier::from_env();
     notify.ready();
-    let mut next = Instant::now();
+    let mut pacer = loch_msg::Pacer::new(period, 100);
     let mut refused = 0u64;
     let mut last_frame = Instant::now();
     let mut silent_logged = false;
@@ -128,13 +124,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
             );
             silent_logged = true;
         }
-        next += period;
-        let now = Instant::now();
-        if next > now {
-            std::thread::sleep(next - now);
-        } else if now - next > period * 100 {
-            next = now;
-        }
+        pacer.wait();
     }
     notify.stopping();
     info!("stopped");

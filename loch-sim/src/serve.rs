@@ -8,12 +8,12 @@ use crate::{Floor, SimConfig};
 use anyhow::Context;
 use loch_can::{CanConfig, IpcCanBus};
 use loch_msg::{
-    IpcConfig, PlannerStatus, SIM_CONTROL_SERVICE, SIM_SENSOR_SERVICE, SIM_STATE_SERVICE, STATUS_SERVICE,
-    SensorFrame, SimCommand, SimState, monotonic_ns,
+    PlannerStatus, SIM_CONTROL_SERVICE, SIM_SENSOR_SERVICE, SIM_STATE_SERVICE, STATUS_SERVICE, SensorFrame,
+    SimCommand, SimState, monotonic_ns,
 };
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use tracing::{error, info, warn};
 
 /// The shipped `configs/sim-robot.toml`: the simulated robot of the multi-process set-up.
@@ -83,12 +83,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let params = loaded.config.walk;
     let standing = loch_gait::evaluate::standing_posture(&loaded.model, loaded.config.planner, params)?;
     let floor = Floor::by_name(&args.floor, params.step_length_m, params.step_width_m)?;
-    let ipc = IpcConfig::resolve(args.ipc_prefix.as_deref(), args.ipc_root.as_deref())?;
-    let cleaned = loch_msg::cleanup_dead_nodes(&ipc)?;
-    if cleaned.cleaned > 0 {
-        warn!("removed the resources of {} dead node(s) of a crashed predecessor", cleaned.cleaned);
-    }
-    let node = loch_msg::open_node(&ipc, "loch-sim")?;
+    let (ipc, node) = loch_msg::start_daemon(
+        "loch-sim",
+        &loch_msg::realtime::RealtimeSettings::default(),
+        args.ipc_prefix.as_deref(),
+        args.ipc_root.as_deref(),
+    )?;
     let mut buses = Vec::new();
     for bus in &can.buses {
         buses.push(
@@ -125,7 +125,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let mut seq = 0u64;
     let mut fall_logged = false;
     let mut refusals = loch_msg::Refusals::default();
-    let mut next = Instant::now();
+    let mut pacer = loch_msg::Pacer::new(period, 100);
     while node.wait(Duration::ZERO).is_ok() {
         notify.watchdog();
         if let Some(s) = status.try_latest_or(|seq, e| refusals.log("planner status", seq, e))? {
@@ -155,13 +155,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                 fall_logged = true;
             }
         }
-        next += period;
-        let now = Instant::now();
-        if next > now {
-            std::thread::sleep(next - now);
-        } else if now - next > period * 100 {
-            next = now;
-        }
+        pacer.wait();
     }
     notify.stopping();
     info!("stopped");

@@ -29,7 +29,78 @@ pub fn init_logging() {
     iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Warn);
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+    // Colours only on a terminal: a journal or a log file gets plain text.
+    let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(ansi)
+        .try_init();
+}
+
+/// A daemon's start: the real-time set-up of `settings` first (before any thread starts, so
+/// later threads inherit it), each item logged as applied or as a warning; then the IPC
+/// configuration (the options, else `LOCH_IPC_PREFIX` / `LOCH_IPC_ROOT`, else the defaults),
+/// the resources of dead nodes of a crashed predecessor removed (logged), and the node `name`.
+///
+/// # Errors
+/// An IPC configuration or node that cannot be set up.
+pub fn start_daemon(
+    name: &str,
+    settings: &crate::realtime::RealtimeSettings,
+    ipc_prefix: Option<&str>,
+    ipc_root: Option<&std::path::Path>,
+) -> Result<(crate::IpcConfig, crate::IpcNode), crate::IpcSetupError> {
+    let rt = crate::realtime::apply(settings);
+    rt.applied.iter().for_each(|a| tracing::info!("real-time: {a}"));
+    rt.warnings.iter().for_each(|w| tracing::warn!("real-time: {w}"));
+    let ipc = crate::IpcConfig::resolve(ipc_prefix, ipc_root)?;
+    let cleaned = crate::cleanup_dead_nodes(&ipc)?;
+    if cleaned.cleaned > 0 {
+        tracing::warn!("removed the resources of {} dead node(s) of a crashed predecessor", cleaned.cleaned);
+    }
+    let node = crate::open_node(&ipc, name)?;
+    Ok((ipc, node))
+}
+
+/// A loop's own timer: one wake-up per period on the monotonic clock. A loop woken late runs
+/// its missed periods back to back, up to `catch_up` periods; later than that it starts the
+/// clock again from now.
+#[derive(Debug, Clone, Copy)]
+pub struct Pacer {
+    period: std::time::Duration,
+    catch_up: u32,
+    next: std::time::Instant,
+}
+
+impl Pacer {
+    /// A timer of `period` that catches up at most `catch_up` periods.
+    #[must_use]
+    pub fn new(period: std::time::Duration, catch_up: u32) -> Self {
+        Self { period, catch_up, next: std::time::Instant::now() }
+    }
+
+    /// Sleeps until the next period is due. Returns `false` when it was due already (the loop
+    /// ran late: a missed deadline).
+    pub fn wait(&mut self) -> bool {
+        self.wait_for(self.period)
+    }
+
+    /// As [`wait`](Self::wait), with this period's length `period` (a loop whose period
+    /// adapts).
+    pub fn wait_for(&mut self, period: std::time::Duration) -> bool {
+        self.period = period;
+        self.next += self.period;
+        let now = std::time::Instant::now();
+        if self.next > now {
+            std::thread::sleep(self.next - now);
+            return true;
+        }
+        if now - self.next > self.period * self.catch_up {
+            self.next = now;
+        }
+        false
+    }
 }
 
 /// Nanoseconds of a time in seconds, for a message's `t_ns` (negative and non-finite times
@@ -48,6 +119,17 @@ pub fn seconds(t_ns: u64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_pacer_woken_too_late_starts_its_clock_again() {
+        let period = std::time::Duration::from_millis(200);
+        let mut pacer = Pacer::new(period, 1);
+        // Far more than one period late: a missed deadline, and the clock restarts from now ...
+        std::thread::sleep(period * 3);
+        assert!(!pacer.wait(), "late");
+        // ... so the next period is a whole period away, not due at once.
+        assert!(pacer.wait(), "on time after the restart");
+    }
 
     #[test]
     fn monotonic_ns_does_not_go_back() {

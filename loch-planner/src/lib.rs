@@ -35,6 +35,7 @@ pub struct PlannerCore {
     last_fault_text: Option<String>,
     refusal: Option<String>,
     sets: loch_gait::ParamSets,
+    started_from_drives: bool,
 }
 
 impl PlannerCore {
@@ -48,6 +49,7 @@ impl PlannerCore {
             status_seq: 0,
             last_fault_text: None,
             refusal: None,
+            started_from_drives: false,
             sets: loch_gait::ParamSets::default(),
         }
     }
@@ -137,6 +139,16 @@ impl PlannerCore {
             Some(f) => sensor_sample(f),
             None => stale_sample(),
         };
+        // The first joint state in which every drive has reported its position: start from
+        // there, not from the nominal posture (no jump of the drives at start).
+        if !self.started_from_drives
+            && let Some(j) = joints
+            && j.state.iter().all(|s| {
+                loch_msg::DriveStateCode::try_from(*s).is_ok_and(|c| c != loch_msg::DriveStateCode::Unknown)
+            })
+        {
+            self.started_from_drives = self.controller.start_from(&JointVector::from(j.q));
+        }
         let feedback = match joints {
             Some(j) => joint_feedback(j),
             None => JointFeedback {

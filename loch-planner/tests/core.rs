@@ -80,3 +80,33 @@ fn missing_peer_is_a_safe_stop() {
     let (_, status) = c.step(0.205, Some(&f), Some(&j));
     assert_eq!(status.state(), Ok(PlannerState::Standing));
 }
+
+#[test]
+fn the_first_commands_start_from_where_the_drives_are() {
+    let mut c = core();
+    let standing = *c.controller().last_command();
+    let (f, mut j) = standing_inputs(&c, 0.1);
+    // The left knee 0.3 rad away from the standing posture, as the drives report it.
+    j.q[3] += 0.3;
+    let reported = j.q[3];
+    // While a drive has not reported, nothing is taken from the joint state.
+    let mut unknown = j;
+    unknown.state[5] = loch_msg::DriveStateCode::Unknown as u8;
+    let (cmd, _) = c.step(0.1, Some(&f), Some(&unknown));
+    assert!((cmd.q[3] - standing[3]).abs() < 0.01, "no position known yet: {}", cmd.q[3]);
+    let mut c = core();
+    let (cmd, _) = c.step(0.1, Some(&f), Some(&j));
+    let step = c.controller().model().limits[3].velocity_rad_s * 0.005;
+    assert!((cmd.q[3] - reported).abs() <= step + 1e-12, "from the drive: {} vs {reported}", cmd.q[3]);
+    // ... and on to the standing posture at the velocity limit.
+    let mut q = cmd.q[3];
+    for k in 1..400 {
+        let t = 0.1 + 0.005 * f64::from(k);
+        let (f, mut j) = standing_inputs(&c, t);
+        j.q[3] = q;
+        let (cmd, _) = c.step(t, Some(&f), Some(&j));
+        assert!((cmd.q[3] - q).abs() <= step + 1e-12);
+        q = cmd.q[3];
+    }
+    assert!((q - standing[3]).abs() < 0.01, "standing again: {q} vs {}", standing[3]);
+}

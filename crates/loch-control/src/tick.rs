@@ -209,6 +209,23 @@ impl Controller {
         &self.last_q
     }
 
+    /// The drives are at `q` (their first reported positions, rad): the next commands start
+    /// from there and reach the planned posture at the joints' velocity limits, instead of
+    /// jumping to it. Only while standing without a fault; returns whether it was taken (a
+    /// non-finite angle is refused, an angle outside its limits is clamped).
+    pub fn start_from(&mut self, q: &JointVector) -> bool {
+        if self.fault.is_some()
+            || self.status.state != ControlState::Standing
+            || q.iter().any(|v| !v.is_finite())
+        {
+            return false;
+        }
+        for (k, lim) in self.model.limits.iter().enumerate() {
+            self.last_q[k] = q[k].clamp(lim.lower_rad, lim.upper_rad);
+        }
+        true
+    }
+
     /// Starts a walk from standing (None: until [`Self::stop`]).
     pub fn walk(
         &mut self,

@@ -121,7 +121,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let mut notify = loch_msg::Notifier::from_env();
     notify.ready();
     let period = Duration::from_secs_f64(1.0 / loaded.config.timing.sensor_rate_hz);
-    let (mut support, mut phase) = (loch_model::Side::Right, 0u8);
+    let mut support = loch_model::Side::Right;
     let mut seq = 0u64;
     let mut fall_logged = false;
     let mut refusals = loch_msg::Refusals::default();
@@ -135,7 +135,6 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                     loch_msg::Side::Right => loch_model::Side::Right,
                 };
             }
-            phase = s.phase;
         }
         control.try_recv_all(|c| match core.command(&c) {
             Ok(done) => warn!("fault on demand: {done}"),
@@ -143,7 +142,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         })?;
         let now_s = monotonic_ns() as f64 * 1e-9;
         core.poll(now_s);
-        if let Some(out) = core.step(now_s, support, phase) {
+        if let Some(out) = core.step(now_s, support) {
             if let Some(mut frame) = out.sensors {
                 seq += 1;
                 frame.seq = seq;

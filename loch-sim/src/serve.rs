@@ -128,13 +128,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let mut pacer = loch_msg::Pacer::new(period, 100);
     while node.wait(Duration::ZERO).is_ok() {
         notify.watchdog();
-        if let Some(s) = status.try_latest_or(|seq, e| refusals.log("planner status", seq, e))? {
-            if let Ok(side) = loch_msg::Side::try_from(s.support) {
-                support = match side {
-                    loch_msg::Side::Left => loch_model::Side::Left,
-                    loch_msg::Side::Right => loch_model::Side::Right,
-                };
-            }
+        if let Some(s) = status.try_latest_or(|seq, e| refusals.log("planner status", seq, e))?
+            && let Ok(side) = loch_msg::Side::try_from(s.support)
+        {
+            support = match side {
+                loch_msg::Side::Left => loch_model::Side::Left,
+                loch_msg::Side::Right => loch_model::Side::Right,
+            };
         }
         control.try_recv_all(|c| match core.command(&c) {
             Ok(done) => warn!("fault on demand: {done}"),

@@ -248,6 +248,22 @@ impl CanConfig {
         Ok((config, setup))
     }
 
+    /// The config of `path`, or the built-in one ([`CanConfig::default`]) for `None`, read and
+    /// validated.
+    ///
+    /// # Errors
+    /// As [`from_file`](Self::from_file).
+    pub fn load(path: Option<&Path>) -> Result<(Self, CanSetup), ConfigError> {
+        match path {
+            Some(p) => Self::from_file(p),
+            None => {
+                let config = Self::default();
+                let setup = config.validate()?;
+                Ok((config, setup))
+            }
+        }
+    }
+
     /// The config as TOML text.
     ///
     /// # Errors

@@ -70,10 +70,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
 }
 
 fn check(path: Option<PathBuf>, rate_hz: f64) -> anyhow::Result<ExitCode> {
-    let config = match &path {
-        Some(p) => CanConfig::from_file(p).map(|(c, _)| c).context("loading the CAN config")?,
-        None => CanConfig::default(),
-    };
+    let (config, _) = CanConfig::load(path.as_deref()).context("loading the CAN config")?;
     match busload::check(&config, rate_hz) {
         Ok(report) => {
             print!("{report}");

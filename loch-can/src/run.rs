@@ -41,11 +41,7 @@ pub struct RunArgs {
 /// Runs the daemon until SIGTERM or SIGINT.
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let loaded = loch_config::load(args.config.as_deref())?;
-    let can = match &args.can_config {
-        Some(p) => CanConfig::from_file(p).map(|(c, _)| c).context("loading the CAN config")?,
-        None => CanConfig::default(),
-    };
-    let setup = can.validate().context("checking the CAN config")?;
+    let (can, setup) = CanConfig::load(args.can_config.as_deref()).context("loading the CAN config")?;
     let limits = loaded.model.limits.map(|l| JointLimit::new(l.lower_rad, l.upper_rad));
     let period_s = loaded.config.timing.control_period_s();
     // A bus the cycle would overload is refused before anything is sent.

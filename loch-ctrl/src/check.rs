@@ -126,10 +126,7 @@ fn walk_summary(config: &LochConfig, model: &RobotModel) -> String {
 
 fn can_check(can_file: Option<&Path>, config: &LochConfig, file: &Path) -> Result<String, String> {
     let can_name = can_file.map_or_else(|| "<built-in CAN config>".to_string(), |p| p.display().to_string());
-    let can = match can_file {
-        Some(p) => CanConfig::from_file(p).map(|(c, _)| c).map_err(|e| e.to_string())?,
-        None => CanConfig::default(),
-    };
+    let (can, _) = CanConfig::load(can_file).map_err(|e| e.to_string())?;
     let rate_hz = config.timing.control_rate_hz;
     let rate = format!("[timing] control_rate_hz = {rate_hz} Hz of {}", file.display());
     match loch_can::check(&can, rate_hz) {

@@ -21,9 +21,6 @@ use loch_msg::{SensorFrame, SensorSource, SimCommand, SimCommandKind, SimState, 
 /// again from now.
 pub const MAX_CATCH_UP_STEPS: u32 = 200;
 
-/// Sole points on the floor that make a touchdown (the base may switch to that foot).
-const TOUCHDOWN_POINTS: usize = 3;
-
 /// What one [`SimCore::step`] produced: the sensors and the truth of the newest robot step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimOutput {
@@ -175,13 +172,10 @@ impl<B: CanBus> SimCore<B> {
         })
     }
 
-    /// Advances the robot to `now_s` in steps of the period. `support` is the planner's base
-    /// foot. The planner's status runs ahead of the motion its commands make (they wait in
-    /// the actuation's buffer and in the drives' lag), so the simulated robot goes by its own
-    /// contacts: the base switches to `support` once that foot has touched down (at least
-    /// three sole points on the floor), and the feet share the load while both touch. Returns
-    /// the newest step's output, or `None` if no step was due.
-    pub fn step(&mut self, now_s: f64, support: Side) -> Option<SimOutput> {
+    /// Advances the robot to `now_s` in steps of the period. `support` and `phase` are the
+    /// planner's (the base switches at touchdown; the feet share the load outside single
+    /// support). Returns the newest step's output, or `None` if no step was due.
+    pub fn step(&mut self, now_s: f64, support: Side, phase: u8) -> Option<SimOutput> {
         let dt = self.period_s;
         let mut last = *self.last_step_s.get_or_insert(now_s - dt);
         // A step is due a period after the last; the tolerance keeps rounding from moving it.
@@ -190,15 +184,13 @@ impl<B: CanBus> SimCore<B> {
             return None;
         }
         let n = if due > f64::from(MAX_CATCH_UP_STEPS) { MAX_CATCH_UP_STEPS } else { due as u32 };
+        let both = !matches!(phase, 2 | 4);
         let from = *self.robot.q();
         let to = self.drive_positions();
         for k in 1..=n {
             last += dt;
             let target = from + (to - from) * (f64::from(k) / f64::from(n));
-            let base = self.robot.base();
-            let landed = self.robot.points_in_contact(support) >= TOUCHDOWN_POINTS;
-            self.robot.step(&target, if landed { support } else { base }, dt);
-            let both = Side::BOTH.iter().all(|s| self.robot.points_in_contact(*s) >= TOUCHDOWN_POINTS);
+            self.robot.step(&target, support, dt);
             self.latest = Some({
                 let (s, _, t) = self.robot.sense(last, dt, both, true);
                 (s, t)

@@ -244,28 +244,6 @@ impl SimRobot {
         }
     }
 
-    /// The foot the robot stands on (fixed on the floor).
-    #[must_use]
-    pub fn base(&self) -> Side {
-        self.base
-    }
-
-    /// How many of a foot's four sole points touch the floor now (within 0.1 mm: a foot
-    /// standing on the floor is at its surface).
-    #[must_use]
-    pub fn points_in_contact(&self, side: Side) -> usize {
-        let w_from_foot = self.w_from_foot(side);
-        self.model
-            .sole(side)
-            .sensors_in_foot_m
-            .iter()
-            .filter(|p| {
-                let w = w_from_foot * Point3::from(**p);
-                self.floor.height_m(w.x, w.y) - w.z > -1e-4
-            })
-            .count()
-    }
-
     /// The pelvis in {W}.
     #[must_use]
     pub fn w_from_pv(&self) -> Isometry3<f64> {

@@ -74,11 +74,7 @@ pub fn load_sim_config(path: Option<&Path>) -> anyhow::Result<SimConfig> {
 /// A configuration that does not load, or the IPC failing.
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let loaded = loch_config::load(args.config.as_deref())?;
-    let can = match &args.can_config {
-        Some(p) => CanConfig::from_file(p).map(|(c, _)| c).context("loading the CAN config")?,
-        None => CanConfig::default(),
-    };
-    let setup = can.validate().context("checking the CAN config")?;
+    let (can, setup) = CanConfig::load(args.can_config.as_deref()).context("loading the CAN config")?;
     let sim = load_sim_config(args.sim_config.as_deref())?;
     let params = loaded.config.walk;
     let standing = loch_gait::evaluate::standing_posture(&loaded.model, loaded.config.planner, params)?;
@@ -121,20 +117,21 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let mut notify = loch_msg::Notifier::from_env();
     notify.ready();
     let period = Duration::from_secs_f64(1.0 / loaded.config.timing.sensor_rate_hz);
-    let mut support = loch_model::Side::Right;
+    let (mut support, mut phase) = (loch_model::Side::Right, 0u8);
     let mut seq = 0u64;
     let mut fall_logged = false;
     let mut refusals = loch_msg::Refusals::default();
     let mut pacer = loch_msg::Pacer::new(period, 100);
     while node.wait(Duration::ZERO).is_ok() {
         notify.watchdog();
-        if let Some(s) = status.try_latest_or(|seq, e| refusals.log("planner status", seq, e))?
-            && let Ok(side) = loch_msg::Side::try_from(s.support)
-        {
-            support = match side {
-                loch_msg::Side::Left => loch_model::Side::Left,
-                loch_msg::Side::Right => loch_model::Side::Right,
-            };
+        if let Some(s) = status.try_latest_or(|seq, e| refusals.log("planner status", seq, e))? {
+            if let Ok(side) = loch_msg::Side::try_from(s.support) {
+                support = match side {
+                    loch_msg::Side::Left => loch_model::Side::Left,
+                    loch_msg::Side::Right => loch_model::Side::Right,
+                };
+            }
+            phase = s.phase;
         }
         control.try_recv_all(|c| match core.command(&c) {
             Ok(done) => warn!("fault on demand: {done}"),
@@ -142,7 +139,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         })?;
         let now_s = monotonic_ns() as f64 * 1e-9;
         core.poll(now_s);
-        if let Some(out) = core.step(now_s, support) {
+        if let Some(out) = core.step(now_s, support, phase) {
             if let Some(mut frame) = out.sensors {
                 seq += 1;
                 frame.seq = seq;

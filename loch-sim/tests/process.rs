@@ -46,7 +46,7 @@ impl Rig {
         for _ in 0..5 {
             self.t_s += SIM_PERIOD_S;
             self.core.poll(self.t_s);
-            self.core.step(self.t_s, Side::Right);
+            self.core.step(self.t_s, Side::Right, 0);
         }
         report
     }
@@ -82,17 +82,17 @@ fn the_drives_enable_and_the_robot_follows_them() {
 fn sensors_stop_and_resume_on_demand() {
     let mut rig = Rig::new();
     rig.until_enabled();
-    let out = rig.core.step(rig.t_s + SIM_PERIOD_S, Side::Right).expect("a step");
+    let out = rig.core.step(rig.t_s + SIM_PERIOD_S, Side::Right, 0).expect("a step");
     assert!(out.sensors.is_some());
     let weight: f64 = out.sensors.map(|f| f.ft_left[2] + f.ft_right[2]).unwrap_or_default();
     assert!((weight - 80.0 * 9.80665).abs() < 5.0, "the feet carry the robot: {weight} N");
     let done = rig.core.command(&SimCommand::new(1, 0, SimCommandKind::SensorsStop, 0, 0)).unwrap();
     assert!(done.contains("stopped"), "{done}");
-    let out = rig.core.step(rig.t_s + 2.0 * SIM_PERIOD_S, Side::Right).expect("a step");
+    let out = rig.core.step(rig.t_s + 2.0 * SIM_PERIOD_S, Side::Right, 0).expect("a step");
     assert!(out.sensors.is_none(), "no frame while stopped");
     assert_eq!(out.state.fallen, 0);
     rig.core.command(&SimCommand::new(2, 0, SimCommandKind::SensorsResume, 0, 0)).unwrap();
-    assert!(rig.core.step(rig.t_s + 3.0 * SIM_PERIOD_S, Side::Right).expect("a step").sensors.is_some());
+    assert!(rig.core.step(rig.t_s + 3.0 * SIM_PERIOD_S, Side::Right, 0).expect("a step").sensors.is_some());
 }
 
 #[test]
@@ -138,55 +138,13 @@ fn a_stall_is_caught_up_in_bounded_steps_without_a_force_spike() {
     rig.t_s += 0.05;
     rig.core.poll(rig.t_s);
     // 50 missed steps at once: the joints move evenly, the sensors see a smooth motion.
-    let out = rig.core.step(rig.t_s, Side::Right).expect("a step");
+    let out = rig.core.step(rig.t_s, Side::Right, 0).expect("a step");
     let f = out.sensors.expect("a frame");
     let weight = f.ft_left[2] + f.ft_right[2];
     assert!((weight - 80.0 * 9.80665).abs() < 50.0, "{weight} N");
     // A stall longer than the catch-up limit restarts the clock: the next step is one period.
     rig.t_s += 10.0;
-    assert!(rig.core.step(rig.t_s, Side::Right).is_some());
-    assert!(rig.core.step(rig.t_s + 0.5 * SIM_PERIOD_S, Side::Right).is_none(), "not due yet");
-    assert!(rig.core.step(rig.t_s + SIM_PERIOD_S, Side::Right).is_some());
-}
-
-#[test]
-fn the_base_switches_only_once_the_new_support_foot_is_down() {
-    let mut rig = Rig::new();
-    rig.until_enabled();
-    assert_eq!(rig.core.robot().base(), Side::Right);
-    // The left leg folded: its foot off the floor.
-    let mut lifted: [f64; 14] = rig.standing.into();
-    lifted[2] -= 0.2;
-    lifted[3] += 0.4;
-    lifted[4] -= 0.2;
-    for _ in 0..100 {
-        rig.master.cycle(rig.t_s, Some(&lifted), &mut rig.master_bus);
-        for _ in 0..5 {
-            rig.t_s += SIM_PERIOD_S;
-            rig.core.poll(rig.t_s);
-            rig.core.step(rig.t_s, Side::Right);
-        }
-    }
-    assert_eq!(rig.core.robot().points_in_contact(Side::Left), 0, "the left foot is up");
-    // The planner already says "left" (its status runs ahead of the motion its commands make).
-    for _ in 0..20 {
-        rig.master.cycle(rig.t_s, Some(&lifted), &mut rig.master_bus);
-        for _ in 0..5 {
-            rig.t_s += SIM_PERIOD_S;
-            rig.core.poll(rig.t_s);
-            rig.core.step(rig.t_s, Side::Left);
-        }
-    }
-    assert_eq!(rig.core.robot().base(), Side::Right, "no base on a foot in the air");
-    // Down again: now the base may switch.
-    let standing: [f64; 14] = rig.standing.into();
-    for _ in 0..100 {
-        rig.master.cycle(rig.t_s, Some(&standing), &mut rig.master_bus);
-        for _ in 0..5 {
-            rig.t_s += SIM_PERIOD_S;
-            rig.core.poll(rig.t_s);
-            rig.core.step(rig.t_s, Side::Left);
-        }
-    }
-    assert_eq!(rig.core.robot().base(), Side::Left, "down: the base switched");
+    assert!(rig.core.step(rig.t_s, Side::Right, 0).is_some());
+    assert!(rig.core.step(rig.t_s + 0.5 * SIM_PERIOD_S, Side::Right, 0).is_none(), "not due yet");
+    assert!(rig.core.step(rig.t_s + SIM_PERIOD_S, Side::Right, 0).is_some());
 }

@@ -11,5 +11,5 @@ pub mod trace;
 pub use error::SimError;
 pub use floor::Floor;
 pub use lockstep::{RunOptions, Summary, TickLog, run};
-pub use process::{DelayedSupport, SimCore, SimOutput, SimStart};
+pub use process::{SimCore, SimOutput, SimStart};
 pub use robot::{Fall, SimConfig, SimRobot, Truth};

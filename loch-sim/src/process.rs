@@ -21,66 +21,6 @@ use loch_msg::{SensorFrame, SensorSource, SimCommand, SimCommandKind, SimState, 
 /// again from now.
 pub const MAX_CATCH_UP_STEPS: u32 = 200;
 
-/// The planner's support foot and phase as the simulated robot lives them: later than the
-/// planner's status says, by the time its commands take to reach the joints (the commands
-/// waiting in the actuation's buffer, one actuation period each, and the drives' lag). The
-/// robot's base switches, and its load shifts, with the motion that lands the foot, not with
-/// the planner's plan.
-#[derive(Debug, Clone)]
-pub struct DelayedSupport {
-    pending: std::collections::VecDeque<(f64, Side, u8)>,
-    current: (Side, u8),
-    delay_s: f64,
-}
-
-/// Changes of support the delay may hold at once; older ones take effect when it is full.
-const MAX_PENDING: usize = 64;
-
-impl DelayedSupport {
-    /// Standing on `support` in phase 0.
-    #[must_use]
-    pub fn new(support: Side) -> Self {
-        Self {
-            pending: std::collections::VecDeque::with_capacity(MAX_PENDING),
-            current: (support, 0),
-            delay_s: 0.0,
-        }
-    }
-
-    /// The commands' way to the joints now (s): `buffer_fill` commands of `period_s` each,
-    /// plus `lag_s`. Non-finite or negative parts count as 0; at most 1 s.
-    pub fn set_delay(&mut self, buffer_fill: u32, period_s: f64, lag_s: f64) {
-        let d = f64::from(buffer_fill) * period_s + lag_s;
-        self.delay_s = if d.is_finite() { d.clamp(0.0, 1.0) } else { 0.0 };
-    }
-
-    /// The planner's status at `t_s` said `support` in `phase`.
-    pub fn planned(&mut self, t_s: f64, support: Side, phase: u8) {
-        let last = self.pending.back().map_or(self.current, |p| (p.1, p.2));
-        if last == (support, phase) {
-            return;
-        }
-        if self.pending.len() == MAX_PENDING
-            && let Some((_, s, p)) = self.pending.pop_front()
-        {
-            self.current = (s, p);
-        }
-        self.pending.push_back((t_s + self.delay_s, support, phase));
-    }
-
-    /// The support foot and phase the robot is in at `now_s`.
-    pub fn at(&mut self, now_s: f64) -> (Side, u8) {
-        while let Some(&(t, s, p)) = self.pending.front() {
-            if t > now_s {
-                break;
-            }
-            self.current = (s, p);
-            self.pending.pop_front();
-        }
-        self.current
-    }
-}
-
 /// What one [`SimCore::step`] produced: the sensors and the truth of the newest robot step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimOutput {
@@ -233,8 +173,8 @@ impl<B: CanBus> SimCore<B> {
     }
 
     /// Advances the robot to `now_s` in steps of the period. `support` and `phase` are the
-    /// planner's, as the robot lives them ([`DelayedSupport`]): the base switches at
-    /// touchdown; the feet share the load outside single support. Returns the newest step's output, or `None` if no step was due.
+    /// planner's (the base switches at touchdown; the feet share the load outside single
+    /// support). Returns the newest step's output, or `None` if no step was due.
     pub fn step(&mut self, now_s: f64, support: Side, phase: u8) -> Option<SimOutput> {
         let dt = self.period_s;
         let mut last = *self.last_step_s.get_or_insert(now_s - dt);

@@ -106,7 +106,6 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let mut sensors = node.publisher::<SensorFrame>(SIM_SENSOR_SERVICE)?;
     let mut states = node.publisher::<SimState>(SIM_STATE_SERVICE)?;
     let mut status = node.subscriber::<PlannerStatus>(STATUS_SERVICE)?;
-    let mut joints = node.subscriber::<loch_msg::JointState>(loch_msg::JOINT_STATE_SERVICE)?;
     let mut control = node.subscriber::<SimCommand>(SIM_CONTROL_SERVICE)?;
     info!(
         "simulated robot on the {} floor, {} drive(s) on {} bus(es) (ipc prefix `{}`)",
@@ -118,24 +117,21 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let mut notify = loch_msg::Notifier::from_env();
     notify.ready();
     let period = Duration::from_secs_f64(1.0 / loaded.config.timing.sensor_rate_hz);
-    let mut support = crate::process::DelayedSupport::new(loch_model::Side::Right);
+    let (mut support, mut phase) = (loch_model::Side::Right, 0u8);
     let mut seq = 0u64;
     let mut fall_logged = false;
     let mut refusals = loch_msg::Refusals::default();
     let mut pacer = loch_msg::Pacer::new(period, 100);
     while node.wait(Duration::ZERO).is_ok() {
         notify.watchdog();
-        if let Some(j) = joints.try_latest_or(|seq, e| refusals.log("joint state", seq, e))? {
-            support.set_delay(j.buffer_fill, j.actuation_period_s, sim.drive_lag_s);
-        }
-        if let Some(s) = status.try_latest_or(|seq, e| refusals.log("planner status", seq, e))?
-            && let Ok(side) = loch_msg::Side::try_from(s.support)
-        {
-            let side = match side {
-                loch_msg::Side::Left => loch_model::Side::Left,
-                loch_msg::Side::Right => loch_model::Side::Right,
-            };
-            support.planned(loch_msg::seconds(s.t_ns), side, s.phase);
+        if let Some(s) = status.try_latest_or(|seq, e| refusals.log("planner status", seq, e))? {
+            if let Ok(side) = loch_msg::Side::try_from(s.support) {
+                support = match side {
+                    loch_msg::Side::Left => loch_model::Side::Left,
+                    loch_msg::Side::Right => loch_model::Side::Right,
+                };
+            }
+            phase = s.phase;
         }
         control.try_recv_all(|c| match core.command(&c) {
             Ok(done) => warn!("fault on demand: {done}"),
@@ -143,8 +139,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         })?;
         let now_s = monotonic_ns() as f64 * 1e-9;
         core.poll(now_s);
-        let (side, phase) = support.at(now_s);
-        if let Some(out) = core.step(now_s, side, phase) {
+        if let Some(out) = core.step(now_s, support, phase) {
             if let Some(mut frame) = out.sensors {
                 seq += 1;
                 frame.seq = seq;

@@ -148,22 +148,3 @@ fn a_stall_is_caught_up_in_bounded_steps_without_a_force_spike() {
     assert!(rig.core.step(rig.t_s + 0.5 * SIM_PERIOD_S, Side::Right, 0).is_none(), "not due yet");
     assert!(rig.core.step(rig.t_s + SIM_PERIOD_S, Side::Right, 0).is_some());
 }
-
-#[test]
-fn the_robot_lives_the_planned_support_later_by_the_commands_way_to_the_joints() {
-    use loch_sim::DelayedSupport;
-    let mut d = DelayedSupport::new(Side::Right);
-    // 16 commands of 5 ms in the buffer and a 10 ms drive lag: 90 ms.
-    d.set_delay(16, 0.005, 0.01);
-    d.planned(1.0, Side::Right, 2);
-    d.planned(1.5, Side::Left, 3);
-    assert_eq!(d.at(1.05), (Side::Right, 0), "not yet");
-    assert_eq!(d.at(1.09), (Side::Right, 2));
-    assert_eq!(d.at(1.58), (Side::Right, 2), "the landing motion is still on its way");
-    assert_eq!(d.at(1.6), (Side::Left, 3));
-    // A repeated status changes nothing; a nonsense delay counts as none.
-    d.planned(1.7, Side::Left, 3);
-    d.set_delay(3, f64::NAN, 0.0);
-    d.planned(2.0, Side::Left, 4);
-    assert_eq!(d.at(2.0), (Side::Left, 4));
-}

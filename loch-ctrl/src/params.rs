@@ -52,16 +52,7 @@ impl WalkParamArgs {
     /// `p` with every option given.
     #[must_use]
     pub fn apply(&self, mut p: WalkParams) -> WalkParams {
-        let fields: [&mut f64; 8] = [
-            &mut p.step_length_m,
-            &mut p.step_width_m,
-            &mut p.step_height_m,
-            &mut p.pelvis_height_m,
-            &mut p.pelvis_lateral_m,
-            &mut p.ssp_s,
-            &mut p.dsp_s,
-            &mut p.turn_rad,
-        ];
+        let fields = p.values_mut();
         for ((_, value), field) in self.given().into_iter().zip(fields) {
             if let Some(v) = value {
                 *field = v;

@@ -79,16 +79,7 @@ impl PlannerCore {
     #[must_use]
     pub fn request_params(&self, req: &WalkRequest) -> WalkParams {
         let mut p = self.params;
-        let fields: [&mut f64; 8] = [
-            &mut p.step_length_m,
-            &mut p.step_width_m,
-            &mut p.step_height_m,
-            &mut p.pelvis_height_m,
-            &mut p.pelvis_lateral_m,
-            &mut p.ssp_s,
-            &mut p.dsp_s,
-            &mut p.turn_rad,
-        ];
+        let fields = p.values_mut();
         for (param, field) in WalkParam::ALL.iter().zip(fields) {
             if let Some(v) = req.param(*param) {
                 *field = v;

@@ -110,3 +110,24 @@ fn the_first_commands_start_from_where_the_drives_are() {
     }
     assert!((q - standing[3]).abs() < 0.01, "standing again: {q} vs {}", standing[3]);
 }
+
+#[test]
+fn each_request_parameter_lands_in_its_own_field() {
+    let c = core();
+    for p in WalkParam::ALL {
+        let (lo, hi) = p.range();
+        let v = lo + 0.37 * (hi - lo);
+        let got = c.request_params(&WalkRequest::walk(1, 0, 2).with_param(p, v));
+        let field = match p {
+            WalkParam::StepLengthM => got.step_length_m,
+            WalkParam::StepWidthM => got.step_width_m,
+            WalkParam::StepHeightM => got.step_height_m,
+            WalkParam::PelvisHeightM => got.pelvis_height_m,
+            WalkParam::PelvisLateralM => got.pelvis_lateral_m,
+            WalkParam::SspS => got.ssp_s,
+            WalkParam::DspS => got.dsp_s,
+            WalkParam::TurnRad => got.turn_rad,
+        };
+        assert_eq!(field, v, "{}", p.name());
+    }
+}

@@ -114,11 +114,6 @@ impl<B: CanBus> SimCore<B> {
         &self.robot
     }
 
-    /// The drives of each bus.
-    pub fn banks(&self) -> impl Iterator<Item = &DriveBank> {
-        self.banks.iter().map(|(b, _)| b)
-    }
-
     /// The drives answer every frame on their buses and advance to `now_s`.
     pub fn poll(&mut self, now_s: f64) {
         for (bank, bus) in &mut self.banks {

@@ -107,6 +107,22 @@ impl GaitLimits {
 }
 
 impl WalkParams {
+    /// Every parameter, in field order (step length, step width, step height, pelvis height,
+    /// pelvis lateral, SSP, DSP, turn: the order of the wire's `WalkParam` codes), to set by
+    /// position.
+    pub fn values_mut(&mut self) -> [&mut f64; 8] {
+        [
+            &mut self.step_length_m,
+            &mut self.step_width_m,
+            &mut self.step_height_m,
+            &mut self.pelvis_height_m,
+            &mut self.pelvis_lateral_m,
+            &mut self.ssp_s,
+            &mut self.dsp_s,
+            &mut self.turn_rad,
+        ]
+    }
+
     /// ω = sqrt(g / z_c) of the cart-table model, with z_c the pelvis height above the floor.
     #[must_use]
     pub fn omega_rad_s(&self, limits: &GaitLimits) -> f64 {

@@ -442,26 +442,34 @@ pub struct CleanupReport {
 /// [`IpcSetupError::ListNodes`], and the errors of [`IpcConfig::secure_root`].
 pub fn cleanup_dead_nodes(config: &IpcConfig) -> Result<CleanupReport, IpcSetupError> {
     config.secure_root()?;
-    let iox = config.iceoryx2_config()?;
     let mut report = CleanupReport::default();
+    for_each_node(config, |state| match state {
+        NodeState::Alive(_) => report.alive += 1,
+        NodeState::Dead(view) => match view.try_remove_stale_resources() {
+            Ok(()) => report.cleaned += 1,
+            Err(_) => report.failed += 1,
+        },
+        NodeState::Inaccessible(_) => report.inaccessible += 1,
+        NodeState::Undefined(_) => report.undefined += 1,
+    })?;
+    Ok(report)
+}
+
+/// Hands every node under `config` to `visit`.
+fn for_each_node(
+    config: &IpcConfig,
+    mut visit: impl FnMut(NodeState<ipc::Service>),
+) -> Result<(), IpcSetupError> {
+    let iox = config.iceoryx2_config()?;
     Node::<ipc::Service>::list(&iox, |state| {
-        match state {
-            NodeState::Alive(_) => report.alive += 1,
-            NodeState::Dead(view) => match view.try_remove_stale_resources() {
-                Ok(()) => report.cleaned += 1,
-                Err(_) => report.failed += 1,
-            },
-            NodeState::Inaccessible(_) => report.inaccessible += 1,
-            NodeState::Undefined(_) => report.undefined += 1,
-        }
+        visit(state);
         CallbackProgression::Continue
     })
     .map_err(|source| IpcSetupError::ListNodes {
         prefix: config.prefix().to_owned(),
         root: config.root().to_path_buf(),
         source,
-    })?;
-    Ok(report)
+    })
 }
 
 /// How many nodes under a config are in each state ([`list_nodes`]).
@@ -482,21 +490,12 @@ pub struct NodeCounts {
 /// # Errors
 /// [`IpcSetupError::ListNodes`].
 pub fn list_nodes(config: &IpcConfig) -> Result<NodeCounts, IpcSetupError> {
-    let iox = config.iceoryx2_config()?;
     let mut counts = NodeCounts::default();
-    Node::<ipc::Service>::list(&iox, |state| {
-        match state {
-            NodeState::Alive(_) => counts.alive += 1,
-            NodeState::Dead(_) => counts.dead += 1,
-            NodeState::Inaccessible(_) => counts.inaccessible += 1,
-            NodeState::Undefined(_) => counts.undefined += 1,
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|source| IpcSetupError::ListNodes {
-        prefix: config.prefix().to_owned(),
-        root: config.root().to_path_buf(),
-        source,
+    for_each_node(config, |state| match state {
+        NodeState::Alive(_) => counts.alive += 1,
+        NodeState::Dead(_) => counts.dead += 1,
+        NodeState::Inaccessible(_) => counts.inaccessible += 1,
+        NodeState::Undefined(_) => counts.undefined += 1,
     })?;
     Ok(counts)
 }

@@ -12,4 +12,4 @@ pub use error::SimError;
 pub use floor::Floor;
 pub use lockstep::{RunOptions, Summary, TickLog, run};
 pub use process::{SimCore, SimOutput, SimStart};
-pub use robot::{Fall, SimConfig, SimRobot, Truth};
+pub use robot::{BASE_SWITCH_FRACTION, ContactModel, Fall, SUPPORT_GAP_M, SimConfig, SimRobot, Truth};

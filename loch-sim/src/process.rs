@@ -168,8 +168,10 @@ impl<B: CanBus> SimCore<B> {
     }
 
     /// Advances the robot to `now_s` in steps of the period. `support` and `phase` are the
-    /// planner's (the base switches at touchdown; the feet share the load outside single
-    /// support). Returns the newest step's output, or `None` if no step was due.
+    /// planner's; with `contact = "planned"` the base switches to `support` and the feet share
+    /// the load outside single support, with `"settled"` (the shipped `sim-robot.toml`) the
+    /// robot goes by its own contact with the floor and ignores them. Returns the newest
+    /// step's output, or `None` if no step was due.
     pub fn step(&mut self, now_s: f64, support: Side, phase: u8) -> Option<SimOutput> {
         let dt = self.period_s;
         let mut last = *self.last_step_s.get_or_insert(now_s - dt);

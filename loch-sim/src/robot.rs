@@ -10,6 +10,37 @@ use loch_model::{JOINT_COUNT, JointVector, RobotModel, Side, leg_angles, rpy_fro
 use nalgebra::{Isometry3, Point3, Vector2, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
+/// How the simulated robot stands on the floor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactModel {
+    /// The controller's support foot is the base, fixed where it is when the controller
+    /// switches to it, and the load follows the controller's phase: both feet in double
+    /// support, the base alone in single support. Right when the robot moves in step with the
+    /// controller (the lockstep simulation).
+    #[default]
+    Planned,
+    /// The robot rests on the floor under its own weight, whatever the controller thinks: its
+    /// height is where the floor's springs under the eight sole points carry the weight, each
+    /// foot carries what its points carry, and the base (the foot that does not slip) is the
+    /// foot carrying more, switching when the other carries [`BASE_SWITCH_FRACTION`] of the
+    /// weight more. Right when the robot's motion lags the controller's view of it (the
+    /// simulated robot process, behind the actuation buffer).
+    Settled,
+}
+
+/// [`ContactModel::Settled`]: the base switches to the other foot when that foot carries this
+/// fraction of the weight more than the base.
+pub const BASE_SWITCH_FRACTION: f64 = 0.02;
+
+/// [`ContactModel::Settled`]: a foot whose lowest sole point is within this of the floor (m) is
+/// part of the support polygon. The springs share the weight by the feet's heights alone, not
+/// by where the ZMP is: the kinematic robot does not tilt on the floor's compliance. A real
+/// one would, by less than 0.3 degrees, onto a foot this close to the floor as soon as the
+/// ZMP moved over it; a foot merely touching may carry almost nothing here while the ZMP is
+/// over it.
+pub const SUPPORT_GAP_M: f64 = 0.001;
+
 /// `[sim]`: the simulated robot's imperfections and the fall criteria.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -39,6 +70,8 @@ pub struct SimConfig {
     /// whose joint positions arrive in bursts (a process scheduled late) needs it, or each
     /// burst is an acceleration spike.
     pub force_bandwidth_hz: f64,
+    /// How the robot stands on the floor: `planned` or `settled` ([`ContactModel`]).
+    pub contact: ContactModel,
 }
 
 impl Default for SimConfig {
@@ -54,6 +87,7 @@ impl Default for SimConfig {
             fall_zmp_outside_s: 0.2,
             max_penetration_m: 0.005,
             force_bandwidth_hz: 0.0,
+            contact: ContactModel::Planned,
         }
     }
 }
@@ -195,7 +229,7 @@ impl SimRobot {
         config.validate()?;
         let ankle = model.sole(Side::Right).ankle_height_m();
         let floor_z = floor.height_m(0.0, -step_width_m / 2.0);
-        Ok(Self {
+        let mut robot = Self {
             noise: Noise(config.seed),
             w_from_base: Isometry3::translation(0.0, -step_width_m / 2.0, ankle + floor_z),
             model,
@@ -210,7 +244,11 @@ impl SimRobot {
             max_penetration_m: 0.0,
             swing_fault_code: [0; JOINT_COUNT],
             com_filter: None,
-        })
+        };
+        if robot.config.contact == ContactModel::Settled {
+            robot.settle();
+        }
+        Ok(robot)
     }
 
     /// The floor.
@@ -268,12 +306,89 @@ impl SimRobot {
                 self.q[k] = (self.q[k] + (c - self.q[k]) * a).clamp(lim.lower_rad, lim.upper_rad);
             }
         }
-        if support != self.base {
-            // Touchdown: the new base foot stays where it is.
-            let w_from_new = self.w_from_foot(support);
-            self.base = support;
+        match self.config.contact {
+            ContactModel::Planned => {
+                if support != self.base {
+                    // Touchdown: the new base foot stays where it is.
+                    let w_from_new = self.w_from_foot(support);
+                    self.base = support;
+                    self.w_from_base = w_from_new;
+                }
+            }
+            ContactModel::Settled => self.settle(),
+        }
+    }
+
+    /// Each foot's four sole points in {W}, left foot first.
+    fn sole_points_w(&self) -> [Point3<f64>; 8] {
+        let mut points = [Point3::origin(); 8];
+        for side in Side::BOTH {
+            let w_from_foot = self.w_from_foot(side);
+            for (k, p) in self.model.sole(side).sensors_in_foot_m.iter().enumerate() {
+                points[4 * side.index() + k] = w_from_foot * Point3::from(*p);
+            }
+        }
+        points
+    }
+
+    /// The depth of each foot's four sole points below the floor (m; negative: above), left
+    /// foot first.
+    fn sole_depths_m(&self) -> [f64; 8] {
+        self.sole_points_w().map(|w| self.floor.height_m(w.x, w.y) - w.z)
+    }
+
+    /// [`ContactModel::Settled`]: moves the robot up or down until the floor's springs carry its
+    /// weight, then makes the foot that carries clearly more the base.
+    fn settle(&mut self) {
+        let depth = self.sole_depths_m();
+        if depth.iter().any(|d| !d.is_finite()) {
+            return;
+        }
+        // Water filling: with the m deepest points in contact, the shift that makes their
+        // springs carry the weight; the first m whose next point stays out of contact.
+        let need_m = self.model.total_mass_kg * STANDARD_GRAVITY_M_S2 / self.config.floor_stiffness_n_per_m;
+        let mut sorted = depth;
+        sorted.sort_unstable_by(|a, b| b.total_cmp(a));
+        let mut sum_m = 0.0;
+        let mut shift_m = need_m - sorted[0];
+        for m in 1..=sorted.len() {
+            sum_m += sorted[m - 1];
+            shift_m = (need_m - sum_m) / m as f64;
+            if m == sorted.len() || sorted[m] + shift_m <= 0.0 {
+                break;
+            }
+        }
+        self.w_from_base.translation.vector.z -= shift_m;
+        let load = |side: Side| -> f64 {
+            depth[4 * side.index()..4 * side.index() + 4].iter().map(|d| (d + shift_m).max(0.0)).sum()
+        };
+        let (base, other) = (load(self.base), load(self.base.other()));
+        if other - base > BASE_SWITCH_FRACTION * need_m {
+            let side = self.base.other();
+            let w_from_new = self.w_from_foot(side);
+            self.base = side;
             self.w_from_base = w_from_new;
         }
+    }
+
+    /// The lowest sole point of each foot above the floor (m; negative: into the floor).
+    #[must_use]
+    pub fn clearance_m(&self) -> [f64; 2] {
+        let mut out = [f64::INFINITY; 2];
+        for side in Side::BOTH {
+            let w_from_foot = self.w_from_foot(side);
+            for p in &self.model.sole(side).sensors_in_foot_m {
+                let w = w_from_foot * Point3::from(*p);
+                out[side.index()] = out[side.index()].min(w.z - self.floor.height_m(w.x, w.y));
+            }
+        }
+        out
+    }
+
+    /// The foot fixed on the floor.
+    #[must_use]
+    pub fn base(&self) -> Side {
+        self.base
     }
 
     fn corners(&self, side: Side, w_from_foot: &Isometry3<f64>) -> ([f64; 4], Vector6<f64>, f64) {
@@ -333,31 +448,26 @@ impl SimRobot {
         let floor_z = self.floor.height_m(base_foot.translation.x, base_foot.translation.y);
         let z_h = (com.z - floor_z).max(0.1);
         let zmp = Vector2::new(com.x, com.y) - Vector2::new(acc.x, acc.y) * (z_h / STANDARD_GRAVITY_M_S2);
-        let weight = self.model.total_mass_kg * STANDARD_GRAVITY_M_S2;
-        let share = if both_loaded { weight / 2.0 } else { weight };
         let feet = [self.w_from_foot(Side::Left), self.w_from_foot(Side::Right)];
         let mut ft = [Vector6::zeros(); 2];
         let mut sole = [[0.0; 4]; 2];
         let mut penetration = [0.0; 2];
+        let in_contact = match self.config.contact {
+            ContactModel::Planned => {
+                self.planned_sensors(&feet, zmp, both_loaded, &mut ft, &mut sole, &mut penetration)
+            }
+            ContactModel::Settled => self.settled_sensors(&feet, zmp, &mut ft, &mut sole, &mut penetration),
+        };
         for side in Side::BOTH {
-            let i = side.index();
-            let (p, w, deepest) = self.corners(side, &feet[i]);
-            penetration[i] = deepest;
+            let deepest = penetration[side.index()];
             self.max_penetration_m = self.max_penetration_m.max(deepest);
-            let loaded = both_loaded || side == self.base;
-            if loaded {
-                let ankle = self.model.sole(side).ankle_height_m();
-                let cop = feet[i].inverse() * Point3::new(zmp.x, zmp.y, feet[i].translation.z - ankle);
-                let f = feet[i].rotation.inverse() * Vector3::new(0.0, 0.0, share);
-                let t = Vector3::new(cop.x, cop.y, -ankle).cross(&f);
-                ft[i] = Vector6::new(f.x, f.y, f.z, t.x, t.y, t.z);
-                sole[i] = [share / 4.0; 4];
-            } else {
-                ft[i] = w;
-                sole[i] = p;
-                if deepest > 0.001 && !contact_allowed && self.fall.is_none() {
-                    self.fall = Some(Fall::SwingCollision { foot: side.name(), depth_m: deepest });
-                }
+            // A swing foot touching the floor outside the window the controller allows.
+            let swinging = match self.config.contact {
+                ContactModel::Planned => !in_contact[side.index()],
+                ContactModel::Settled => side != self.base,
+            };
+            if swinging && deepest > 0.001 && !contact_allowed && self.fall.is_none() {
+                self.fall = Some(Fall::SwingCollision { foot: side.name(), depth_m: deepest });
             }
             if deepest > self.config.max_penetration_m && self.fall.is_none() {
                 self.fall = Some(Fall::Penetration { foot: side.name(), depth_m: deepest });
@@ -370,7 +480,7 @@ impl SimRobot {
                 w[k] += self.noise.gauss(s);
             }
         }
-        let margin = self.support_margin(&feet, both_loaded, zmp);
+        let margin = self.support_margin(&feet, in_contact, zmp);
         if margin < 0.0 {
             self.zmp_outside_s += dt_s;
             if self.zmp_outside_s > self.config.fall_zmp_outside_s && self.fall.is_none() {
@@ -396,7 +506,87 @@ impl SimRobot {
         )
     }
 
-    fn support_margin(&self, feet: &[Isometry3<f64>; 2], both: bool, zmp: Vector2<f64>) -> f64 {
+    /// [`ContactModel::Planned`]: the loaded feet (both in double support, the base in single
+    /// support) share the weight, its centre of pressure at the cart-table ZMP; a foot not
+    /// loaded reads the springs under its sole points. Returns the loaded feet.
+    fn planned_sensors(
+        &self,
+        feet: &[Isometry3<f64>; 2],
+        zmp: Vector2<f64>,
+        both_loaded: bool,
+        ft: &mut [Vector6<f64>; 2],
+        sole: &mut [[f64; 4]; 2],
+        penetration: &mut [f64; 2],
+    ) -> [bool; 2] {
+        let weight = self.model.total_mass_kg * STANDARD_GRAVITY_M_S2;
+        let share = if both_loaded { weight / 2.0 } else { weight };
+        let mut loaded = [false; 2];
+        for side in Side::BOTH {
+            let i = side.index();
+            let (p, w, deepest) = self.corners(side, &feet[i]);
+            penetration[i] = deepest;
+            loaded[i] = both_loaded || side == self.base;
+            if loaded[i] {
+                let ankle = self.model.sole(side).ankle_height_m();
+                let cop = feet[i].inverse() * Point3::new(zmp.x, zmp.y, feet[i].translation.z - ankle);
+                let f = feet[i].rotation.inverse() * Vector3::new(0.0, 0.0, share);
+                let t = Vector3::new(cop.x, cop.y, -ankle).cross(&f);
+                ft[i] = Vector6::new(f.x, f.y, f.z, t.x, t.y, t.z);
+                sole[i] = [share / 4.0; 4];
+            } else {
+                ft[i] = w;
+                sole[i] = p;
+            }
+        }
+        loaded
+    }
+
+    /// [`ContactModel::Settled`]: each foot's wrench is what its sole points' springs push,
+    /// plus its share (by load) of the moment that moves the centre of pressure of the whole
+    /// floor reaction to the cart-table ZMP; the sole sensors read the springs. Returns the
+    /// feet in support (within [`SUPPORT_GAP_M`] of the floor).
+    fn settled_sensors(
+        &self,
+        feet: &[Isometry3<f64>; 2],
+        zmp: Vector2<f64>,
+        ft: &mut [Vector6<f64>; 2],
+        sole: &mut [[f64; 4]; 2],
+        penetration: &mut [f64; 2],
+    ) -> [bool; 2] {
+        let mut load_n = [0.0; 2];
+        let mut highest_depth_m = [f64::NEG_INFINITY; 2];
+        let mut moment_w = Vector3::zeros();
+        for side in Side::BOTH {
+            let i = side.index();
+            let (p, w, deepest) = self.corners(side, &feet[i]);
+            ft[i] = w;
+            sole[i] = p;
+            penetration[i] = deepest;
+            for sensor in &self.model.sole(side).sensors_in_foot_m {
+                let at = feet[i] * Point3::from(*sensor);
+                let pen = self.floor.height_m(at.x, at.y) - at.z;
+                highest_depth_m[i] = highest_depth_m[i].max(pen);
+                if pen > 0.0 {
+                    let f = self.config.floor_stiffness_n_per_m * pen;
+                    load_n[i] += f;
+                    moment_w += Vector3::new(at.x, at.y, 0.0).cross(&Vector3::new(0.0, 0.0, f));
+                }
+            }
+        }
+        let total_n = load_n[0] + load_n[1];
+        if total_n > 0.0 {
+            // The whole reaction at the ZMP, less what the springs give, shared by load.
+            let wanted = Vector3::new(zmp.x, zmp.y, 0.0).cross(&Vector3::new(0.0, 0.0, total_n));
+            let extra_w = wanted - moment_w;
+            for i in 0..2 {
+                let t = feet[i].rotation.inverse() * (extra_w * (load_n[i] / total_n));
+                ft[i] += Vector6::new(0.0, 0.0, 0.0, t.x, t.y, t.z);
+            }
+        }
+        highest_depth_m.map(|d| d > -SUPPORT_GAP_M)
+    }
+
+    fn support_margin(&self, feet: &[Isometry3<f64>; 2], in_contact: [bool; 2], zmp: Vector2<f64>) -> f64 {
         let sole = self.model.sole(Side::Left);
         let Ok(s) = Sole::new(sole.length_m, sole.width_m) else { return f64::NAN };
         let pose = |iso: &Isometry3<f64>| {
@@ -405,8 +595,10 @@ impl SimRobot {
         };
         let base = &feet[self.base.index()];
         let other = &feet[self.base.other().index()];
-        let poly = if both {
+        let poly = if in_contact[0] && in_contact[1] {
             SupportPolygon::double_support(&s, &pose(base), &s, &pose(other))
+        } else if in_contact[self.base.other().index()] {
+            SupportPolygon::single_support(&s, &pose(other))
         } else {
             SupportPolygon::single_support(&s, &pose(base))
         };

@@ -165,7 +165,14 @@ mod tests {
     #[test]
     fn the_shipped_file_sets_every_field() {
         let c = load_sim_config(None).unwrap();
-        assert_eq!(c, SimConfig { force_bandwidth_hz: 3.0, ..SimConfig::default() });
+        assert_eq!(
+            c,
+            SimConfig {
+                force_bandwidth_hz: 3.0,
+                contact: crate::ContactModel::Settled,
+                ..SimConfig::default()
+            }
+        );
         // Every field is written out in the file, with its documentation.
         let table = toml::from_str::<toml::Table>(DEFAULT_SIM_TOML).unwrap();
         let written = table["sim"].as_table().unwrap().len();

@@ -39,7 +39,7 @@ pub const ROOT_ENV: &str = "LOCH_IPC_ROOT";
 pub const DEFAULT_PREFIX: &str = "loch_";
 /// The root when neither the environment nor the daemon config names one. For a deployment
 /// use a directory only the daemons' user can reach, e.g. systemd's `RuntimeDirectory=loch`
-/// (`/run/loch`, mode 0700) and `root = "/run/loch/iox2"`.
+/// (`/run/loch`) and `LOCH_IPC_ROOT=/run/loch/ipc`, as the shipped units do.
 pub const DEFAULT_ROOT: &str = "/tmp/loch-iox2";
 /// Longest accepted prefix.
 pub const MAX_PREFIX_LEN: usize = 32;

@@ -183,7 +183,11 @@ fn processes(
     let recorder = {
         let (ipc, stop, out) = (ipc.clone(), stop.clone(), args.out.join("trace.mcap"));
         let (urdf, toml_text) = (urdf.clone(), toml_text.clone());
-        std::thread::spawn(move || crate::record::record_until(&ipc, &out, &urdf, &toml_text, None, &stop))
+        // The simulated robot publishes its ground truth: record it too.
+        let options = crate::record::RecordOptions { seconds: None, sim_state: true };
+        std::thread::spawn(move || {
+            crate::record::record_until(&ipc, &out, &urdf, &toml_text, &options, &stop)
+        })
     };
     std::thread::sleep(Duration::from_millis(300));
     let t0 = monotonic_ns();

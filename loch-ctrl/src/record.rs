@@ -1,14 +1,16 @@
-//! `loch-ctrl record`: the live topics into an MCAP trace.
+//! `loch-ctrl record`: the live topics into an MCAP trace: `loch/sensor`, `loch/command`,
+//! `loch/joint_state`, `loch/status`, `loch/walk`, and with [`RecordOptions::sim_state`]
+//! (`--sim-state`) the simulator's ground truth `loch/sim/state`.
 
 use anyhow::Context;
 use loch_msg::{
     COMMAND_SERVICE, IpcConfig, JOINT_STATE_SERVICE, JointCommand, JointState, PlannerState, PlannerStatus,
-    SENSOR_SERVICE, STATUS_SERVICE, SensorFrame, WALK_SERVICE, WalkKind, WalkParam, WalkRequest,
-    monotonic_ns,
+    SENSOR_SERVICE, SIM_STATE_SERVICE, STATUS_SERVICE, SensorFrame, SimState, WALK_SERVICE, WalkKind,
+    WalkParam, WalkRequest, monotonic_ns,
 };
 use loch_trace::{
-    CommandRecord, ControlState, JointStateRecord, SensorRecord, SensorSource, StatusRecord, Support, Topic,
-    TraceOptions, TraceWriter, WalkAction, WalkParamsRecord, WalkRecord,
+    CommandRecord, ControlState, JointStateRecord, SensorRecord, SensorSource, SimStateRecord, StatusRecord,
+    Support, Topic, TraceOptions, TraceWriter, WalkAction, WalkParamsRecord, WalkRecord,
 };
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -30,9 +32,27 @@ pub struct RecordArgs {
     /// The configuration to put into the trace (default: the built-in configs/loch.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Also record loch/sim/state, the simulated robot's ground truth (true ZMP, centre of
+    /// mass, pelvis, penetration, fall). Only for the simulator (`loch-sim run`, `loch-ctrl sim
+    /// up`): without the flag the service is not opened, so a recording on the robot creates
+    /// no unused service.
+    #[arg(long)]
+    pub sim_state: bool,
     /// Where the daemons are.
     #[command(flatten)]
     pub ipc: crate::ops::IpcArgs,
+}
+
+/// How [`record_until`] records.
+#[derive(Debug, Default, Clone, Copy, PartialEq)]
+pub struct RecordOptions {
+    /// Stop after this long (s); `None`: until the stop flag is set or a termination signal
+    /// arrives.
+    pub seconds: Option<f64>,
+    /// Also record `loch/sim/state`, the simulator's ground truth (the demo and the soak, which
+    /// run the simulated robot, do). Off by default: the robot has no simulator, and
+    /// subscribing would create the service.
+    pub sim_state: bool,
 }
 
 /// What a recording wrote.
@@ -44,8 +64,11 @@ pub struct Recorded {
     pub sensor: u64,
     /// Joint commands among them.
     pub commands: u64,
+    /// Simulator ground-truth states among them (0 unless [`RecordOptions::sim_state`]).
+    pub sim_states: u64,
     /// Messages the recorder missed: gaps in a publisher's sequence numbers (samples
-    /// overwritten in a full queue before they were read).
+    /// overwritten in a full queue before they were read) on the sensor, command, joint state,
+    /// status and (when recorded) sim-state channels.
     pub lost: u64,
 }
 
@@ -92,6 +115,22 @@ fn status_record(s: &PlannerStatus) -> StatusRecord {
     }
 }
 
+fn sim_state_record(s: &SimState) -> SimStateRecord {
+    SimStateRecord {
+        seq: s.seq,
+        t_ns: s.t_ns,
+        zmp: s.zmp,
+        com: s.com,
+        pelvis: s.pelvis,
+        zmp_margin_m: s.zmp_margin_m,
+        penetration_m: s.penetration_m,
+        max_penetration_m: s.max_penetration_m,
+        // Validated at the boundary: 0 or 1.
+        fallen: s.fallen != 0,
+        fall: (!s.fall().is_empty()).then(|| s.fall().to_string()),
+    }
+}
+
 fn walk_record(w: &WalkRequest) -> WalkRecord {
     let p = |param| w.param(param).unwrap_or(f64::NAN);
     WalkRecord {
@@ -117,21 +156,24 @@ fn walk_record(w: &WalkRequest) -> WalkRecord {
     }
 }
 
-/// Records the live topics until `stop` is set or `seconds` have passed.
+/// Records the live topics until `stop` is set or [`RecordOptions::seconds`] have passed.
 pub fn record_until(
     ipc: &IpcConfig,
     out: &Path,
     urdf: &str,
     config_toml: &str,
-    seconds: Option<f64>,
+    options: &RecordOptions,
     stop: &AtomicBool,
 ) -> anyhow::Result<Recorded> {
+    let seconds = options.seconds;
     let node = loch_msg::open_node(ipc, &format!("loch-record-{}", std::process::id()))?;
     let mut sensors = node.subscriber::<SensorFrame>(SENSOR_SERVICE)?;
     let mut commands = node.subscriber::<JointCommand>(COMMAND_SERVICE)?;
     let mut states = node.subscriber::<JointState>(JOINT_STATE_SERVICE)?;
     let mut status = node.subscriber::<PlannerStatus>(STATUS_SERVICE)?;
     let mut walks = node.subscriber::<WalkRequest>(WALK_SERVICE)?;
+    let mut sim_states =
+        if options.sim_state { Some(node.subscriber::<SimState>(SIM_STATE_SERVICE)?) } else { None };
     let mut w = TraceWriter::create(out, TraceOptions { overwrite: true, ..TraceOptions::default() })
         .with_context(|| format!("creating {}", out.display()))?;
     w.attach("loch.urdf", "application/xml", urdf.as_bytes())?;
@@ -184,6 +226,13 @@ pub fn record_until(
         walks.try_recv_all(|r| {
             put(&mut w, Topic::Walk, &loch_trace::Record::Walk(walk_record(&r)), r.t_ns, &mut n)
         })?;
+        if let Some(sub) = &mut sim_states {
+            sub.try_recv_all(|s| {
+                let rec = loch_trace::Record::SimState(sim_state_record(&s));
+                put(&mut w, Topic::SimState, &rec, s.t_ns, &mut n);
+                n.sim_states += 1;
+            })?;
+        }
         if let Some(e) = failed.take() {
             return Err(e).context("writing the trace");
         }
@@ -194,7 +243,8 @@ pub fn record_until(
     n.lost = sensors.counters().seq_gaps
         + commands.counters().seq_gaps
         + states.counters().seq_gaps
-        + status.counters().seq_gaps;
+        + status.counters().seq_gaps
+        + sim_states.as_ref().map_or(0, |s| s.counters().seq_gaps);
     Ok(n)
 }
 
@@ -210,13 +260,173 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<String> {
         None => loch_config::DEFAULT_TOML.to_string(),
     };
     let stop = Arc::new(AtomicBool::new(false));
-    let n = record_until(&ipc, &args.out, &urdf, &config, args.seconds, &stop)?;
+    let options = RecordOptions { seconds: args.seconds, sim_state: args.sim_state };
+    let n = record_until(&ipc, &args.out, &urdf, &config, &options, &stop)?;
+    let sim = if args.sim_state { format!(", {} sim states", n.sim_states) } else { String::new() };
     Ok(format!(
-        "{} messages ({} sensor frames, {} commands) written to {}; {} missed",
+        "{} messages ({} sensor frames, {} commands{sim}) written to {}; {} missed",
         n.messages,
         n.sensor,
         n.commands,
         args.out.display(),
         n.lost
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use loch_msg::iceoryx2::prelude::{MessagingPattern, Service as _, ServiceName, ipc};
+
+    fn sim_state(seq: u64) -> SimState {
+        SimState {
+            seq,
+            t_ns: 5_000 + seq,
+            zmp: [0.01, -0.02],
+            com: [0.0, 0.01, 0.8],
+            pelvis: [0.0, -0.0, 0.72],
+            zmp_margin_m: 0.03,
+            penetration_m: 0.001,
+            max_penetration_m: 0.002,
+            ..SimState::default()
+        }
+    }
+
+    #[test]
+    fn sim_states_become_records() {
+        let r = sim_state_record(&sim_state(3));
+        let expected = SimStateRecord {
+            seq: 3,
+            t_ns: 5_003,
+            zmp: [0.01, -0.02],
+            com: [0.0, 0.01, 0.8],
+            pelvis: [0.0, -0.0, 0.72],
+            zmp_margin_m: 0.03,
+            penetration_m: 0.001,
+            max_penetration_m: 0.002,
+            fallen: false,
+            fall: None,
+        };
+        assert_eq!(r, expected);
+        let mut fell = sim_state(4);
+        fell.set_fall("left foot 5.2 mm into the floor");
+        let r = sim_state_record(&fell);
+        assert!(r.fallen);
+        assert_eq!(r.fall.as_deref(), Some("left foot 5.2 mm into the floor"));
+        // Fallen without a reason: no text, still fallen.
+        let r = sim_state_record(&SimState { fallen: 1, ..sim_state(5) });
+        assert!(r.fallen && r.fall.is_none(), "{r:?}");
+    }
+
+    /// Whether the service exists now on `node`'s iceoryx2 configuration.
+    fn service_exists(node: &loch_msg::IpcNode, service: &str) -> bool {
+        let name = ServiceName::new(service).expect("service name");
+        ipc::Service::does_exist(&name, node.iceoryx2().config(), MessagingPattern::PublishSubscribe)
+            .expect("service lookup")
+    }
+
+    /// Waits (at most 20 s, so that a broken recorder fails instead of hanging) until `f`.
+    fn wait_for(what: &str, mut f: impl FnMut() -> bool) {
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while !f() {
+            assert!(Instant::now() < deadline, "timed out waiting for {what}");
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    /// Records on an isolated iceoryx2 set-up while this test publishes the planner's status
+    /// and (when the recorder takes it) the simulator's state; returns what was recorded, the
+    /// trace, its sim states, and whether `loch/sim/state` existed before this test's
+    /// publisher made it.
+    fn record_with(
+        tag: &str,
+        sim_state_on: bool,
+    ) -> (Recorded, loch_trace::TraceReader, Vec<SimStateRecord>, bool) {
+        let ipc = loch_msg::IsolatedIpc::new(tag);
+        let dir = std::env::temp_dir().join(format!("loch-ctrl-record-{}-{tag}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("tmp");
+        let out = dir.join("t.mcap");
+        let stop = Arc::new(AtomicBool::new(false));
+        let recorder = {
+            let (config, out, stop) = (ipc.config().clone(), out.clone(), stop.clone());
+            let options = RecordOptions { seconds: Some(60.0), sim_state: sim_state_on };
+            std::thread::spawn(move || {
+                record_until(&config, &out, "<robot name=\"t\"/>", "", &options, &stop)
+            })
+        };
+        let node = loch_msg::open_node(&ipc, "record-test").expect("node");
+        let mut status = node.publisher::<PlannerStatus>(STATUS_SERVICE).expect("status publisher");
+        let mut seq = 0;
+        // The recorder is up once its status subscriber takes a sample.
+        wait_for("the recorder's subscriber", || {
+            seq += 1;
+            let s = PlannerStatus {
+                seq,
+                t_ns: seq,
+                state: PlannerState::Standing.code(),
+                support: loch_msg::Side::Left.code(),
+                actuation_period_s: 0.005,
+                ..PlannerStatus::default()
+            };
+            status.publish_copy(&s).expect("publish") > 0
+        });
+        let existed = if sim_state_on {
+            wait_for("the recorder's sim-state subscriber", || service_exists(&node, SIM_STATE_SERVICE));
+            let mut states = node.publisher::<SimState>(SIM_STATE_SERVICE).expect("sim-state publisher");
+            let mut k = 0;
+            wait_for("a sim state delivered", || {
+                k += 1;
+                states.publish_copy(&sim_state(k)).expect("publish") > 0
+            });
+            for _ in 0..40 {
+                k += 1;
+                let mut s = sim_state(k);
+                if k % 10 == 0 {
+                    s.set_fall("ZMP outside the support polygon for 0.300 s");
+                }
+                states.publish_copy(&s).expect("publish");
+                std::thread::sleep(Duration::from_millis(2));
+            }
+            true
+        } else {
+            // Give the recorder time to open whatever it opens, then look.
+            std::thread::sleep(Duration::from_millis(200));
+            service_exists(&node, SIM_STATE_SERVICE)
+        };
+        std::thread::sleep(Duration::from_millis(100));
+        stop.store(true, Ordering::Relaxed);
+        let recorded = recorder.join().expect("recorder thread").expect("recording");
+        let reader = loch_trace::TraceReader::open(&out).expect("trace");
+        reader.require_complete().expect("complete");
+        let states = reader
+            .messages()
+            .expect("messages")
+            .filter_map(|m| m.expect("decodes").record.as_sim_state().cloned())
+            .collect();
+        drop(node);
+        std::fs::remove_dir_all(&dir).ok();
+        (recorded, reader, states, existed)
+    }
+
+    #[test]
+    fn the_recorder_takes_sim_states_only_when_asked() {
+        let (n, trace, states, existed) = record_with("rec_off", false);
+        assert!(states.is_empty());
+        assert!(!existed, "without sim_state the recorder opened loch/sim/state");
+        assert_eq!(n.sim_states, 0);
+        assert!(trace.channel(Topic::SimState).is_none());
+        assert!(trace.channel(Topic::Status).is_some_and(|c| c.message_count > 0));
+
+        let (n, trace, states, _) = record_with("rec_on", true);
+        assert!(n.sim_states >= 40, "{n:?}");
+        assert_eq!(n.lost, 0, "{n:?}");
+        let channel = trace.channel(Topic::SimState).expect("a loch/sim/state channel");
+        assert_eq!((channel.message_count, channel.schema_name.as_str()), (n.sim_states, "loch.SimState"));
+        assert_eq!(states.len() as u64, n.sim_states);
+        assert!(states.windows(2).all(|w| w[1].seq == w[0].seq + 1), "gap-free");
+        let fell: Vec<&SimStateRecord> = states.iter().filter(|s| s.fallen).collect();
+        assert_eq!(fell.len(), 4);
+        assert!(fell.iter().all(|s| s.seq % 10 == 0 && s.fall.as_deref().is_some_and(|f| f.contains("ZMP"))));
+        assert_eq!(states.last().map(|s| s.pelvis[1].to_bits()), Some((-0.0f64).to_bits()));
+    }
 }

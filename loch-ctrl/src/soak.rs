@@ -176,7 +176,11 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<String> {
         let (ipc, stop, out) = (ipc.clone(), stop.clone(), args.out.join("trace.mcap"));
         let urdf = std::fs::read_to_string(args.out.join("loch.urdf"))?;
         let toml_text = std::fs::read_to_string(&config_file)?;
-        std::thread::spawn(move || crate::record::record_until(&ipc, &out, &urdf, &toml_text, None, &stop))
+        // The simulated robot publishes its ground truth: record it too.
+        let options = crate::record::RecordOptions { seconds: None, sim_state: true };
+        std::thread::spawn(move || {
+            crate::record::record_until(&ipc, &out, &urdf, &toml_text, &options, &stop)
+        })
     };
     let jitter: Vec<_> = (0..args.jitter_threads)
         .map(|k| {

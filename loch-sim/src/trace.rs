@@ -4,16 +4,21 @@
 //!
 //! A lockstep run records, per control tick and at that tick's time: the walk request (when
 //! one is made), the sensor frame and the joint state the core read, the joint command it
-//! wrote and its status; the URDF and the configuration go into the file as attachments
-//! `loch.urdf` and `loch.toml`, and the run's summary as metadata.
+//! wrote, its status, and the simulated robot's ground truth (`loch/sim/state`, as
+//! `loch-sim run` publishes it); the URDF and the configuration go into the file as
+//! attachments `loch.urdf` and `loch.toml`, and the run's summary as metadata.
+//!
+//! A lockstep run stops at the tick whose sensing found the fall, so the ground truth of a tick
+//! is written one tick late (at its own log time) and the last one by [`Recorder::finish`],
+//! which marks it fallen with the summary's reason when the run ended in a fall.
 
 use crate::lockstep::TickLog;
 use loch_control::{ControlConfig, ControlState, Controller, JointFeedback, SensorSample};
 use loch_gait::{PlannerConfig, WalkParams};
 use loch_model::{JointVector, RobotModel};
 use loch_trace::{
-    CommandRecord, JointStateRecord, Record, SensorRecord, SensorSource, StatusRecord, Topic, TraceError,
-    TraceOptions, TraceReader, TraceWriter, WalkAction, WalkParamsRecord, WalkRecord,
+    CommandRecord, JointStateRecord, Record, SensorRecord, SensorSource, SimStateRecord, StatusRecord, Topic,
+    TraceError, TraceOptions, TraceReader, TraceWriter, WalkAction, WalkParamsRecord, WalkRecord,
 };
 use nalgebra::Vector6;
 use serde::Serialize;
@@ -42,6 +47,11 @@ pub enum ReplayError {
 pub struct Recorder {
     writer: TraceWriter,
     seq: u64,
+    /// The last tick's ground truth and its log time (ns), not written yet: whether the robot
+    /// fell at that tick is known only when the next tick comes or the run ends.
+    truth: Option<(u64, SimStateRecord)>,
+    /// Deepest sole point below the floor over the ticks so far (m).
+    max_penetration_m: f64,
 }
 
 fn params_record(p: &WalkParams) -> WalkParamsRecord {
@@ -81,13 +91,38 @@ impl Recorder {
             TraceWriter::create(path, TraceOptions { overwrite: true, ..TraceOptions::default() })?;
         writer.attach("loch.urdf", "application/xml", urdf.as_bytes())?;
         writer.attach("loch.toml", "application/toml", config_toml.as_bytes())?;
-        Ok(Self { writer, seq: 0 })
+        Ok(Self { writer, seq: 0, truth: None, max_penetration_m: 0.0 })
     }
 
-    /// Records one tick.
+    /// The ground truth of a tick, as `loch-sim run` publishes it (penetration at least 0),
+    /// but with the margin unclamped. Not fallen: see [`Recorder::finish`].
+    fn sim_state(&mut self, seq: u64, log: &TickLog) -> SimStateRecord {
+        let truth = &log.truth;
+        let penetration_m = truth.penetration_m[0].max(truth.penetration_m[1]).max(0.0);
+        self.max_penetration_m = self.max_penetration_m.max(penetration_m);
+        let pelvis = truth.w_from_pv.translation;
+        SimStateRecord {
+            seq,
+            t_ns: log.t_ns,
+            zmp: [truth.zmp_w_m.x, truth.zmp_w_m.y],
+            com: [truth.com_w_m.x, truth.com_w_m.y, truth.com_w_m.z],
+            pelvis: [pelvis.x, pelvis.y, pelvis.z],
+            zmp_margin_m: truth.zmp_margin_m,
+            penetration_m,
+            max_penetration_m: self.max_penetration_m,
+            fallen: false,
+            fall: None,
+        }
+    }
+
+    /// Records one tick (and the ground truth of the tick before).
     pub fn tick(&mut self, log: &TickLog) -> Result<(), ReplayError> {
         self.seq += 1;
         let (seq, t) = (self.seq, log.t_ns);
+        // The run went on past the tick before, so the robot had not fallen there.
+        if let Some((t_before, truth)) = self.truth.take() {
+            self.writer.write(Topic::SimState, t_before, t_before, &truth)?;
+        }
         if let Some((steps, params)) = log.walk {
             let w =
                 WalkRecord { seq, t_ns: t, action: WalkAction::Walk, params: params_record(&params), steps };
@@ -137,11 +172,20 @@ impl Recorder {
             last_fault: st.fault.map(|f| f.to_string()),
         };
         self.writer.write(Topic::Status, t, t, &status)?;
+        let truth = self.sim_state(seq, log);
+        self.truth = Some((t, truth));
         Ok(())
     }
 
-    /// Writes the run's summary as metadata and closes the file.
+    /// Writes the last tick's ground truth (fallen, with the summary's reason, when the run
+    /// ended in a fall: a lockstep run stops at the tick that found it), the run's summary as
+    /// metadata, and closes the file.
     pub fn finish(mut self, summary: &crate::Summary) -> Result<(), ReplayError> {
+        if let Some((t, mut truth)) = self.truth.take() {
+            truth.fallen = summary.fell;
+            truth.fall = if summary.fell { summary.fall_reason.clone() } else { None };
+            self.writer.write(Topic::SimState, t, t, &truth)?;
+        }
         let json = serde_json::to_string(summary)
             .map_err(|e| ReplayError::Content { file: "summary".into(), what: e.to_string() })?;
         let entries = std::collections::BTreeMap::from([("json".to_string(), json)]);
@@ -259,5 +303,80 @@ mod tests {
         assert_eq!(p.step_length_m, 0.05);
         assert_eq!((p.ssp_s, p.turn_rad), (configured.ssp_s, configured.turn_rad));
         assert_eq!(params_from(&params_record(&configured), &configured), configured);
+    }
+
+    /// Runs a walk in lockstep into a trace; returns the summary and the trace's sim states.
+    fn recorded(name: &str, floor: &str, steps: u32, on: bool) -> (crate::Summary, Vec<SimStateRecord>) {
+        let params = WalkParams { step_length_m: 0.15, ..WalkParams::default() };
+        let opts = crate::RunOptions {
+            steps,
+            params,
+            control: ControlConfig { balance: on, landing: on, ..ControlConfig::default() },
+            planner: PlannerConfig { imaginary_foot: on, ..PlannerConfig::default() },
+            sim: crate::SimConfig::default(),
+            period_s: 0.005,
+            floor: crate::Floor::by_name(floor, params.step_length_m, params.step_width_m).expect("floor"),
+            settle_s: 0.5,
+            max_duration_s: 30.0,
+        };
+        let model = loch_model::nominal().expect("model");
+        let dir = std::env::temp_dir().join(format!("loch-sim-trace-{}-{name}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("tmp");
+        let path = dir.join("trace.mcap");
+        let mut recorder = Recorder::create(&path, "<robot name=\"loch\"/>", "").expect("create");
+        let mut failed = None;
+        let summary = crate::run(&model, &opts, |log| {
+            if let Err(e) = recorder.tick(log)
+                && failed.is_none()
+            {
+                failed = Some(e);
+            }
+        })
+        .expect("runs");
+        assert!(failed.is_none(), "{failed:?}");
+        recorder.finish(&summary).expect("finish");
+        let reader = TraceReader::open(&path).expect("open");
+        reader.require_complete().expect("complete");
+        let commands = reader.channel(Topic::Command).expect("commands").message_count;
+        let channel = reader.channel(Topic::SimState).expect("a loch/sim/state channel");
+        assert_eq!(channel.schema_name, "loch.SimState");
+        assert_eq!(channel.message_count, commands, "one ground truth per tick");
+        let states: Vec<SimStateRecord> = reader
+            .messages()
+            .expect("messages")
+            .filter_map(|m| m.expect("decodes").record.as_sim_state().cloned())
+            .collect();
+        std::fs::remove_dir_all(&dir).ok();
+        (summary, states)
+    }
+
+    fn check(summary: &crate::Summary, states: &[SimStateRecord]) {
+        assert_eq!(states.len() as u64, summary.cycles);
+        assert!(states.iter().enumerate().all(|(i, s)| s.seq == i as u64 + 1), "gap-free");
+        assert!(states.windows(2).all(|w| w[0].t_ns < w[1].t_ns));
+        let (last, before) = states.split_last().expect("ticks");
+        assert!(before.iter().all(|s| !s.fallen && s.fall.is_none()), "a run stops at its fall");
+        assert_eq!(last.fallen, summary.fell);
+        assert_eq!(last.fall, summary.fall_reason);
+        assert_eq!(last.max_penetration_m, summary.max_penetration_m);
+        let deepest = states.iter().map(|s| s.penetration_m).fold(0.0, f64::max);
+        assert_eq!(last.max_penetration_m, deepest);
+        assert!(states.iter().all(|s| s.com[2] > 0.3 && s.pelvis[2] > 0.3), "heights in {{W}}");
+    }
+
+    #[test]
+    fn lockstep_traces_hold_the_ground_truth() {
+        let (flat, states) = recorded("flat", "flat", 2, true);
+        assert!(!flat.fell, "{flat:?}");
+        check(&flat, &states);
+        assert!(states.iter().all(|s| s.zmp_margin_m.is_nan() || s.zmp_margin_m.abs() < 1.0));
+        // Without the controllers the hump is a fall (tests/data/hump-off.mcap); whether or not
+        // it is, the last tick says what the summary says.
+        let (off, states) = recorded("hump-off", "hump", 4, false);
+        eprintln!("controllers off: {off:?}, last {:?}", states.last());
+        check(&off, &states);
+        if off.fell {
+            assert!(states.last().and_then(|s| s.fall.as_deref()).is_some_and(|f| !f.is_empty()), "{off:?}");
+        }
     }
 }

@@ -16,8 +16,8 @@ pub use reader::{
 };
 pub use record::{
     CanRecord, CommandRecord, ControlState, JOINT_COUNT, JointStateRecord, MAX_CAN_DATA, Record, RecordError,
-    SensorRecord, SensorSource, StatusRecord, Support, TraceRecord, WalkAction, WalkParamsRecord, WalkRecord,
-    can_flags,
+    SensorRecord, SensorSource, SimStateRecord, StatusRecord, Support, TraceRecord, WalkAction,
+    WalkParamsRecord, WalkRecord, can_flags,
 };
 pub use topic::{BusName, MESSAGE_ENCODING, RecordKind, SCHEMA_ENCODING, Topic, TopicError};
 pub use writer::{FORMAT_VERSION, TRACE_METADATA, TraceOptions, TraceStats, TraceWriter};

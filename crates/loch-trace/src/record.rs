@@ -228,6 +228,40 @@ pub struct StatusRecord {
     pub last_fault: Option<String>,
 }
 
+/// `loch/sim/state` (schema `loch.SimState`): the simulated robot's ground truth, what the
+/// sensors cannot tell. Only the simulator publishes it (`loch-sim run`, and the lockstep
+/// runs' traces); a trace of the robot has no such channel.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimStateRecord {
+    /// The publisher's sequence number.
+    pub seq: u64,
+    /// The simulated instant, on the publisher's clock (ns).
+    pub t_ns: u64,
+    /// True (cart-table) ZMP x, y in {W} (m).
+    #[serde(with = "json_f64_array")]
+    pub zmp: [f64; 2],
+    /// True centre of mass x, y, z in {W} (m).
+    #[serde(with = "json_f64_array")]
+    pub com: [f64; 3],
+    /// The origin of {PV} (the pelvis) x, y, z in {W} (m).
+    #[serde(with = "json_f64_array")]
+    pub pelvis: [f64; 3],
+    /// Signed distance of the true ZMP to the edge of the support polygon of the feet in
+    /// contact (m), positive inside; NaN (null) if unknown.
+    #[serde(with = "json_f64")]
+    pub zmp_margin_m: f64,
+    /// Deepest sole point below the floor now, over both feet (m).
+    #[serde(with = "json_f64")]
+    pub penetration_m: f64,
+    /// Deepest sole point below the floor since the run started (m).
+    #[serde(with = "json_f64")]
+    pub max_penetration_m: f64,
+    /// The robot has fallen (the run is over).
+    pub fallen: bool,
+    /// Why it fell; `None` (null) while it has not (or when the simulator gave no reason).
+    pub fall: Option<String>,
+}
+
 /// Flag bits of [`CanRecord::flags`].
 pub mod can_flags {
     /// A 29-bit (extended) identifier.
@@ -327,6 +361,8 @@ pub enum Record {
     Walk(WalkRecord),
     /// `loch/status`.
     Status(StatusRecord),
+    /// `loch/sim/state`.
+    SimState(SimStateRecord),
     /// `loch/can/<bus>`.
     Can(CanRecord),
 }
@@ -343,6 +379,7 @@ impl Record {
             RecordKind::JointState => Record::JointState(serde_json::from_slice(json)?),
             RecordKind::Walk => Record::Walk(serde_json::from_slice(json)?),
             RecordKind::Status => Record::Status(serde_json::from_slice(json)?),
+            RecordKind::SimState => Record::SimState(serde_json::from_slice(json)?),
             RecordKind::Can => Record::Can(serde_json::from_slice(json)?),
         })
     }
@@ -377,6 +414,12 @@ impl Record {
         if let Record::Status(r) = self { Some(r) } else { None }
     }
 
+    /// The simulator's ground truth, if it is one.
+    #[must_use]
+    pub fn as_sim_state(&self) -> Option<&SimStateRecord> {
+        if let Record::SimState(r) = self { Some(r) } else { None }
+    }
+
     /// The CAN frame, if it is one.
     #[must_use]
     pub fn as_can(&self) -> Option<&CanRecord> {
@@ -392,6 +435,7 @@ impl Serialize for Record {
             Record::JointState(r) => r.serialize(s),
             Record::Walk(r) => r.serialize(s),
             Record::Status(r) => r.serialize(s),
+            Record::SimState(r) => r.serialize(s),
             Record::Can(r) => r.serialize(s),
         }
     }
@@ -421,6 +465,7 @@ trace_record!(CommandRecord, Command);
 trace_record!(JointStateRecord, JointState);
 trace_record!(WalkRecord, Walk);
 trace_record!(StatusRecord, Status);
+trace_record!(SimStateRecord, SimState);
 
 impl TraceRecord for CanRecord {
     fn kind(&self) -> RecordKind {
@@ -448,6 +493,7 @@ impl TraceRecord for Record {
             Record::JointState(_) => RecordKind::JointState,
             Record::Walk(_) => RecordKind::Walk,
             Record::Status(_) => RecordKind::Status,
+            Record::SimState(_) => RecordKind::SimState,
             Record::Can(_) => RecordKind::Can,
         }
     }
@@ -459,6 +505,7 @@ impl TraceRecord for Record {
             Record::JointState(r) => r.seq,
             Record::Walk(r) => r.seq,
             Record::Status(r) => r.seq,
+            Record::SimState(r) => r.seq,
             Record::Can(r) => r.seq,
         }
     }
@@ -631,6 +678,77 @@ mod tests {
         }
         let fd = CanRecord { id: 0x1234_5678, flags: can_flags::ALL, len: 64, data: vec![0xAA; 64], ..ok };
         assert!(fd.validate().is_ok());
+    }
+
+    fn sim_state() -> SimStateRecord {
+        SimStateRecord {
+            seq: 12,
+            t_ns: 3_000_000_000,
+            zmp: [0.031, -0.0],
+            com: [0.02, 0.001, 0.81],
+            pelvis: [0.0, 5e-324, 0.72],
+            zmp_margin_m: f64::NAN,
+            penetration_m: 0.0034,
+            max_penetration_m: 0.0051,
+            fallen: true,
+            fall: Some("left foot 5.1 mm into the floor, \"hump\" ä".to_string()),
+        }
+    }
+
+    #[test]
+    fn sim_state_round_trips_with_nan_and_the_fall_text() {
+        let r = sim_state();
+        let json = serde_json::to_string(&r).unwrap();
+        assert!(json.contains(r#""zmp_margin_m":null"#), "{json}");
+        assert!(json.contains(r#""fallen":true"#), "{json}");
+        let back = match Record::from_json(RecordKind::SimState, json.as_bytes()).unwrap() {
+            Record::SimState(b) => b,
+            other => panic!("{other:?}"),
+        };
+        assert!(back.zmp_margin_m.is_nan());
+        assert_eq!(back.zmp[1].to_bits(), (-0.0f64).to_bits());
+        assert_eq!(back.pelvis[1].to_bits(), 5e-324f64.to_bits());
+        let back = SimStateRecord { zmp_margin_m: 0.0, ..back };
+        assert_eq!(back, SimStateRecord { zmp_margin_m: 0.0, ..r.clone() });
+        let standing = SimStateRecord { fallen: false, fall: None, zmp_margin_m: 0.04, ..r };
+        let json = serde_json::to_string(&standing).unwrap();
+        assert!(json.contains(r#""fall":null"#), "{json}");
+        assert_eq!(serde_json::from_str::<SimStateRecord>(&json).unwrap(), standing);
+        assert_eq!(Record::from(standing.clone()).kind(), RecordKind::SimState);
+        assert_eq!(Record::from(standing.clone()).as_sim_state(), Some(&standing));
+        assert_eq!(TraceRecord::seq(&standing), 12);
+    }
+
+    #[test]
+    fn malformed_sim_state_is_an_error_not_a_panic() {
+        let json = serde_json::to_string(&sim_state()).unwrap();
+        let cases = [
+            // Another topic's message.
+            serde_json::to_string(&sensor(0.5)).unwrap(),
+            // A field missing.
+            json.replace(r#""fallen":true,"#, ""),
+            // The C message's 0/1 instead of a boolean.
+            json.replace(r#""fallen":true"#, r#""fallen":1"#),
+            // Arrays of the wrong length or type.
+            json.replace(r#""zmp":[0.031,-0.0]"#, r#""zmp":[0.031]"#),
+            json.replace(r#""com":[0.02,0.001,0.81]"#, r#""com":[0.02,0.001,0.81,1.0]"#),
+            json.replace(r#""pelvis":[0.0,5e-324,0.72]"#, r#""pelvis":"here""#),
+            // A number where text belongs, a negative sequence number.
+            json.replace(r#""fall":"left"#, r#""fall":7,"x":"left"#),
+            json.replace(r#""seq":12"#, r#""seq":-12"#),
+            // Not an object, not JSON, cut short, empty.
+            "[]".to_string(),
+            "\u{0}\u{ff}garbage".to_string(),
+            json[..json.len() / 2].to_string(),
+            String::new(),
+        ];
+        for bad in cases {
+            assert_ne!(bad, json);
+            let e = Record::from_json(RecordKind::SimState, bad.as_bytes()).unwrap_err();
+            assert!(!e.to_string().is_empty(), "{bad}");
+        }
+        let missing = Record::from_json(RecordKind::SimState, br#"{"seq": 1, "t_ns": 2}"#).unwrap_err();
+        assert!(missing.to_string().contains("missing field"), "{missing}");
     }
 
     proptest! {

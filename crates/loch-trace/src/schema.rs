@@ -116,6 +116,28 @@ pub const STATUS: &str = r#"{
   "additionalProperties": false
 }"#;
 
+/// `loch.SimState` on `loch/sim/state`.
+pub const SIM_STATE: &str = r#"{
+  "$schema": "http://json-schema.org/draft-07/schema#",
+  "title": "loch.SimState",
+  "description": "The simulated robot's ground truth (loch/sim/state), only from the simulator. {W} is the simulator's world frame. A null number stands for NaN; fall is null while the robot has not fallen.",
+  "type": "object",
+  "properties": {
+    "seq": { "type": "integer", "minimum": 0, "description": "Publisher's sequence number" },
+    "t_ns": { "type": "integer", "minimum": 0, "description": "Simulated instant on the publisher's clock (ns)" },
+    "zmp": { "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "True cart-table ZMP x, y in {W} (m)" },
+    "com": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "True centre of mass x, y, z in {W} (m)" },
+    "pelvis": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "Origin of {PV} (the pelvis) x, y, z in {W} (m)" },
+    "zmp_margin_m": { "type": "number", "description": "Signed distance of the true ZMP to the edge of the support polygon of the feet in contact (m), positive inside; null if unknown" },
+    "penetration_m": { "type": "number", "description": "Deepest sole point below the floor now, over both feet (m)" },
+    "max_penetration_m": { "type": "number", "description": "Deepest sole point below the floor since the run started (m)" },
+    "fallen": { "type": "boolean", "description": "The robot has fallen (the run is over)" },
+    "fall": { "type": "string", "description": "Why it fell; null while it has not" }
+  },
+  "required": ["seq", "t_ns", "zmp", "com", "pelvis", "zmp_margin_m", "penetration_m", "max_penetration_m", "fallen", "fall"],
+  "additionalProperties": false
+}"#;
+
 /// `loch.CanFrame` on `loch/can/<bus>`.
 pub const CAN: &str = r#"{
   "$schema": "http://json-schema.org/draft-07/schema#",

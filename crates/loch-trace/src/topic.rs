@@ -29,18 +29,21 @@ pub enum RecordKind {
     Walk,
     /// [`StatusRecord`](crate::StatusRecord) on `loch/status`.
     Status,
+    /// [`SimStateRecord`](crate::SimStateRecord) on `loch/sim/state`.
+    SimState,
     /// [`CanRecord`](crate::CanRecord) on `loch/can/<bus>`.
     Can,
 }
 
 impl RecordKind {
     /// Every kind, in a fixed order.
-    pub const ALL: [RecordKind; 6] = [
+    pub const ALL: [RecordKind; 7] = [
         RecordKind::Sensor,
         RecordKind::Command,
         RecordKind::JointState,
         RecordKind::Walk,
         RecordKind::Status,
+        RecordKind::SimState,
         RecordKind::Can,
     ];
 
@@ -53,6 +56,7 @@ impl RecordKind {
             RecordKind::JointState => "loch.JointState",
             RecordKind::Walk => "loch.WalkRequest",
             RecordKind::Status => "loch.PlannerStatus",
+            RecordKind::SimState => "loch.SimState",
             RecordKind::Can => "loch.CanFrame",
         }
     }
@@ -66,6 +70,7 @@ impl RecordKind {
             RecordKind::JointState => schema::JOINT_STATE,
             RecordKind::Walk => schema::WALK,
             RecordKind::Status => schema::STATUS,
+            RecordKind::SimState => schema::SIM_STATE,
             RecordKind::Can => schema::CAN,
         }
     }
@@ -76,7 +81,7 @@ impl RecordKind {
         RecordKind::ALL.into_iter().find(|k| k.schema_name() == name)
     }
 
-    /// Index into per-kind tables (0..6).
+    /// Index into per-kind tables (`0..RecordKind::ALL.len()`).
     pub(crate) fn index(self) -> usize {
         self as usize
     }
@@ -148,6 +153,8 @@ pub enum Topic {
     Walk,
     /// `loch/status`: planner status.
     Status,
+    /// `loch/sim/state`: the simulated robot's ground truth (only from the simulator).
+    SimState,
     /// `loch/can/<bus>`: raw CAN frames of one bus.
     Can(BusName),
 }
@@ -170,6 +177,7 @@ impl Topic {
             Topic::JointState => Cow::Borrowed("loch/joint_state"),
             Topic::Walk => Cow::Borrowed("loch/walk"),
             Topic::Status => Cow::Borrowed("loch/status"),
+            Topic::SimState => Cow::Borrowed("loch/sim/state"),
             Topic::Can(bus) => Cow::Owned(format!("{CAN_PREFIX}{bus}")),
         }
     }
@@ -183,6 +191,7 @@ impl Topic {
             "loch/joint_state" => Topic::JointState,
             "loch/walk" => Topic::Walk,
             "loch/status" => Topic::Status,
+            "loch/sim/state" => Topic::SimState,
             other => Topic::Can(BusName::new(other.strip_prefix(CAN_PREFIX)?).ok()?),
         })
     }
@@ -196,6 +205,7 @@ impl Topic {
             Topic::JointState => RecordKind::JointState,
             Topic::Walk => RecordKind::Walk,
             Topic::Status => RecordKind::Status,
+            Topic::SimState => RecordKind::SimState,
             Topic::Can(_) => RecordKind::Can,
         }
     }
@@ -232,6 +242,7 @@ mod tests {
             Topic::JointState,
             Topic::Walk,
             Topic::Status,
+            Topic::SimState,
             Topic::can("can0").unwrap(),
             Topic::can("left_leg-2").unwrap(),
         ];
@@ -240,11 +251,24 @@ mod tests {
         }
         assert_eq!(Topic::Sensor.channel(), "loch/sensor");
         assert_eq!(Topic::can("can1").unwrap().channel(), "loch/can/can1");
+        assert_eq!(Topic::SimState.channel(), "loch/sim/state");
+        assert_eq!(Topic::SimState.kind().schema_name(), "loch.SimState");
     }
 
     #[test]
     fn foreign_channels_are_not_topics() {
-        for name in ["", "/tf", "loch/", "loch/can/", "loch/can/a b", "loch/sensors", "loch/can/x/y"] {
+        for name in [
+            "",
+            "/tf",
+            "loch/",
+            "loch/can/",
+            "loch/can/a b",
+            "loch/sensors",
+            "loch/can/x/y",
+            "loch/sim",
+            "loch/sim/state/",
+            "loch/sim/sensor",
+        ] {
             assert_eq!(Topic::from_channel(name), None, "{name:?}");
         }
     }

@@ -9,7 +9,7 @@
 
 use crate::error::TraceError;
 use crate::record::TraceRecord;
-use crate::topic::{MESSAGE_ENCODING, SCHEMA_ENCODING, Topic};
+use crate::topic::{MESSAGE_ENCODING, RecordKind, SCHEMA_ENCODING, Topic};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::write::NoSeek;
 use mcap::{Attachment, Compression, WriteOptions, Writer};
@@ -101,7 +101,7 @@ pub struct TraceWriter {
     options: TraceOptions,
     mcap: Writer<Sink>,
     written: Arc<AtomicU64>,
-    schema_ids: [Option<u16>; 6],
+    schema_ids: [Option<u16>; RecordKind::ALL.len()],
     channels: Vec<(Topic, u16)>,
     json: Vec<u8>,
     chunk_first_log_ns: Option<u64>,
@@ -153,7 +153,7 @@ impl TraceWriter {
             options,
             mcap,
             written,
-            schema_ids: [None; 6],
+            schema_ids: [None; RecordKind::ALL.len()],
             channels: Vec::new(),
             json: Vec::with_capacity(4096),
             chunk_first_log_ns: None,

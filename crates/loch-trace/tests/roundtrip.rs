@@ -27,12 +27,13 @@ fn every_topic_round_trips_bit_for_bit() {
     let mut sent = Vec::new();
     let mut t = 1_000;
     for seq in 0..300u64 {
-        let items: [(Topic, Record); 7] = [
+        let items: [(Topic, Record); 8] = [
             (Topic::Sensor, common::sensor(&mut n, seq, t).into()),
             (Topic::Command, common::command(&mut n, seq, t, seq.saturating_sub(1)).into()),
             (Topic::JointState, common::joint_state(&mut n, seq, t).into()),
             (Topic::Walk, common::walk(&mut n, seq, t).into()),
             (Topic::Status, common::status(&mut n, seq, t).into()),
+            (Topic::SimState, common::sim_state(&mut n, seq, t).into()),
             (can0, common::can(&mut n, seq, t).into()),
             (
                 right,
@@ -75,6 +76,7 @@ fn every_topic_round_trips_bit_for_bit() {
             "loch/joint_state",
             "loch/walk",
             "loch/status",
+            "loch/sim/state",
             "loch/can/can0",
             "loch/can/right_leg"
         ]
@@ -324,4 +326,122 @@ fn a_message_that_does_not_decode_is_an_error_naming_it_and_reading_goes_on() {
         "{text}"
     );
     assert_eq!(items[1].as_ref().unwrap().sequence, 2);
+}
+
+#[test]
+fn sim_state_records_round_trip() {
+    let dir = TempDir::new("sim-state");
+    let path = dir.path("t.mcap");
+    let mut n = Numbers::new(21);
+    // 2 s at 200 Hz beside the status: the ground truth of a lockstep run.
+    let mut sent = Vec::new();
+    for seq in 0..400u64 {
+        let t = 1_000_000_000 + seq * 5_000_000;
+        sent.push(Sent {
+            topic: Topic::Status,
+            log_time_ns: t,
+            publish_time_ns: t,
+            record: common::status(&mut n, seq, t).into(),
+        });
+        sent.push(Sent {
+            topic: Topic::SimState,
+            log_time_ns: t + 10,
+            publish_time_ns: t,
+            record: common::sim_state(&mut n, seq + 1, t).into(),
+        });
+    }
+    let stats = write_all(&path, &sent).finish().unwrap();
+    assert_eq!(stats.messages, 800);
+    let (reader, read) = read_all(&path);
+    reader.require_complete().unwrap();
+    assert_same(&sent, &read);
+    let channel = reader.channel(Topic::SimState).unwrap();
+    assert_eq!((channel.name.as_str(), channel.schema_name.as_str()), ("loch/sim/state", "loch.SimState"));
+    assert_eq!((channel.message_count, channel.schema_encoding.as_str()), (400, SCHEMA_ENCODING));
+    let states: Vec<_> = read.iter().filter_map(|m| m.record.as_sim_state()).collect();
+    assert_eq!(states.len(), 400);
+    assert!(states.iter().enumerate().all(|(i, s)| s.seq == i as u64 + 1), "gap-free sequence numbers");
+    assert!(states.iter().any(|s| s.fallen && s.fall.is_none()));
+    assert!(states.iter().any(|s| s.fallen && s.fall.as_deref().is_some_and(|f| f.contains('ü'))));
+    assert!(states.iter().any(|s| !s.fallen && s.fall.is_none()));
+    // A sim-state record goes on its own topic only.
+    let mut w = TraceWriter::create(dir.path("u.mcap"), TraceOptions::default()).unwrap();
+    let e = w.write(Topic::Status, 1, 1, &common::sim_state(&mut n, 0, 1)).unwrap_err();
+    assert!(matches!(e, TraceError::TopicMismatch { kind: RecordKind::SimState, .. }), "{e}");
+    let e = w.write(Topic::SimState, 1, 1, &common::status(&mut n, 0, 1)).unwrap_err();
+    assert!(matches!(e, TraceError::TopicMismatch { kind: RecordKind::Status, .. }), "{e}");
+    w.finish().unwrap();
+}
+
+/// A `loch/sim/state` message that is not a `loch.SimState` record (another writer's, a
+/// future version's, garbage): a `Decode` error naming the channel, and reading goes on.
+#[test]
+fn a_sim_state_message_that_does_not_decode_is_a_clear_error() {
+    use mcap::records::MessageHeader;
+    let dir = TempDir::new("sim-state-decode");
+    let path = dir.path("t.mcap");
+    let mut w = mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(&path).unwrap())).unwrap();
+    // Under another schema name too: the channel name decides the record kind.
+    let schema = w.add_schema("loch.SimState.v9", "jsonschema", b"{}").unwrap();
+    let ch = w.add_channel(schema, "loch/sim/state", "json", &BTreeMap::new()).unwrap();
+    let good = serde_json::to_vec(&common::sim_state(&mut Numbers::new(1), 9, 0)).unwrap();
+    let text = String::from_utf8(good.clone()).unwrap();
+    let as_number = text.replace("\"fallen\":false", "\"fallen\":0");
+    assert_ne!(as_number, text);
+    let bad: [&[u8]; 5] =
+        [b"{\"seq\": 1, \"t_ns\": 2}", as_number.as_bytes(), b"\xff\xfe not json", b"", b"[1, 2, 3]"];
+    for (i, data) in bad.iter().chain([&good[..]].iter()).enumerate() {
+        let header =
+            MessageHeader { channel_id: ch, sequence: i as u32, log_time: 100 + i as u64, publish_time: 0 };
+        w.write_to_known_channel(&header, data).unwrap();
+    }
+    w.finish().unwrap();
+    drop(w);
+    let reader = TraceReader::open(&path).unwrap();
+    assert!(reader.end().is_complete());
+    assert_eq!(reader.channels()[0].topic, Some(Topic::SimState));
+    let items: Vec<_> = reader.messages().unwrap().collect();
+    assert_eq!(items.len(), 6);
+    for (i, item) in items[..5].iter().enumerate() {
+        let e = item.as_ref().unwrap_err();
+        let text = e.to_string();
+        assert!(matches!(e, TraceError::Decode { sequence, .. } if *sequence == i as u32), "{text}");
+        assert!(text.contains("t.mcap") && text.contains("loch/sim/state"), "{text}");
+    }
+    assert!(items[0].as_ref().unwrap_err().to_string().contains("missing field"));
+    let last = items[5].as_ref().unwrap();
+    assert_eq!(last.record.as_sim_state().map(|s| s.seq), Some(9));
+}
+
+/// Traces written before `loch/sim/state` existed (`tests/data`, made by
+/// `scripts/record-test-traces`) read as they did: every message decodes, and there is no
+/// sim-state channel.
+#[test]
+fn traces_without_sim_state_still_read() {
+    let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data");
+    let mut checked = 0;
+    for name in ["flat.mcap", "hump.mcap", "hump-off.mcap"] {
+        let path = data.join(name);
+        if !path.exists() {
+            eprintln!("{}: not there, skipped", path.display());
+            continue;
+        }
+        let (reader, read) = read_all(&path);
+        reader.require_complete().unwrap();
+        assert_eq!(read.len() as u64, reader.message_count(), "{name}");
+        if reader.channel(Topic::SimState).is_none() {
+            assert!(read.iter().all(|m| m.record.as_sim_state().is_none()), "{name}");
+        }
+        assert!(read.iter().any(|m| m.record.as_command().is_some()), "{name}");
+        checked += 1;
+    }
+    // Also a trace made here the old way: the five topics of a lockstep run.
+    let dir = TempDir::new("old");
+    let path = dir.path("t.mcap");
+    let sent = simulate(0.5, 0, false);
+    write_all(&path, &sent).finish().unwrap();
+    let (reader, read) = read_all(&path);
+    assert!(reader.channel(Topic::SimState).is_none());
+    assert_same(&sent, &read);
+    eprintln!("{checked} recorded traces checked");
 }

@@ -18,6 +18,7 @@ fn sample(kind: RecordKind) -> Vec<Record> {
             RecordKind::JointState => common::joint_state(&mut n, seq, seq).into(),
             RecordKind::Walk => common::walk(&mut n, seq, seq).into(),
             RecordKind::Status => common::status(&mut n, seq, seq).into(),
+            RecordKind::SimState => common::sim_state(&mut n, seq, seq).into(),
             RecordKind::Can => common::can(&mut n, seq, seq).into(),
         });
     }
@@ -36,6 +37,7 @@ fn check(schema: &Value, value: &Value, at: &str) {
                 assert!(x <= max, "{at}: {x} > {max}");
             }
         }
+        ("boolean", Value::Bool(_)) => {}
         ("string", Value::String(s)) => {
             if let Some(options) = schema.get("enum").and_then(Value::as_array) {
                 assert!(options.iter().any(|o| o == s), "{at}: {s} not in {options:?}");
@@ -109,7 +111,57 @@ fn the_contract_fields_are_there() {
     );
     has(RecordKind::Command, &["seq", "t_ns", "q"]);
     has(RecordKind::Status, &["seq", "t_ns", "phase", "support", "zmp_ref", "zmp_meas", "com"]);
+    has(
+        RecordKind::SimState,
+        &[
+            "seq",
+            "t_ns",
+            "zmp",
+            "com",
+            "pelvis",
+            "zmp_margin_m",
+            "penetration_m",
+            "max_penetration_m",
+            "fallen",
+            "fall",
+        ],
+    );
     for kind in RecordKind::ALL {
         has(kind, &["seq"]);
     }
+}
+
+#[test]
+fn the_sim_state_schema_is_json_and_names_every_field() {
+    let schema: Value = serde_json::from_str(loch_trace::schema::SIM_STATE).unwrap();
+    assert_eq!(RecordKind::SimState.schema(), loch_trace::schema::SIM_STATE);
+    assert_eq!(schema["title"], "loch.SimState");
+    assert_eq!(schema["additionalProperties"], false);
+    let record = common::sim_state(&mut Numbers::new(5), 6, 1_000);
+    let value = serde_json::to_value(&record).unwrap();
+    let mut written: Vec<&String> = value.as_object().unwrap().keys().collect();
+    let mut named: Vec<&String> = schema["properties"].as_object().unwrap().keys().collect();
+    let mut required: Vec<&str> =
+        schema["required"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+    written.sort();
+    named.sort();
+    required.sort_unstable();
+    assert_eq!(written, named);
+    assert_eq!(required, named.iter().map(|k| k.as_str()).collect::<Vec<_>>());
+    let ty = |field: &str| schema["properties"][field]["type"].as_str().unwrap().to_string();
+    assert_eq!(ty("fallen"), "boolean");
+    assert_eq!(ty("fall"), "string");
+    for field in ["zmp_margin_m", "penetration_m", "max_penetration_m"] {
+        assert_eq!(ty(field), "number", "{field}");
+    }
+    for (field, len) in [("zmp", 2), ("com", 3), ("pelvis", 3)] {
+        assert_eq!(schema["properties"][field]["minItems"], len, "{field}");
+        assert_eq!(schema["properties"][field]["maxItems"], len, "{field}");
+    }
+    check(&schema, &value, "loch.SimState");
+    // Standing, with no fall text: `fall` is null.
+    let standing = common::sim_state(&mut Numbers::new(5), 0, 1_000);
+    let value = serde_json::to_value(&standing).unwrap();
+    assert!(value["fall"].is_null() && value["fallen"] == false, "{value}");
+    check(&schema, &value, "loch.SimState");
 }

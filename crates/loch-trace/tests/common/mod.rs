@@ -4,8 +4,8 @@
 
 use loch_trace::{
     CanRecord, CommandRecord, ControlState, JointStateRecord, Record, SensorRecord, SensorSource,
-    StatusRecord, Support, Topic, TraceMessage, TraceOptions, TraceWriter, WalkAction, WalkParamsRecord,
-    WalkRecord,
+    SimStateRecord, StatusRecord, Support, Topic, TraceMessage, TraceOptions, TraceWriter, WalkAction,
+    WalkParamsRecord, WalkRecord,
 };
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -127,6 +127,23 @@ pub fn status(n: &mut Numbers, seq: u64, t_ns: u64) -> StatusRecord {
         last_fault: seq
             .is_multiple_of(3)
             .then(|| format!("sensor data stale: {} s old, \"limit\" 0.01 s", seq)),
+    }
+}
+
+pub fn sim_state(n: &mut Numbers, seq: u64, t_ns: u64) -> SimStateRecord {
+    let fallen = seq % 7 == 6;
+    SimStateRecord {
+        seq,
+        t_ns,
+        zmp: n.array(),
+        com: n.array(),
+        pelvis: n.array(),
+        zmp_margin_m: n.f64(),
+        penetration_m: n.f64(),
+        max_penetration_m: n.f64(),
+        fallen,
+        // Also a fall without a reason, and a reason with quotes and non-ASCII text.
+        fall: (fallen && seq.is_multiple_of(2)).then(|| format!("left foot {seq} mm into the \"floor\" ü")),
     }
 }
 
@@ -298,6 +315,18 @@ pub fn same_record(sent: &Record, read: &Record) -> bool {
                 && same_f64(a.zmp_margin_m, b.zmp_margin_m)
                 && a.steps_done == b.steps_done
                 && a.last_fault == b.last_fault
+        }
+        (Record::SimState(a), Record::SimState(b)) => {
+            a.seq == b.seq
+                && a.t_ns == b.t_ns
+                && same_slice(&a.zmp, &b.zmp)
+                && same_slice(&a.com, &b.com)
+                && same_slice(&a.pelvis, &b.pelvis)
+                && same_f64(a.zmp_margin_m, b.zmp_margin_m)
+                && same_f64(a.penetration_m, b.penetration_m)
+                && same_f64(a.max_penetration_m, b.max_penetration_m)
+                && a.fallen == b.fallen
+                && a.fall == b.fall
         }
         (Record::Can(a), Record::Can(b)) => a == b,
         _ => false,

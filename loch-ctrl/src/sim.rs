@@ -225,6 +225,10 @@ fn up_dir(ipc: &IpcConfig) -> PathBuf {
     ipc.root().join("sim-up")
 }
 
+/// The shipped `configs/sim.toml`: the tolerances of the simulated set-up on a machine without
+/// a real-time kernel (its `stale_periods` is the least the simulated daemons run with).
+pub const SIM_TOML: &str = include_str!("../../configs/sim.toml");
+
 /// The shipped `configs/can/sim.toml`: the CAN configuration of the simulated robot.
 pub const SIM_CAN_TOML: &str = include_str!("../../configs/can/sim.toml");
 
@@ -238,7 +242,8 @@ pub fn write_config(config: Option<&Path>, dir: &Path) -> anyhow::Result<PathBuf
         robot: loch_config::RobotSection { urdf: "loch.urdf".into() },
         ..loaded.config.clone()
     };
-    effective.control.stale_periods = effective.control.stale_periods.max(40);
+    let tolerant = loch_config::LochConfig::from_toml(SIM_TOML, Path::new("configs/sim.toml"))?;
+    effective.control.stale_periods = effective.control.stale_periods.max(tolerant.control.stale_periods);
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     std::fs::write(dir.join("loch.urdf"), crate::demo::urdf_text(config, &loaded.config)?)
         .context("writing loch.urdf")?;
@@ -355,4 +360,25 @@ fn fault(kind: &str, joint: u8, code: &str, ipc_args: &crate::ops::IpcArgs) -> a
     let node = crate::ops::node_for(&resolve(ipc_args)?)?;
     crate::ops::deliver(&node, SIM_CONTROL_SERVICE, &cmd, "no simulated robot running")?;
     Ok(format!("{} sent", k.name()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_simulated_daemons_tolerate_what_configs_sim_toml_says() {
+        let dir = std::env::temp_dir().join(format!("loch-sim-config-{}", std::process::id()));
+        let file = write_config(None, &dir).expect("written");
+        let written = loch_config::load(Some(&file)).expect("loads");
+        let tolerant = loch_config::LochConfig::from_toml(SIM_TOML, Path::new("sim.toml")).expect("parses");
+        // The built-in loch.toml asks for 5 periods; the simulated set-up runs with sim.toml's.
+        assert!(
+            tolerant.control.stale_periods
+                > loch_config::load(None).expect("built in").config.control.stale_periods
+        );
+        assert_eq!(written.config.control.stale_periods, tolerant.control.stale_periods);
+        assert!(dir.join("can.toml").is_file() && dir.join("loch.urdf").is_file());
+        std::fs::remove_dir_all(&dir).expect("removed");
+    }
 }

@@ -129,6 +129,7 @@ impl Controller {
         }
         let mut planner = GaitPlanner::new(GaitLimits::from_model(&model), planner_config, params, now_s)?;
         planner.set_contact_landing(config.landing);
+        planner.set_landing_step_limit(period_s);
         let sample = planner.sample(now_s);
         let last_q = joint_angles(&model, &sample)?;
         let status = ControlStatus {
@@ -267,6 +268,7 @@ impl Controller {
         let mut planner =
             GaitPlanner::new(GaitLimits::from_model(&self.model), self.planner_config, params, now_s)?;
         planner.set_contact_landing(self.config.landing);
+        planner.set_landing_step_limit(self.period_s);
         self.last_w_from_plan = planner.sample(now_s).w_from_plan;
         self.planner = planner;
         self.balance.reset();

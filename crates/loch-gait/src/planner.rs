@@ -160,6 +160,9 @@ pub struct GaitPlanner {
     plan_from_base: Isometry3<f64>,
     w_from_plan: Isometry3<f64>,
     contact_landing: bool,
+    /// See [`GaitPlanner::set_landing_step_limit`].
+    landing_step_limit_s: Option<f64>,
+    last_sample_s: Option<f64>,
 }
 
 /// Key states of the steady gait in the base frame.
@@ -211,6 +214,8 @@ impl GaitPlanner {
             plan_from_base: Isometry3::identity(),
             w_from_plan: Isometry3::translation(0.0, -w / 2.0, limits.ankle_height_m),
             contact_landing: false,
+            landing_step_limit_s: None,
+            last_sample_s: None,
         };
         planner.pelvis = PelvisPath::Hold(planner.standing_pelvis());
         Ok(planner)
@@ -257,6 +262,30 @@ impl GaitPlanner {
     /// reports firm contact. Off (the default), phases end on time at the planned landing.
     pub fn set_contact_landing(&mut self, on: bool) {
         self.contact_landing = on;
+    }
+
+    /// While a landing waits for contact past its planned end, a sample more than 1.5 `step_s`
+    /// after the previous one advances the landing by `step_s` only (its phase's clock is held
+    /// back by the rest): a caller woken late, who could not sense on the way, does not send
+    /// the swing foot down blind by the time it missed. `step_s` is the caller's period; the
+    /// default is no limit.
+    pub fn set_landing_step_limit(&mut self, step_s: f64) {
+        self.landing_step_limit_s = (step_s.is_finite() && step_s > 0.0).then_some(step_s);
+    }
+
+    /// [`Self::set_landing_step_limit`]: holds the phase's clock back after a late sample in an
+    /// overdue landing.
+    fn hold_back_blind_landing(&mut self, now_s: f64) {
+        let last = self.last_sample_s.replace(now_s);
+        let (Some(last_s), Some(step_s)) = (last, self.landing_step_limit_s) else { return };
+        if !self.contact_landing || self.phase.kind() != PhaseKind::Ssp {
+            return;
+        }
+        // The part of the gap past the planned landing.
+        let overdue_in_gap_s = now_s - last_s.max(self.phase_t0_s + self.phase_duration_s);
+        if overdue_in_gap_s > 1.5 * step_s {
+            self.phase_t0_s += overdue_in_gap_s - step_s;
+        }
     }
 
     /// Asks for new walking parameters; they take effect at the next phase boundary.
@@ -317,6 +346,7 @@ impl GaitPlanner {
     /// The plan at `now_s`, planning the phases that begin on the way there. Time must not go
     /// backwards; a time before the current phase began is treated as its start.
     pub fn sample(&mut self, now_s: f64) -> GaitSample {
+        self.hold_back_blind_landing(now_s);
         let mut guard = 0;
         while guard < 16 && now_s >= self.phase_t0_s + self.phase_duration_s {
             guard += 1;

@@ -184,19 +184,25 @@ fn turning_changes_the_heading_per_step() {
     }
 }
 
-#[test]
-fn landing_on_contact_early_and_late() {
-    let mut p = planner(WalkParams::default());
+/// A contact-landing walk of `steps` swings sampled every [`DT`] into its first single support
+/// phase: the time reached and the phase's planned end.
+fn into_first_swing(p: &mut GaitPlanner, steps: u32) -> (f64, f64) {
     p.set_contact_landing(true);
-    p.start_walk(0.0, Some(3), None).expect("start");
+    p.start_walk(0.0, Some(steps), None).expect("start");
     let mut t = 0.0;
     while p.phase() != Phase::Two {
         p.sample(t);
         t += DT;
     }
-    // Late: past the planned end the foot keeps descending and the phase does not end.
     let s = p.sample(t);
-    let end = s.t_s - s.phase_time_s + s.phase_duration_s;
+    (t, s.t_s - s.phase_time_s + s.phase_duration_s)
+}
+
+#[test]
+fn landing_on_contact_early_and_late() {
+    let mut p = planner(WalkParams::default());
+    // Late: past the planned end the foot keeps descending and the phase does not end.
+    let (_, end) = into_first_swing(&mut p, 3);
     let at_end = p.sample(end - 1e-6);
     let later = p.sample(end + 0.1);
     assert_eq!(later.phase, Phase::Two);
@@ -215,18 +221,36 @@ fn landing_on_contact_early_and_late() {
 }
 
 #[test]
+fn a_late_sample_in_a_landing_does_not_send_the_foot_down_blind() {
+    let descent_m_s = PlannerConfig::default().landing_descent_m_s;
+    for limited in [false, true] {
+        let mut p = planner(WalkParams::default());
+        if limited {
+            p.set_landing_step_limit(DT);
+        }
+        let (mut t, end) = into_first_swing(&mut p, 3);
+        // Sampled every period up to 20 ms past the planned landing, then 0.3 s late.
+        while t < end + 0.02 {
+            p.sample(t);
+            t += DT;
+        }
+        let before = p.sample(t);
+        let late = p.sample(t + 0.3);
+        let dz = before.plan_from_other.translation.z - late.plan_from_other.translation.z;
+        let expected = if limited { DT } else { 0.3 } * descent_m_s;
+        assert!((dz - expected).abs() < 1e-9, "limited {limited}: {dz} m, not {expected}");
+        // Sampling every period again goes on from there.
+        let next = p.sample(t + 0.3 + DT);
+        let dz = late.plan_from_other.translation.z - next.plan_from_other.translation.z;
+        assert!((dz - DT * descent_m_s).abs() < 1e-9, "{dz}");
+    }
+}
+
+#[test]
 fn plans_on_the_imaginary_foot_after_a_tilted_landing() {
     let deg = std::f64::consts::PI / 180.0;
     let mut p = planner(WalkParams::default());
-    p.set_contact_landing(true);
-    p.start_walk(0.0, Some(4), None).expect("start");
-    let mut t = 0.0;
-    while p.phase() != Phase::Two {
-        p.sample(t);
-        t += DT;
-    }
-    let s = p.sample(t);
-    let end = s.t_s - s.phase_time_s + s.phase_duration_s;
+    let (_, end) = into_first_swing(&mut p, 4);
     let at_end = p.sample(end);
     // The left foot lands on a 5 degree slope rising forward (nose up) and stays there.
     let w_rot_lf = rot_from_rpy(Rpy::new(0.0, -5.0 * deg, 0.0));

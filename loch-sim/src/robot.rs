@@ -374,15 +374,8 @@ impl SimRobot {
     /// The lowest sole point of each foot above the floor (m; negative: into the floor).
     #[must_use]
     pub fn clearance_m(&self) -> [f64; 2] {
-        let mut out = [f64::INFINITY; 2];
-        for side in Side::BOTH {
-            let w_from_foot = self.w_from_foot(side);
-            for p in &self.model.sole(side).sensors_in_foot_m {
-                let w = w_from_foot * Point3::from(*p);
-                out[side.index()] = out[side.index()].min(w.z - self.floor.height_m(w.x, w.y));
-            }
-        }
-        out
+        let depth = self.sole_depths_m();
+        [0, 1].map(|i| -depth[4 * i..4 * i + 4].iter().copied().fold(f64::NEG_INFINITY, f64::max))
     }
 
     /// The foot fixed on the floor.
@@ -553,24 +546,21 @@ impl SimRobot {
         sole: &mut [[f64; 4]; 2],
         penetration: &mut [f64; 2],
     ) -> [bool; 2] {
+        for side in Side::BOTH {
+            let i = side.index();
+            (sole[i], ft[i], penetration[i]) = self.corners(side, &feet[i]);
+        }
         let mut load_n = [0.0; 2];
         let mut highest_depth_m = [f64::NEG_INFINITY; 2];
         let mut moment_w = Vector3::zeros();
-        for side in Side::BOTH {
-            let i = side.index();
-            let (p, w, deepest) = self.corners(side, &feet[i]);
-            ft[i] = w;
-            sole[i] = p;
-            penetration[i] = deepest;
-            for sensor in &self.model.sole(side).sensors_in_foot_m {
-                let at = feet[i] * Point3::from(*sensor);
-                let pen = self.floor.height_m(at.x, at.y) - at.z;
-                highest_depth_m[i] = highest_depth_m[i].max(pen);
-                if pen > 0.0 {
-                    let f = self.config.floor_stiffness_n_per_m * pen;
-                    load_n[i] += f;
-                    moment_w += Vector3::new(at.x, at.y, 0.0).cross(&Vector3::new(0.0, 0.0, f));
-                }
+        for (k, at) in self.sole_points_w().iter().enumerate() {
+            let i = k / 4;
+            let pen = self.floor.height_m(at.x, at.y) - at.z;
+            highest_depth_m[i] = highest_depth_m[i].max(pen);
+            if pen > 0.0 {
+                let f = self.config.floor_stiffness_n_per_m * pen;
+                load_n[i] += f;
+                moment_w += Vector3::new(at.x, at.y, 0.0).cross(&Vector3::new(0.0, 0.0, f));
             }
         }
         let total_n = load_n[0] + load_n[1];

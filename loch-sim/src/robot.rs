@@ -24,14 +24,22 @@ pub enum ContactModel {
     /// height is where the floor's springs under the eight sole points carry the weight, each
     /// foot carries what its points carry, and the base (the foot that does not slip) is the
     /// foot carrying more, switching when the other carries [`BASE_SWITCH_FRACTION`] of the
-    /// weight more. Right when the robot's motion lags the controller's view of it (the
-    /// simulated robot process, behind the actuation buffer).
+    /// weight more and stands on at least [`BASE_MIN_POINTS`] sole points. A foot touching on
+    /// an edge or a corner pivots there: its sensor reads its springs alone. Right when the
+    /// robot's motion lags the controller's view of it (the simulated robot process, behind
+    /// the actuation buffer).
     Settled,
 }
 
 /// [`ContactModel::Settled`]: the base switches to the other foot when that foot carries this
 /// fraction of the weight more than the base.
 pub const BASE_SWITCH_FRACTION: f64 = 0.02;
+
+/// [`ContactModel::Settled`]: a foot becomes the base only with at least this many of its four
+/// sole points in contact. A foot landing on an edge or a
+/// corner of a tilted floor pivots there until its sole lies on the floor; held as the base it
+/// would turn the whole robot about that edge as its ankle conformed.
+pub const BASE_MIN_POINTS: usize = 3;
 
 /// [`ContactModel::Settled`]: a foot whose lowest sole point is within this of the floor (m) is
 /// part of the support polygon. The springs share the weight by the feet's heights alone, not
@@ -362,8 +370,13 @@ impl SimRobot {
         let load = |side: Side| -> f64 {
             depth[4 * side.index()..4 * side.index() + 4].iter().map(|d| (d + shift_m).max(0.0)).sum()
         };
+        // A foot touching with an edge or a corner only pivots there: it cannot hold the robot.
+        let firm = |side: Side| -> bool {
+            depth[4 * side.index()..4 * side.index() + 4].iter().filter(|d| **d + shift_m > 0.0).count()
+                >= BASE_MIN_POINTS
+        };
         let (base, other) = (load(self.base), load(self.base.other()));
-        if other - base > BASE_SWITCH_FRACTION * need_m {
+        if other - base > BASE_SWITCH_FRACTION * need_m && firm(self.base.other()) {
             let side = self.base.other();
             let w_from_new = self.w_from_foot(side);
             self.base = side;
@@ -552,6 +565,7 @@ impl SimRobot {
         }
         let mut load_n = [0.0; 2];
         let mut highest_depth_m = [f64::NEG_INFINITY; 2];
+        let mut points = [0usize; 2];
         let mut moment_w = Vector3::zeros();
         for (k, at) in self.sole_points_w().iter().enumerate() {
             let i = k / 4;
@@ -559,17 +573,24 @@ impl SimRobot {
             highest_depth_m[i] = highest_depth_m[i].max(pen);
             if pen > 0.0 {
                 let f = self.config.floor_stiffness_n_per_m * pen;
+                points[i] += 1;
                 load_n[i] += f;
                 moment_w += Vector3::new(at.x, at.y, 0.0).cross(&Vector3::new(0.0, 0.0, f));
             }
         }
         let total_n = load_n[0] + load_n[1];
-        if total_n > 0.0 {
+        // A foot on an edge or a corner pivots there and takes no share of the moment: its
+        // sensor reads its springs, which is what its landing controller acts on.
+        let firm = points.map(|n| n >= BASE_MIN_POINTS);
+        let share_n =
+            if firm[0] || firm[1] { [0, 1].map(|i| if firm[i] { load_n[i] } else { 0.0 }) } else { load_n };
+        let share_total_n = share_n[0] + share_n[1];
+        if total_n > 0.0 && share_total_n > 0.0 {
             // The whole reaction at the ZMP, less what the springs give, shared by load.
             let wanted = Vector3::new(zmp.x, zmp.y, 0.0).cross(&Vector3::new(0.0, 0.0, total_n));
             let extra_w = wanted - moment_w;
             for i in 0..2 {
-                let t = feet[i].rotation.inverse() * (extra_w * (load_n[i] / total_n));
+                let t = feet[i].rotation.inverse() * (extra_w * (share_n[i] / share_total_n));
                 ft[i] += Vector6::new(0.0, 0.0, 0.0, t.x, t.y, t.z);
             }
         }

@@ -165,3 +165,57 @@ fn a_foot_just_above_the_floor_is_support_and_one_clearly_above_is_not() {
     let (_, _, truth) = r.sensed();
     assert!(truth.zmp_margin_m < 0.0, "{}", truth.zmp_margin_m);
 }
+
+#[test]
+fn a_foot_on_its_edge_pivots_there_and_its_sensor_reads_its_springs() {
+    // The left foot lifted and rolled in the air, then lowered: only one edge touches, and it
+    // carries most of the weight.
+    let mut r = rig(ContactModel::Settled);
+    let pv_from_foot = r.model.leg_fk(Side::Left, &leg_angles(&r.standing, Side::Left));
+    let posed = |dz_m: f64| {
+        let tilted = Isometry3::translation(0.0, 0.0, dz_m)
+            * pv_from_foot
+            * Isometry3::rotation(nalgebra::Vector3::new(0.05, 0.0, 0.0));
+        let leg = r.model.leg_ik(Side::Left, &tilted).expect("reachable");
+        let mut q = r.standing;
+        set_leg_angles(&mut q, Side::Left, &leg);
+        q
+    };
+    let (in_the_air, on_the_edge) = (posed(0.01), posed(0.0015));
+    r.go_to(&in_the_air, 100);
+    assert_eq!(r.robot.base(), Side::Right);
+    r.go_to(&on_the_edge, 100);
+    let (s, _, truth) = r.robot.sense(1.0, DT_S, true, true);
+    let touching = s.sole_n[0].iter().filter(|f| **f > 0.0).count();
+    assert_eq!(touching, 2, "{:?}", s.sole_n[0]);
+    assert!(s.ft[0][2] > 0.6 * r.weight_n, "the edge carries {} N", s.ft[0][2]);
+    // Not the base: held there, it would turn the robot about the edge as the ankle turned.
+    assert_eq!(r.robot.base(), Side::Right);
+    // Its sensor reads the springs under its points, nothing else.
+    let w_from_foot = truth.w_from_foot[0];
+    let mut torque = nalgebra::Vector3::zeros();
+    for p in r.model.sole(Side::Left).sensors_in_foot_m {
+        let depth_m = -(w_from_foot * nalgebra::Point3::from(p)).z;
+        if depth_m > 0.0 {
+            let f = w_from_foot.rotation.inverse()
+                * nalgebra::Vector3::new(0.0, 0.0, r.stiffness_n_per_m * depth_m);
+            torque += p.cross(&f);
+        }
+    }
+    let sensed = nalgebra::Vector3::new(s.ft[0][3], s.ft[0][4], s.ft[0][5]);
+    assert!((sensed - torque).norm() < 1e-9, "sensed {sensed:?}, springs {torque:?}");
+    // The standing foot's sensor carries the rest of the moment: it reads more than its
+    // springs' torque.
+    let right = truth.w_from_foot[1];
+    let mut springs_right = nalgebra::Vector3::zeros();
+    for p in r.model.sole(Side::Right).sensors_in_foot_m {
+        let depth_m = -(right * nalgebra::Point3::from(p)).z;
+        if depth_m > 0.0 {
+            springs_right += p.cross(
+                &(right.rotation.inverse() * nalgebra::Vector3::new(0.0, 0.0, r.stiffness_n_per_m * depth_m)),
+            );
+        }
+    }
+    let sensed_right = nalgebra::Vector3::new(s.ft[1][3], s.ft[1][4], s.ft[1][5]);
+    assert!((sensed_right - springs_right).norm() > 1.0, "{sensed_right:?} against {springs_right:?}");
+}

@@ -243,6 +243,13 @@ pub struct PlannerConfig {
     pub landing_descent_m_s: f64,
     /// How far below its planned landing a swing foot may descend (m).
     pub landing_max_extra_m: f64,
+    /// Height above its planned landing from which the swing foot comes down at
+    /// `landing_descent_m_s` (m); 0: the swing spline lands the foot at rest. A foot that
+    /// meets the floor early (a hump) then meets it slowly: what the actuation path still
+    /// drives it down by after the contact is sensed is this speed times the path's latency.
+    /// The approach takes at most half of single support (it is steeper when it would take
+    /// longer).
+    pub landing_approach_m: f64,
 }
 
 impl Default for PlannerConfig {
@@ -253,6 +260,7 @@ impl Default for PlannerConfig {
             imaginary_foot: true,
             landing_descent_m_s: 0.05,
             landing_max_extra_m: 0.03,
+            landing_approach_m: 0.0,
         }
     }
 }
@@ -268,6 +276,7 @@ impl PlannerConfig {
         let checks = [
             ("landing_descent_m_s", self.landing_descent_m_s, 0.01, 0.5, "m/s"),
             ("landing_max_extra_m", self.landing_max_extra_m, 0.0, 0.1, "m"),
+            ("landing_approach_m", self.landing_approach_m, 0.0, 0.05, "m"),
         ];
         for (name, value, min, max, unit) in checks {
             if !(value >= min && value <= max) {

@@ -156,6 +156,9 @@ pub struct GaitPlanner {
     closing: bool,
     pelvis: PelvisPath,
     swing: Option<CubicSpline<3>>,
+    /// The landing approach of the current swing: the phase time it begins (the swing
+    /// spline's end) and the speed of the descent from there (m/s; 0: no approach).
+    approach: (f64, f64),
     plan_from_other: Isometry3<f64>,
     plan_from_base: Isometry3<f64>,
     w_from_plan: Isometry3<f64>,
@@ -210,6 +213,7 @@ impl GaitPlanner {
             closing: false,
             pelvis: PelvisPath::Hold(Vector6::zeros()),
             swing: None,
+            approach: (0.0, 0.0),
             plan_from_other: Isometry3::translation(0.0, w, 0.0),
             plan_from_base: Isometry3::identity(),
             w_from_plan: Isometry3::translation(0.0, -w / 2.0, limits.ankle_height_m),
@@ -397,10 +401,15 @@ impl GaitPlanner {
         s
     }
 
-    /// The swing foot at phase time `tau_s`, descending below its target once overdue.
+    /// The swing foot at phase time `tau_s`: the swing spline, then the landing approach
+    /// straight down (if any), then the continued descent below its target once overdue.
     fn swing_pose(&self, tau_s: f64) -> Isometry3<f64> {
         let Some(swing) = &self.swing else { return self.plan_from_other };
-        let mut p = swing.sample(tau_s).position;
+        let (approach_t0_s, approach_m_s) = self.approach;
+        let mut p = swing.sample(if approach_m_s > 0.0 { tau_s.min(approach_t0_s) } else { tau_s }).position;
+        if approach_m_s > 0.0 && tau_s > approach_t0_s {
+            p[2] -= (tau_s.min(self.phase_duration_s) - approach_t0_s) * approach_m_s;
+        }
         if tau_s > self.phase_duration_s {
             let extra = ((tau_s - self.phase_duration_s) * self.config.landing_descent_m_s)
                 .min(self.config.landing_max_extra_m);
@@ -524,7 +533,9 @@ impl GaitPlanner {
                 pm[2] = p.pelvis_height_m;
                 pm[3] = 0.0;
                 pm[4] = 0.0;
-                self.swing = self.plan_swing(closing, sigma).ok();
+                let (swing, approach) = self.plan_swing(closing, sigma);
+                self.swing = swing.ok();
+                self.approach = approach;
                 CubicSpline::new([0.0, t / 2.0, t], [p0, pm, pe], v0, ve).map(|s| (PelvisPath::Ssp(s), t))
             }
             Phase::Stop(_) => {
@@ -548,13 +559,15 @@ impl GaitPlanner {
         }
     }
 
-    fn plan_swing(&self, closing: bool, sigma: f64) -> Result<CubicSpline<3>, GaitError> {
+    /// The swing spline and its landing approach (see `approach`): with an approach the spline
+    /// ends that high above the landing, sooner, already descending at the approach speed.
+    fn plan_swing(&self, closing: bool, sigma: f64) -> (Result<CubicSpline<3>, GaitError>, (f64, f64)) {
         let p = &self.params;
         let start = vec6_from_iso(&self.plan_from_other);
         let (theta, length) = if closing { (0.0, 0.0) } else { (p.turn_rad, p.step_length_m) };
         let land_xy = rot_from_rpy(Rpy::new(0.0, 0.0, theta / 2.0)) * Vector3::new(length, 0.0, 0.0)
             + rot_from_rpy(Rpy::new(0.0, 0.0, theta)) * Vector3::new(0.0, sigma * p.step_width_m, 0.0);
-        let target = Vector6::new(land_xy.x, land_xy.y, 0.0, 0.0, 0.0, theta);
+        let mut target = Vector6::new(land_xy.x, land_xy.y, 0.0, 0.0, 0.0, theta);
         let mut via = (start + target) / 2.0;
         via[2] = start[2].max(target[2]) + p.step_height_m;
         // The foot leaves the floor without turning about its edges (a foot that landed on a
@@ -562,7 +575,24 @@ impl GaitPlanner {
         via[3] = start[3];
         via[4] = start[4];
         let t = p.ssp_s;
-        CubicSpline::new([0.0, t / 2.0, t], [start, via, target], Vector6::zeros(), Vector6::zeros())
+        let approach_m = self.config.landing_approach_m;
+        if approach_m > 0.0 {
+            let approach_s = (approach_m / self.config.landing_descent_m_s).min(t / 2.0);
+            let speed = approach_m / approach_s;
+            let t_end = t - approach_s;
+            target[2] += approach_m;
+            let end_velocity = Vector6::new(0.0, 0.0, -speed, 0.0, 0.0, 0.0);
+            let spline = CubicSpline::new(
+                [0.0, t_end / 2.0, t_end],
+                [start, via, target],
+                Vector6::zeros(),
+                end_velocity,
+            );
+            return (spline, (t_end, speed));
+        }
+        let spline =
+            CubicSpline::new([0.0, t / 2.0, t], [start, via, target], Vector6::zeros(), Vector6::zeros());
+        (spline, (t, 0.0))
     }
 
     fn finish_dsp(&mut self, end_s: f64) {

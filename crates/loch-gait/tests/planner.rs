@@ -286,3 +286,53 @@ fn plans_on_the_imaginary_foot_after_a_tilted_landing() {
     let next = q.sample(end + DT);
     assert!(next.plan_from_base.rotation.angle() < 1e-12);
 }
+
+#[test]
+fn a_landing_approach_brings_the_foot_down_its_last_centimetres_slowly() {
+    let config =
+        PlannerConfig { landing_approach_m: 0.02, landing_descent_m_s: 0.04, ..PlannerConfig::default() };
+    let params = WalkParams::default();
+    let mut p = GaitPlanner::new(limits(), config, params, 0.0).expect("planner");
+    let (t0, end) = into_first_swing(&mut p, 3);
+    let swing_z = |p: &mut GaitPlanner, t: f64| p.sample(t).plan_from_other.translation.z;
+    // The approach takes 0.02 / 0.04 = 0.5 s, longer than half of single support: it is
+    // clamped to half, and so a little faster.
+    let approach_s = (0.02f64 / 0.04).min(params.ssp_s / 2.0);
+    let speed_m_s = 0.02 / approach_s;
+    let start = end - approach_s;
+    assert!(start > t0);
+    assert!((swing_z(&mut p, start) - 0.02).abs() < 1e-9);
+    // Straight down at the approach speed, and in the landing's place.
+    let mid = swing_z(&mut p, start + approach_s / 2.0);
+    assert!((mid - 0.01).abs() < 1e-9, "{mid}");
+    let before = p.sample(end - 0.1).plan_from_other;
+    let after = p.sample(end - 0.05).plan_from_other;
+    assert!((before.translation.vector.xy() - after.translation.vector.xy()).norm() < 1e-12);
+    assert!(((before.translation.z - after.translation.z) - 0.05 * speed_m_s).abs() < 1e-9);
+    // At the planned end the foot is at the landing height, and overdue it goes on descending
+    // at landing_descent_m_s.
+    assert!(swing_z(&mut p, end).abs() < 1e-9);
+    let late = swing_z(&mut p, end + 0.1);
+    assert!((late + 0.1 * 0.04).abs() < 1e-9, "{late}");
+    // On the way there the foot rises as high as without the approach and goes no lower than
+    // the approach height before the approach.
+    let mut highest = f64::NEG_INFINITY;
+    let mut t = t0;
+    while t < start {
+        let z = swing_z(&mut p, t);
+        highest = highest.max(z);
+        if t > t0 + params.ssp_s / 4.0 {
+            assert!(z >= 0.02 - 1e-9, "{z} m at {t} s");
+        }
+        t += DT;
+    }
+    assert!((highest - params.step_height_m).abs() < 0.005, "{highest}");
+}
+
+#[test]
+fn a_landing_approach_out_of_range_is_refused_by_name() {
+    let config = PlannerConfig { landing_approach_m: 0.06, ..PlannerConfig::default() };
+    let err = GaitPlanner::new(limits(), config, WalkParams::default(), 0.0).expect_err("refused");
+    let text = err.to_string();
+    assert!(text.contains("landing_approach_m") && text.contains("0.06") && text.contains("0.05"), "{text}");
+}

@@ -12,4 +12,7 @@ pub use error::SimError;
 pub use floor::Floor;
 pub use lockstep::{RunOptions, Summary, TickLog, run};
 pub use process::{SimCore, SimOutput, SimStart};
-pub use robot::{BASE_SWITCH_FRACTION, ContactModel, Fall, SUPPORT_GAP_M, SimConfig, SimRobot, Truth};
+pub use robot::{
+    BASE_MIN_POINTS, BASE_SWITCH_FRACTION, ContactModel, FACE_HIT_DEPTH_M, Fall, SUPPORT_GAP_M, SimConfig,
+    SimRobot, Truth,
+};

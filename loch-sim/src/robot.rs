@@ -49,6 +49,11 @@ pub const BASE_MIN_POINTS: usize = 3;
 /// over it.
 pub const SUPPORT_GAP_M: f64 = 0.001;
 
+/// [`ContactModel::Settled`]: a sole point of a foot that is not the base which goes deeper
+/// than this into the floor across the face of an obstacle is a swing collision (m). The
+/// lockstep simulation's check ([`ContactModel::Planned`]) uses the same depth.
+pub const FACE_HIT_DEPTH_M: f64 = 0.001;
+
 /// `[sim]`: the simulated robot's imperfections and the fall criteria.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -222,6 +227,9 @@ pub struct SimRobot {
     swing_fault_code: [u16; JOINT_COUNT],
     /// The filtered centre of mass and its rate, for `force_bandwidth_hz`.
     com_filter: Option<(Vector3<f64>, Vector3<f64>)>,
+    /// [`ContactModel::Settled`]: the sole points after the last step, for the swing
+    /// collision check.
+    sole_points_prev_w: Option<[Point3<f64>; 8]>,
 }
 
 impl SimRobot {
@@ -252,6 +260,7 @@ impl SimRobot {
             max_penetration_m: 0.0,
             swing_fault_code: [0; JOINT_COUNT],
             com_filter: None,
+            sole_points_prev_w: None,
         };
         if robot.config.contact == ContactModel::Settled {
             robot.settle();
@@ -323,8 +332,38 @@ impl SimRobot {
                     self.w_from_base = w_from_new;
                 }
             }
-            ContactModel::Settled => self.settle(),
+            ContactModel::Settled => {
+                self.settle();
+                self.check_face_hit();
+            }
         }
+    }
+
+    /// [`ContactModel::Settled`]: a sole point of the foot that is not the base which went
+    /// into the floor across a face steeper than 45 degrees (the floor under it rose by more
+    /// than it moved sideways: the edge of a hump or a step) by more than
+    /// [`FACE_HIT_DEPTH_M`] is a swing foot hitting an obstacle. A foot coming down onto the
+    /// floor, or leaving it, never crosses such a face.
+    fn check_face_hit(&mut self) {
+        let now = self.sole_points_w();
+        if let Some(prev) = self.sole_points_prev_w
+            && self.fall.is_none()
+        {
+            for (k, (p1, p0)) in now.iter().zip(prev.iter()).enumerate() {
+                let side = if k < 4 { Side::Left } else { Side::Right };
+                if side == self.base {
+                    continue;
+                }
+                let rise_m = self.floor.height_m(p1.x, p1.y) - self.floor.height_m(p0.x, p0.y);
+                let sideways_m = (p1.coords.xy() - p0.coords.xy()).norm();
+                let depth_m = self.floor.height_m(p1.x, p1.y) - p1.z;
+                if rise_m > sideways_m && depth_m > FACE_HIT_DEPTH_M {
+                    self.fall = Some(Fall::SwingCollision { foot: side.name(), depth_m });
+                    break;
+                }
+            }
+        }
+        self.sole_points_prev_w = Some(now);
     }
 
     /// Each foot's four sole points in {W}, left foot first.
@@ -472,7 +511,7 @@ impl SimRobot {
                 ContactModel::Planned => !in_contact[side.index()],
                 ContactModel::Settled => side != self.base,
             };
-            if swinging && deepest > 0.001 && !contact_allowed && self.fall.is_none() {
+            if swinging && deepest > FACE_HIT_DEPTH_M && !contact_allowed && self.fall.is_none() {
                 self.fall = Some(Fall::SwingCollision { foot: side.name(), depth_m: deepest });
             }
             if deepest > self.config.max_penetration_m && self.fall.is_none() {

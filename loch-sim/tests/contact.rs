@@ -219,3 +219,60 @@ fn a_foot_on_its_edge_pivots_there_and_its_sensor_reads_its_springs() {
     let sensed_right = nalgebra::Vector3::new(s.ft[1][3], s.ft[1][4], s.ft[1][5]);
     assert!((sensed_right - springs_right).norm() > 1.0, "{sensed_right:?} against {springs_right:?}");
 }
+
+/// A 1 cm block with a flat top just ahead of the left foot's toe, as wide as the foot's path.
+fn block_ahead_of_the_left_toe(r: &Rig) -> Floor {
+    let sole = r.model.sole(Side::Left);
+    let toe_x = sole.sensors_in_foot_m.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max);
+    let left = r.robot.w_from_foot(Side::Left);
+    Floor::Hump {
+        x0_m: left.translation.x + toe_x + 0.01,
+        x1_m: left.translation.x + toe_x + 0.3,
+        y0_m: left.translation.y - 0.1,
+        y1_m: left.translation.y + 0.1,
+        height_m: 0.01,
+        roll_slope: 0.0,
+        pitch_slope: 0.0,
+    }
+}
+
+#[test]
+fn a_swing_foot_kicking_the_face_of_an_obstacle_is_a_fall() {
+    let flat = rig(ContactModel::Settled);
+    let floor = block_ahead_of_the_left_toe(&flat);
+    // Lifted 5 mm and moved 4 cm forward: the toe runs into the block's 1 cm face.
+    let mut r = rig_on(ContactModel::Settled, floor.clone());
+    let up = r.with_foot_raised(Side::Left, 0.005);
+    r.go_to(&up, 100);
+    assert!(r.robot.fall().is_none(), "{:?}", r.robot.fall());
+    let into = r.with_foot_moved(Side::Left, 0.04, 0.005);
+    r.go_to(&into, 200);
+    match r.robot.fall() {
+        Some(loch_sim::Fall::SwingCollision { foot: "left", depth_m }) => {
+            assert!(depth_m > loch_sim::FACE_HIT_DEPTH_M, "{depth_m}");
+        }
+        other => panic!("no swing collision: {other:?}"),
+    }
+
+    // Lifted 2 cm, over the face, and set down on the block's top: a landing, no collision.
+    let mut r = rig_on(ContactModel::Settled, floor);
+    let up = r.with_foot_raised(Side::Left, 0.02);
+    r.go_to(&up, 100);
+    let over = r.with_foot_moved(Side::Left, 0.04, 0.02);
+    r.go_to(&over, 200);
+    let on_top = r.with_foot_moved(Side::Left, 0.04, 0.0095);
+    r.go_to(&on_top, 200);
+    let (f, _, _) = r.sensed();
+    assert!(f[0] > 0.1 * r.weight_n, "the foot on the block carries {} N", f[0]);
+    assert!(r.robot.fall().is_none(), "{:?}", r.robot.fall());
+}
+
+#[test]
+fn lifting_a_foot_off_a_flat_floor_and_setting_it_down_is_no_collision() {
+    let mut r = rig(ContactModel::Settled);
+    for (dx_m, dz_m) in [(0.0, 0.03), (0.1, 0.03), (0.1, -0.001), (0.1, 0.02), (0.0, 0.0)] {
+        let q = r.with_foot_moved(Side::Left, dx_m, dz_m);
+        r.go_to(&q, 200);
+        assert!(r.robot.fall().is_none(), "at ({dx_m}, {dz_m}): {:?}", r.robot.fall());
+    }
+}

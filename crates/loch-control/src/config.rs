@@ -31,6 +31,12 @@ pub struct ControlConfig {
     pub landing_derivative_filter_s: f64,
     /// Largest landing correction per axis (rad), [0, 0.35].
     pub landing_max_rad: f64,
+    /// While a landing waits for contact past its planned end, the swing foot is commanded at
+    /// most this far below where the measured joints put it (m), [0.0005, 0.05]. Behind the
+    /// actuation buffer the drives lag the commands: unbounded, the commands in flight when
+    /// the contact shows would drive the foot the buffer's latency times the descent speed
+    /// into the floor and lift the robot off its other foot.
+    pub landing_lead_m: f64,
     /// A sole pressure sensor reading above this is in contact (N), [1, 500].
     pub contact_threshold_n: f64,
     /// Sole sensors of the landing foot that must be in contact for firm contact, [1, 4].
@@ -61,6 +67,7 @@ impl Default for ControlConfig {
             landing_kd_rad_per_nm: 0.0002,
             landing_derivative_filter_s: 0.02,
             landing_max_rad: 0.2,
+            landing_lead_m: 0.0015,
             contact_threshold_n: 20.0,
             contact_sensors: 3,
             contact_ticks: 2,
@@ -79,7 +86,7 @@ impl ControlConfig {
     /// Checks every numeric field against its range; the error names the field, the value
     /// and the range.
     pub fn validate(&self) -> Result<(), RangeError> {
-        let checks: [(&'static str, f64, f64, f64); 17] = [
+        let checks: [(&'static str, f64, f64, f64); 18] = [
             ("balance_kp", self.balance_kp, 0.0, 0.5),
             ("balance_ki_per_s", self.balance_ki_per_s, 0.0, 10.0),
             ("zmp_filter_s", self.zmp_filter_s, 0.0, 1.0),
@@ -89,6 +96,7 @@ impl ControlConfig {
             ("landing_kd_rad_per_nm", self.landing_kd_rad_per_nm, 0.0, 0.01),
             ("landing_derivative_filter_s", self.landing_derivative_filter_s, 0.001, 0.2),
             ("landing_max_rad", self.landing_max_rad, 0.0, 0.35),
+            ("landing_lead_m", self.landing_lead_m, 0.0005, 0.05),
             ("contact_threshold_n", self.contact_threshold_n, 1.0, 500.0),
             ("contact_sensors", f64::from(self.contact_sensors), 1.0, 4.0),
             ("contact_ticks", f64::from(self.contact_ticks), 1.0, 50.0),

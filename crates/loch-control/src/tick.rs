@@ -393,6 +393,12 @@ impl Controller {
         commanded.plan_from_pv.translation.vector += Vector3::new(offset.x, offset.y, 0.0);
         if self.landing_active {
             commanded.plan_from_other = amend(&s.plan_from_other, correction);
+            if s.landing_overdue {
+                // Waiting for contact: never far below where the drives have the foot.
+                let measured_z = feet[s.base().other().index()].translation.z;
+                let z = &mut commanded.plan_from_other.translation.vector.z;
+                *z = z.max(measured_z - self.config.landing_lead_m);
+            }
         }
         let mut q = joint_angles(&self.model, &commanded).map_err(|e| match e {
             loch_gait::GaitError::Unreachable { ik, .. } => Fault::Ik(ik),

@@ -330,3 +330,49 @@ fn controllers_can_be_switched_off() {
         assert!(k < 4000);
     }
 }
+
+/// Behind an actuation path that holds 80 ms of commands, a landing that waits for contact
+/// past its planned end is never commanded more than `landing_lead_m` below where the plant's
+/// foot is; unbounded, the commands run 0.08 s x 0.05 m/s = 4 mm ahead of it.
+#[test]
+fn behind_a_slow_actuation_path_a_late_landing_is_not_driven_far_below_the_foot() {
+    const IN_FLIGHT: usize = 16;
+    let run = |landing_lead_m: f64| -> (f64, u32) {
+        let (mut c, mut plant) = setup(ControlConfig { landing_lead_m, ..ControlConfig::default() });
+        let model = c.model().clone();
+        c.walk(0.0, Some(2), None).expect("walk");
+        let relative_z = |q: &loch_model::JointVector, base: Side| {
+            let pv_from_base = model.leg_fk(base, &loch_model::leg_angles(q, base));
+            let pv_from_swing = model.leg_fk(base.other(), &loch_model::leg_angles(q, base.other()));
+            (pv_from_base.inverse() * pv_from_swing).translation.z
+        };
+        let mut in_flight = std::collections::VecDeque::new();
+        let mut applied_dsp = true;
+        let mut deepest_lead_m = 0.0f64;
+        let mut steps = 0;
+        for k in 0..1600u64 {
+            let t = k as f64 * DT;
+            let (s, j) = plant.sense(t, DT, applied_dsp);
+            let out = c.tick(t, &s, &j);
+            steps = out.status.steps_done;
+            let base = out.status.phase.base();
+            let commanded_z = relative_z(&out.q, base);
+            if out.status.landing_active && commanded_z < -0.0005 {
+                deepest_lead_m = deepest_lead_m.max(relative_z(&plant.q, base) - commanded_z);
+            }
+            in_flight.push_back(out);
+            if in_flight.len() > IN_FLIGHT
+                && let Some(applied) = in_flight.pop_front()
+            {
+                applied_dsp = applied.status.phase.kind() == PhaseKind::Dsp;
+                plant.apply(&applied);
+            }
+        }
+        (deepest_lead_m, steps)
+    };
+    let (bounded_m, steps) = run(ControlConfig::default().landing_lead_m);
+    assert!(steps >= 1, "no landing");
+    assert!(bounded_m <= ControlConfig::default().landing_lead_m + 1e-6, "{bounded_m} m ahead");
+    let (unbounded_m, _) = run(0.05);
+    assert!(unbounded_m > 0.003, "{unbounded_m} m ahead without the bound");
+}

@@ -406,16 +406,11 @@ impl SimRobot {
             }
         }
         self.w_from_base.translation.vector.z -= shift_m;
-        let load = |side: Side| -> f64 {
-            depth[4 * side.index()..4 * side.index() + 4].iter().map(|d| (d + shift_m).max(0.0)).sum()
-        };
+        let contact = foot_contact(&depth.map(|d| d + shift_m));
+        let ((base_m, _), (other_m, other_points)) =
+            (contact[self.base.index()], contact[self.base.other().index()]);
         // A foot touching with an edge or a corner only pivots there: it cannot hold the robot.
-        let firm = |side: Side| -> bool {
-            depth[4 * side.index()..4 * side.index() + 4].iter().filter(|d| **d + shift_m > 0.0).count()
-                >= BASE_MIN_POINTS
-        };
-        let (base, other) = (load(self.base), load(self.base.other()));
-        if other - base > BASE_SWITCH_FRACTION * need_m && firm(self.base.other()) {
+        if other_m - base_m > BASE_SWITCH_FRACTION * need_m && other_points >= BASE_MIN_POINTS {
             let side = self.base.other();
             let w_from_new = self.w_from_foot(side);
             self.base = side;
@@ -426,8 +421,7 @@ impl SimRobot {
     /// The lowest sole point of each foot above the floor (m; negative: into the floor).
     #[must_use]
     pub fn clearance_m(&self) -> [f64; 2] {
-        let depth = self.sole_depths_m();
-        [0, 1].map(|i| -depth[4 * i..4 * i + 4].iter().copied().fold(f64::NEG_INFINITY, f64::max))
+        lowest_clearance_m(&self.sole_depths_m())
     }
 
     /// The foot fixed on the floor.
@@ -602,25 +596,21 @@ impl SimRobot {
             let i = side.index();
             (sole[i], ft[i], penetration[i]) = self.corners(side, &feet[i]);
         }
-        let mut load_n = [0.0; 2];
-        let mut highest_depth_m = [f64::NEG_INFINITY; 2];
-        let mut points = [0usize; 2];
+        let points_w = self.sole_points_w();
+        let depth = points_w.map(|w| self.floor.height_m(w.x, w.y) - w.z);
+        let contact = foot_contact(&depth);
+        let load_n = contact.map(|(depth_m, _)| self.config.floor_stiffness_n_per_m * depth_m);
         let mut moment_w = Vector3::zeros();
-        for (k, at) in self.sole_points_w().iter().enumerate() {
-            let i = k / 4;
-            let pen = self.floor.height_m(at.x, at.y) - at.z;
-            highest_depth_m[i] = highest_depth_m[i].max(pen);
-            if pen > 0.0 {
-                let f = self.config.floor_stiffness_n_per_m * pen;
-                points[i] += 1;
-                load_n[i] += f;
+        for (at, d) in points_w.iter().zip(depth) {
+            if d > 0.0 {
+                let f = self.config.floor_stiffness_n_per_m * d;
                 moment_w += Vector3::new(at.x, at.y, 0.0).cross(&Vector3::new(0.0, 0.0, f));
             }
         }
         let total_n = load_n[0] + load_n[1];
         // A foot on an edge or a corner pivots there and takes no share of the moment: its
         // sensor reads its springs, which is what its landing controller acts on.
-        let firm = points.map(|n| n >= BASE_MIN_POINTS);
+        let firm = contact.map(|(_, n)| n >= BASE_MIN_POINTS);
         let share_n =
             if firm[0] || firm[1] { [0, 1].map(|i| if firm[i] { load_n[i] } else { 0.0 }) } else { load_n };
         let share_total_n = share_n[0] + share_n[1];
@@ -633,7 +623,7 @@ impl SimRobot {
                 ft[i] += Vector6::new(0.0, 0.0, 0.0, t.x, t.y, t.z);
             }
         }
-        highest_depth_m.map(|d| d > -SUPPORT_GAP_M)
+        lowest_clearance_m(&depth).map(|c| c < SUPPORT_GAP_M)
     }
 
     fn support_margin(&self, feet: &[Isometry3<f64>; 2], in_contact: [bool; 2], zmp: Vector2<f64>) -> f64 {
@@ -654,4 +644,22 @@ impl SimRobot {
         };
         poly.and_then(|p| p.signed_distance_m(zmp)).unwrap_or(f64::NAN)
     }
+}
+
+/// Per foot (left first), for the depths of its four sole points (`depth_m`, m, negative above
+/// the floor): how deep the points in contact go in all (m; times the floor's stiffness, the
+/// load they carry) and how many are in contact.
+fn foot_contact(depth_m: &[f64; 8]) -> [(f64, usize); 2] {
+    [0, 1].map(|i| {
+        depth_m[4 * i..4 * i + 4]
+            .iter()
+            .filter(|d| **d > 0.0)
+            .fold((0.0, 0), |(sum_m, n), d| (sum_m + d, n + 1))
+    })
+}
+
+/// Per foot (left first): its lowest sole point's height above the floor (m; negative: into
+/// it), for the depths of the sole points (`depth_m`).
+fn lowest_clearance_m(depth_m: &[f64; 8]) -> [f64; 2] {
+    [0, 1].map(|i| -depth_m[4 * i..4 * i + 4].iter().copied().fold(f64::NEG_INFINITY, f64::max))
 }

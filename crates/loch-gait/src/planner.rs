@@ -576,23 +576,20 @@ impl GaitPlanner {
         via[4] = start[4];
         let t = p.ssp_s;
         let approach_m = self.config.landing_approach_m;
-        if approach_m > 0.0 {
+        let (t_end, speed) = if approach_m > 0.0 {
             let approach_s = (approach_m / self.config.landing_descent_m_s).min(t / 2.0);
-            let speed = approach_m / approach_s;
-            let t_end = t - approach_s;
+            (t - approach_s, approach_m / approach_s)
+        } else {
+            (t, 0.0)
+        };
+        let mut end_velocity = Vector6::zeros();
+        if speed > 0.0 {
             target[2] += approach_m;
-            let end_velocity = Vector6::new(0.0, 0.0, -speed, 0.0, 0.0, 0.0);
-            let spline = CubicSpline::new(
-                [0.0, t_end / 2.0, t_end],
-                [start, via, target],
-                Vector6::zeros(),
-                end_velocity,
-            );
-            return (spline, (t_end, speed));
+            end_velocity[2] = -speed;
         }
         let spline =
-            CubicSpline::new([0.0, t / 2.0, t], [start, via, target], Vector6::zeros(), Vector6::zeros());
-        (spline, (t, 0.0))
+            CubicSpline::new([0.0, t_end / 2.0, t_end], [start, via, target], Vector6::zeros(), end_velocity);
+        (spline, (t_end, speed))
     }
 
     fn finish_dsp(&mut self, end_s: f64) {

@@ -20,6 +20,7 @@ fn main() {
         floor: Floor::paper_hump(params.step_length_m, params.step_width_m),
         settle_s: 0.5,
         max_duration_s: 60.0,
+        actuation_delay_periods: 0,
     };
     let runs = 10;
     let mut best = f64::INFINITY;

@@ -78,6 +78,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
         floor,
         settle_s: 0.5,
         max_duration_s: 20.0 + 2.0 * f64::from(args.steps) * (params.ssp_s + params.dsp_s),
+        actuation_delay_periods: 0,
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     if !args.lockstep {

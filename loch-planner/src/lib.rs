@@ -146,6 +146,7 @@ impl PlannerCore {
                 t_s: f64::NEG_INFINITY,
                 q: *self.controller.last_command(),
                 fault_code: [0; JOINT_COUNT],
+                command_latency_s: 0.0,
             },
         };
         let out = self.controller.tick(now_s, &sample, &feedback);
@@ -240,5 +241,10 @@ fn stale_sample() -> SensorSample {
 /// Joint state as the controller takes it.
 #[must_use]
 pub fn joint_feedback(j: &JointState) -> JointFeedback {
-    JointFeedback { t_s: seconds(j.t_ns), q: JointVector::from(j.q), fault_code: j.fault_code }
+    JointFeedback {
+        t_s: seconds(j.t_ns),
+        q: JointVector::from(j.q),
+        fault_code: j.fault_code,
+        command_latency_s: f64::from(j.buffer_fill) * j.actuation_period_s,
+    }
 }

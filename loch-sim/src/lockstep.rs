@@ -30,6 +30,9 @@ pub struct RunOptions {
     pub settle_s: f64,
     /// Longest run (s).
     pub max_duration_s: f64,
+    /// Control periods between a command leaving the controller and reaching the drives: the
+    /// actuation buffer of the multi-process set-up (its fill) in lockstep. 0: the next period.
+    pub actuation_delay_periods: u32,
 }
 
 /// The run's outcome: `summary.json`.
@@ -72,6 +75,10 @@ pub struct TickLog {
     pub t_ns: u64,
     /// The tick index.
     pub tick: u64,
+    /// The control period (ns).
+    pub period_ns: u64,
+    /// Commands in flight to the drives ([`RunOptions::actuation_delay_periods`]).
+    pub buffer_fill: u32,
     /// The walk asked for at this tick, if any: steps and parameters.
     pub walk: Option<(u32, WalkParams)>,
     /// The sensor sample the controller read.
@@ -102,6 +109,10 @@ pub fn run(
         *controller.last_command(),
         opts.params.step_width_m,
     )?;
+    // The actuation buffer of the multi-process set-up, in lockstep: the commands in flight.
+    let delay = opts.actuation_delay_periods as usize;
+    let mut in_flight = std::collections::VecDeque::with_capacity(delay + 1);
+    let latency_s = f64::from(opts.actuation_delay_periods) * dt;
     let mut min_margin = f64::INFINITY;
     let mut max_error = 0.0f64;
     let mut started = false;
@@ -118,7 +129,8 @@ pub fn run(
             || status.landing_active
             || status.phase_progress < 0.2
             || status.phase_progress >= 1.0 - opts.control.landing_fraction;
-        let (sensor, joints, truth) = robot.sense(t, dt, both, window);
+        let (sensor, mut joints, truth) = robot.sense(t, dt, both, window);
+        joints.command_latency_s = latency_s;
         let mut walk = None;
         if !started && t >= opts.settle_s {
             controller.walk(t, Some(opts.steps), Some(opts.params))?;
@@ -126,8 +138,26 @@ pub fn run(
             walk = Some((opts.steps, opts.params));
         }
         let out = controller.tick(t, &sensor, &joints);
-        robot.step(&out.q, out.status.phase.base(), dt);
-        on_tick(&TickLog { t_s: t, t_ns, tick: k, walk, sensor, joints, output: out, truth });
+        // The drives take the command `delay` periods old (the standing posture at first).
+        in_flight.push_back(out.q);
+        let q = if in_flight.len() > delay {
+            in_flight.pop_front().unwrap_or(out.q)
+        } else {
+            *in_flight.front().unwrap_or(&out.q)
+        };
+        robot.step(&q, out.status.phase.base(), dt);
+        on_tick(&TickLog {
+            t_s: t,
+            t_ns,
+            tick: k,
+            period_ns,
+            buffer_fill: opts.actuation_delay_periods,
+            walk,
+            sensor,
+            joints,
+            output: out,
+            truth,
+        });
         if truth.zmp_margin_m.is_finite() {
             min_margin = min_margin.min(truth.zmp_margin_m);
         }

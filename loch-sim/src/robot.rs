@@ -533,7 +533,7 @@ impl SimRobot {
         let gyro = [rpy.roll_rad + self.noise.gauss(g), rpy.pitch_rad + self.noise.gauss(g), rpy.yaw_rad];
         (
             SensorSample { t_s, ft, sole_n: sole, gyro_rpy_rad: gyro, gyro_rate_rad_s: [0.0; 3] },
-            JointFeedback { t_s, q: self.q, fault_code: self.swing_fault_code },
+            JointFeedback { t_s, q: self.q, fault_code: self.swing_fault_code, command_latency_s: 0.0 },
             Truth {
                 com_w_m: com,
                 zmp_w_m: zmp,

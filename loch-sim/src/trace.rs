@@ -144,7 +144,14 @@ impl Recorder {
         let j = &log.joints;
         let mut q = [0.0; 14];
         q.copy_from_slice(j.q.as_slice());
-        let js = JointStateRecord { seq, t_ns: t, q, fault_code: j.fault_code, buffer_fill: 0, period_ns: 0 };
+        let js = JointStateRecord {
+            seq,
+            t_ns: t,
+            q,
+            fault_code: j.fault_code,
+            buffer_fill: log.buffer_fill,
+            period_ns: log.period_ns,
+        };
         self.writer.write(Topic::JointState, t, t, &js)?;
         let mut cq = [0.0; 14];
         cq.copy_from_slice(log.output.q.as_slice());
@@ -268,6 +275,7 @@ fn replay_with(
                     t_s: j.t_ns as f64 * 1e-9,
                     q: JointVector::from(j.q),
                     fault_code: j.fault_code,
+                    command_latency_s: f64::from(j.buffer_fill) * (j.period_ns as f64 * 1e-9),
                 });
             }
             Record::Command(c) => {
@@ -318,6 +326,7 @@ mod tests {
             floor: crate::Floor::by_name(floor, params.step_length_m, params.step_width_m).expect("floor"),
             settle_s: 0.5,
             max_duration_s: 30.0,
+            actuation_delay_periods: 0,
         };
         let model = loch_model::nominal().expect("model");
         let dir = std::env::temp_dir().join(format!("loch-sim-trace-{}-{name}", std::process::id()));
@@ -348,6 +357,59 @@ mod tests {
             .collect();
         std::fs::remove_dir_all(&dir).ok();
         (summary, states)
+    }
+
+    /// A run with commands in flight to the drives records the buffer's fill and period in the
+    /// joint state, so that the replay gives the controller the same command latency (and the
+    /// same landing gains): the commands come out bit for bit.
+    #[test]
+    fn a_run_behind_the_actuation_buffer_replays_bit_for_bit() {
+        let params = WalkParams { step_length_m: 0.15, ..WalkParams::default() };
+        let config = loch_config::LochConfig {
+            walk: params,
+            control: ControlConfig { landing_fraction: 0.55, ..ControlConfig::default() },
+            planner: PlannerConfig {
+                landing_approach_m: 0.02,
+                landing_descent_m_s: 0.04,
+                ..PlannerConfig::default()
+            },
+            ..loch_config::LochConfig::default()
+        };
+        let opts = crate::RunOptions {
+            steps: 3,
+            params,
+            control: config.control,
+            planner: config.planner,
+            sim: crate::SimConfig {
+                contact: crate::ContactModel::Settled,
+                force_bandwidth_hz: 3.0,
+                ..Default::default()
+            },
+            period_s: config.timing.control_period_s(),
+            floor: crate::Floor::by_name("hump", params.step_length_m, params.step_width_m).expect("floor"),
+            settle_s: 0.5,
+            max_duration_s: 30.0,
+            actuation_delay_periods: 12,
+        };
+        let model = loch_model::nominal().expect("model");
+        let dir = std::env::temp_dir().join(format!("loch-sim-trace-{}-delay", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("tmp");
+        let path = dir.join("trace.mcap");
+        let toml = toml::to_string(&config).expect("toml");
+        let mut recorder = Recorder::create(&path, loch_model::NOMINAL_URDF, &toml).expect("create");
+        let mut landing_seen = false;
+        let summary = crate::run(&model, &opts, |log| {
+            recorder.tick(log).expect("recorded");
+            landing_seen |= log.output.status.landing_active;
+        })
+        .expect("runs");
+        recorder.finish(&summary).expect("finish");
+        assert!(landing_seen && !summary.fell && summary.steps_completed == 3, "{summary:?}");
+        let report = replay(&path, None).expect("replays");
+        std::fs::remove_dir_all(&dir).ok();
+        assert!(report.commands_compared > 200, "{report:?}");
+        assert_eq!(report.max_deviation_rad, 0.0, "{report:?}");
+        assert_eq!(report.first_divergence_t_s, None);
     }
 
     fn check(summary: &crate::Summary, states: &[SimStateRecord]) {

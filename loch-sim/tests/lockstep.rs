@@ -16,6 +16,7 @@ fn options(floor: &str, control: ControlConfig, imaginary: bool) -> RunOptions {
         floor: Floor::by_name(floor, params.step_length_m, params.step_width_m).expect("floor"),
         settle_s: 0.5,
         max_duration_s: 30.0,
+        actuation_delay_periods: 0,
     }
 }
 
@@ -52,27 +53,32 @@ fn hump_with_and_without_controllers() {
 /// meets the tilted top on an edge pivots there (it does not become the base) while the landing
 /// controller lays it flat. The same walk landing at the spline's speed goes deeper into the
 /// hump than with the approach.
+/// The simulated robot process's set-up in lockstep: the settled contact model and the force
+/// sensing of configs/sim-robot.toml, the landing of configs/sim.toml, and `in_flight`
+/// commands between the controller and the drives (configs/can/sim.toml keeps about 12).
+fn behind_the_buffer(in_flight: u32, control: ControlConfig) -> Summary {
+    let mut opts = options("hump", ControlConfig { landing_fraction: 0.55, ..control }, true);
+    opts.sim = SimConfig { contact: ContactModel::Settled, force_bandwidth_hz: 3.0, ..SimConfig::default() };
+    opts.planner =
+        PlannerConfig { landing_approach_m: 0.02, landing_descent_m_s: 0.04, ..PlannerConfig::default() };
+    opts.actuation_delay_periods = in_flight;
+    go(&opts)
+}
+
 #[test]
-fn settled_robot_crosses_the_hump_with_a_slow_landing_approach() {
-    let settled = |approach_m: f64| {
-        let mut opts =
-            options("hump", ControlConfig { landing_fraction: 0.55, ..ControlConfig::default() }, true);
-        // As configs/sim-robot.toml has the simulated robot process.
-        opts.sim =
-            SimConfig { contact: ContactModel::Settled, force_bandwidth_hz: 3.0, ..SimConfig::default() };
-        opts.planner = PlannerConfig {
-            landing_approach_m: approach_m,
-            landing_descent_m_s: 0.04,
-            ..PlannerConfig::default()
-        };
-        go(&opts)
-    };
-    let slow = settled(0.02);
-    assert!(!slow.fell && slow.fault.is_none(), "with the approach: {slow:?}");
-    assert_eq!(slow.steps_completed, 6);
-    let fast = settled(0.0);
-    assert!(
-        fast.fell || fast.max_penetration_m > slow.max_penetration_m,
-        "without the approach: {fast:?}, with it: {slow:?}"
-    );
+fn settled_robot_crosses_the_hump_behind_the_actuation_buffer() {
+    for in_flight in [0, 12, 16] {
+        let s = behind_the_buffer(in_flight, ControlConfig::default());
+        assert!(!s.fell && s.fault.is_none(), "{in_flight} commands in flight: {s:?}");
+        assert_eq!(s.steps_completed, 6);
+    }
+    // Behind 60 ms, what each part of the landing is for: without the touch hold, or with the
+    // landing gains as set for a direct path, the foot goes on into the tilted top.
+    for control in [
+        ControlConfig { landing_touch_hold: false, ..ControlConfig::default() },
+        ControlConfig { landing_latency_ref_s: 1.0, ..ControlConfig::default() },
+    ] {
+        let s = behind_the_buffer(12, control);
+        assert!(s.fell && s.steps_completed < 6, "{control:?}: {s:?}");
+    }
 }

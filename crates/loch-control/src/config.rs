@@ -37,6 +37,23 @@ pub struct ControlConfig {
     /// the contact shows would drive the foot the buffer's latency times the descent speed
     /// into the floor and lift the robot off its other foot.
     pub landing_lead_m: f64,
+    /// Command latency up to which the landing gains apply as set (s), [0.001, 1]. Behind a
+    /// longer latency (the actuation buffer's fill times its period, in the joint feedback)
+    /// both gains are scaled by this over the latency, so that the loop through the floor,
+    /// whose stability depends on its gain times its delay, stays as stable as at this one.
+    pub landing_latency_ref_s: f64,
+    /// Once a sole sensor of the landing foot reads contact, the foot is commanded no lower
+    /// than where the measured joints had it then (less `landing_lead_m`), going on down at
+    /// only `landing_press_m_s` while the sole touches and at the planner's
+    /// `landing_descent_m_s` while it does not, until the contact is firm: the ankle turns the
+    /// foot onto the floor before the foot goes much further down. Behind the actuation buffer
+    /// the commands already in flight still carry the descent, so without the hold a foot
+    /// that meets the floor early (a hump) is driven on into it, on the corner that touched.
+    pub landing_touch_hold: bool,
+    /// Speed at which a held landing foot goes on down while its sole touches (m/s),
+    /// [0, 0.1]: slow enough that the commands in flight press little further, fast enough
+    /// that a foot resting on an edge the ankle cannot turn off gets firm contact.
+    pub landing_press_m_s: f64,
     /// A sole pressure sensor reading above this is in contact (N), [1, 500].
     pub contact_threshold_n: f64,
     /// Sole sensors of the landing foot that must be in contact for firm contact, [1, 4].
@@ -68,6 +85,9 @@ impl Default for ControlConfig {
             landing_derivative_filter_s: 0.02,
             landing_max_rad: 0.2,
             landing_lead_m: 0.0015,
+            landing_latency_ref_s: 0.008,
+            landing_touch_hold: true,
+            landing_press_m_s: 0.01,
             contact_threshold_n: 20.0,
             contact_sensors: 3,
             contact_ticks: 2,
@@ -86,7 +106,7 @@ impl ControlConfig {
     /// Checks every numeric field against its range; the error names the field, the value
     /// and the range.
     pub fn validate(&self) -> Result<(), RangeError> {
-        let checks: [(&'static str, f64, f64, f64); 18] = [
+        let checks: [(&'static str, f64, f64, f64); 20] = [
             ("balance_kp", self.balance_kp, 0.0, 0.5),
             ("balance_ki_per_s", self.balance_ki_per_s, 0.0, 10.0),
             ("zmp_filter_s", self.zmp_filter_s, 0.0, 1.0),
@@ -97,6 +117,8 @@ impl ControlConfig {
             ("landing_derivative_filter_s", self.landing_derivative_filter_s, 0.001, 0.2),
             ("landing_max_rad", self.landing_max_rad, 0.0, 0.35),
             ("landing_lead_m", self.landing_lead_m, 0.0005, 0.05),
+            ("landing_latency_ref_s", self.landing_latency_ref_s, 0.001, 1.0),
+            ("landing_press_m_s", self.landing_press_m_s, 0.0, 0.1),
             ("contact_threshold_n", self.contact_threshold_n, 1.0, 500.0),
             ("contact_sensors", f64::from(self.contact_sensors), 1.0, 4.0),
             ("contact_ticks", f64::from(self.contact_ticks), 1.0, 50.0),

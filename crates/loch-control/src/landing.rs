@@ -11,6 +11,10 @@
 //! make that small makes the sampled loop oscillate. The amended foot orientation relative to
 //! the base foot is `R^m = R_LF R(Δγ, Δβ, 0)` (Eq 18). Positive gains comply: a floor higher
 //! on the foot's left pushes its left edge (τ_x > 0) and the foot rolls left edge up (Δγ > 0).
+//!
+//! [`latency_gain_scale`] keeps the loop stable behind a command latency: the loop through the
+//! floor's stiffness stays stable while its gain times its delay is small, so beyond a
+//! reference latency both gains shrink in proportion.
 
 use loch_model::{Rpy, rot_from_rpy};
 use nalgebra::{Isometry3, UnitQuaternion};
@@ -90,6 +94,18 @@ pub fn amend(base_from_foot: &Isometry3<f64>, correction_rad: [f64; 2]) -> Isome
     )
 }
 
+/// The factor on the landing gains behind a command latency of `latency_s`: 1 up to
+/// `reference_s`, `reference_s / latency_s` beyond (so the gains times the delay stay as they
+/// are at the reference). A latency that is not a finite number counts as none.
+#[must_use]
+pub fn latency_gain_scale(latency_s: f64, reference_s: f64) -> f64 {
+    if latency_s.is_finite() && latency_s > reference_s && reference_s > 0.0 {
+        reference_s / latency_s
+    } else {
+        1.0
+    }
+}
+
 /// Firm foot-floor contact from the sole pressure sensors: at least `sensors` of the four
 /// above `threshold_n` for `ticks` consecutive ticks.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -136,6 +152,20 @@ impl ContactDetector {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn latency_scales_the_gains_beyond_the_reference_only() {
+        assert_eq!(latency_gain_scale(0.0, 0.008), 1.0);
+        assert_eq!(latency_gain_scale(0.008, 0.008), 1.0);
+        assert!((latency_gain_scale(0.08, 0.008) - 0.1).abs() < 1e-15);
+        // Gain times delay stays what it is at the reference.
+        for latency in [0.01, 0.05, 0.2, 1.0] {
+            assert!((latency_gain_scale(latency, 0.008) * latency - 0.008).abs() < 1e-15);
+        }
+        for bad in [f64::NAN, f64::INFINITY, -1.0] {
+            assert_eq!(latency_gain_scale(bad, 0.008), 1.0, "{bad}");
+        }
+    }
 
     #[test]
     fn pd_complies_in_the_right_direction() {

@@ -11,6 +11,6 @@ pub mod zmp;
 pub use balance::BalancePi;
 pub use config::ControlConfig;
 pub use error::{ControlError, Fault};
-pub use landing::{ContactDetector, LandingPd};
+pub use landing::{ContactDetector, LandingPd, latency_gain_scale};
 pub use supervisor::{JointFeedback, SensorSample};
 pub use tick::{ControlOutput, ControlState, ControlStatus, Controller};

@@ -38,6 +38,9 @@ pub struct JointFeedback {
     pub q: JointVector,
     /// Per joint: 0 = fine, else a fault code (heartbeat lost, EMCY, drive fault, bus-off).
     pub fault_code: [u16; JOINT_COUNT],
+    /// How long a command waits between the controller and the drives (s): the actuation
+    /// buffer's fill times its period. 0 where commands go straight to the drives.
+    pub command_latency_s: f64,
 }
 
 /// `value <= limit`, false for NaN.

@@ -9,7 +9,7 @@
 use crate::balance::BalancePi;
 use crate::config::ControlConfig;
 use crate::error::{ControlError, Fault};
-use crate::landing::{ContactDetector, LandingPd, amend};
+use crate::landing::{ContactDetector, LandingPd, amend, latency_gain_scale};
 use crate::supervisor::{JointFeedback, SensorSample, check_joints, check_sensor, limit_command};
 use crate::zmp::measured_zmp;
 use loch_gait::evaluate::{joint_angles, support_polygon};
@@ -99,6 +99,9 @@ pub struct Controller {
     planner: GaitPlanner,
     balance: BalancePi,
     landing: LandingPd,
+    /// After the swing sole's first touch in a landing: the lowest plan height of the foot
+    /// until the landing is over or overdue (m, plan frame).
+    touch_z_m: Option<f64>,
     contact: ContactDetector,
     last_q: JointVector,
     fault: Option<Fault>,
@@ -161,6 +164,7 @@ impl Controller {
                 config.landing_derivative_filter_s,
                 config.landing_max_rad,
             ),
+            touch_z_m: None,
             contact: ContactDetector::new(
                 config.contact_threshold_n,
                 config.contact_sensors,
@@ -332,6 +336,11 @@ impl Controller {
         if self.config.landing && rear {
             if !self.landing_active {
                 self.landing.reset();
+                // Gains for this landing, from the latency its corrections will meet.
+                let k = latency_gain_scale(joints.command_latency_s, self.config.landing_latency_ref_s);
+                self.landing.kp_rad_per_nm_s = self.config.landing_kp_rad_per_nm_s * k;
+                self.landing.kd_rad_per_nm = self.config.landing_kd_rad_per_nm * k;
+                self.touch_z_m = None;
                 self.contact.reset();
                 self.landing_active = true;
             }
@@ -392,10 +401,29 @@ impl Controller {
         let mut commanded: GaitSample = s;
         commanded.plan_from_pv.translation.vector += Vector3::new(offset.x, offset.y, 0.0);
         if self.landing_active {
-            commanded.plan_from_other = amend(&s.plan_from_other, correction);
+            let swing = s.base().other();
+            let touched = self.contact.pressed(&sensor.sole_n[swing.index()]) > 0;
+            let measured_z = feet[swing.index()].translation.z;
+            let mut plan = s.plan_from_other;
+            if self.config.landing_touch_hold {
+                // Touched: on down only at the press speed while the sole touches, so the
+                // ankle turns the foot onto the floor before it goes much further and the
+                // commands in flight do not drive the touching edge on into it. Touching no
+                // more: on down at the landing's descent speed (not at once to where the plan
+                // has got to meanwhile).
+                match (&mut self.touch_z_m, touched) {
+                    (None, true) => self.touch_z_m = Some(measured_z - self.config.landing_lead_m),
+                    (Some(z), false) => *z -= self.planner_config.landing_descent_m_s * dt,
+                    (Some(z), true) => *z -= self.config.landing_press_m_s * dt,
+                    _ => {}
+                }
+                if let Some(z) = self.touch_z_m {
+                    plan.translation.vector.z = plan.translation.vector.z.max(z);
+                }
+            }
+            commanded.plan_from_other = amend(&plan, correction);
             if s.landing_overdue {
                 // Waiting for contact: never far below where the drives have the foot.
-                let measured_z = feet[s.base().other().index()].translation.z;
                 let z = &mut commanded.plan_from_other.translation.vector.z;
                 *z = z.max(measured_z - self.config.landing_lead_m);
             }

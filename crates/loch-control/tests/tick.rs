@@ -376,3 +376,77 @@ fn behind_a_slow_actuation_path_a_late_landing_is_not_driven_far_below_the_foot(
     let (unbounded_m, _) = run(0.05);
     assert!(unbounded_m > 0.003, "{unbounded_m} m ahead without the bound");
 }
+
+/// The first left landing of a walk with `in_flight` commands between the controller and the
+/// plant (the actuation buffer), on a floor whose part under that landing is the paper's
+/// hump-like top: 1 cm above the plan at the foot's centre and tilted 3 degrees across it, so
+/// the outer edge meets it first, 14 mm early. Returns the deepest any sole point went into
+/// the floor and whether the landing ended on contact without a fault.
+fn land_early_behind(in_flight: usize, config: ControlConfig, planner: PlannerConfig) -> (f64, bool) {
+    let model = loch_model::nominal().expect("model");
+    let params = WalkParams { step_length_m: 0.30, ..WalkParams::default() };
+    let mut c = Controller::new(model.clone(), config, planner, params, DT, 0.0).expect("controller");
+    let mut plant = Plant::new(model, *c.last_command(), params.step_width_m);
+    let roll = 3.0f64.to_radians().tan();
+    let land = nalgebra::Vector2::new(params.step_length_m, params.step_width_m / 2.0);
+    plant.floor = Floor {
+        from_x_m: 0.15,
+        origin_m: land - nalgebra::Vector2::new(0.0, 0.01 / roll),
+        slope: nalgebra::Vector2::new(0.0, roll),
+    };
+    // The joint feedback reports the commands in flight, as loch-can's buffer fill does.
+    let latency_s = in_flight as f64 * DT;
+    c.walk(0.0, Some(2), None).expect("walk");
+    let mut queue = std::collections::VecDeque::new();
+    let mut applied_dsp = true;
+    for k in 0..1200u64 {
+        let t = k as f64 * DT;
+        let (s, mut j) = plant.sense(t, DT, applied_dsp);
+        j.command_latency_s = latency_s;
+        let out = c.tick(t, &s, &j);
+        if out.status.state == ControlState::Fault {
+            return (plant.max_penetration_m, false);
+        }
+        if out.status.phase == loch_gait::Phase::Three {
+            // Landed; the commands still in flight go on to the plant.
+            for applied in queue.drain(..) {
+                plant.apply(&applied);
+                plant.sense(t, DT, false);
+            }
+            return (plant.max_penetration_m, true);
+        }
+        queue.push_back(out);
+        if queue.len() > in_flight
+            && let Some(applied) = queue.pop_front()
+        {
+            applied_dsp = applied.status.phase.kind() == PhaseKind::Dsp;
+            plant.apply(&applied);
+        }
+    }
+    (plant.max_penetration_m, false)
+}
+
+/// Behind 60 and 80 ms of commands in flight, a foot meeting the tilted top early lands less
+/// than 5 mm deep (the simulator's fall) only with both the touch hold and the landing gains
+/// scaled down by the latency the joint feedback reports; without either it goes deeper.
+/// Without commands in flight neither changes the landing.
+#[test]
+fn behind_the_buffer_an_early_touch_holds_the_foot_and_the_landing_gains_shrink() {
+    let approach =
+        PlannerConfig { landing_approach_m: 0.02, landing_descent_m_s: 0.04, ..PlannerConfig::default() };
+    let config = ControlConfig { landing_fraction: 0.55, ..ControlConfig::default() };
+    let no_hold = ControlConfig { landing_touch_hold: false, ..config };
+    let unscaled = ControlConfig { landing_latency_ref_s: 1.0, ..config };
+    let direct = land_early_behind(0, config, approach);
+    assert!(direct.1 && direct.0 < 0.005, "{direct:?}");
+    assert_eq!(land_early_behind(0, no_hold, approach), direct);
+    assert_eq!(land_early_behind(0, unscaled, approach), direct);
+    for in_flight in [12, 16] {
+        let (deepest_m, landed) = land_early_behind(in_flight, config, approach);
+        assert!(landed && deepest_m < 0.005, "{in_flight} in flight: {deepest_m} m deep");
+        let (without_hold_m, _) = land_early_behind(in_flight, no_hold, approach);
+        assert!(without_hold_m > 0.005, "{in_flight} in flight, no hold: {without_hold_m} m");
+        let (unscaled_m, _) = land_early_behind(in_flight, unscaled, approach);
+        assert!(unscaled_m > 0.005, "{in_flight} in flight, gains as set: {unscaled_m} m");
+    }
+}

@@ -149,7 +149,7 @@ impl Plant {
         let rpy = rpy_from_rot(&w_from_pv.rotation.to_rotation_matrix());
         (
             SensorSample { t_s, ft, sole_n: sole, gyro_rpy_rad: rpy.to_array(), gyro_rate_rad_s: [0.0; 3] },
-            JointFeedback { t_s, q: self.q, fault_code: [0; JOINT_COUNT] },
+            JointFeedback { t_s, q: self.q, fault_code: [0; JOINT_COUNT], command_latency_s: 0.0 },
         )
     }
 }

@@ -33,6 +33,8 @@ pub const DEFAULT_BUFFER_LOW_FILL: usize = 1;
 /// Default upper edge of that band (commands): the actuation steers to the middle, 2.5
 /// commands, 12.5 ms at 200 Hz.
 pub const DEFAULT_BUFFER_HIGH_FILL: usize = 4;
+/// Default age past which a joint command is not sent but dropped (s): its moment has passed.
+pub const DEFAULT_MAX_COMMAND_AGE_S: f64 = 0.1;
 /// Default CAN FD data-phase bitrate of the built-in FD configurations (bit/s).
 pub const DEFAULT_FD_DATA_BITRATE_BPS: u32 = 5_000_000;
 
@@ -123,6 +125,13 @@ pub struct CanConfig {
     /// many periods of latency.
     #[serde(default = "d_high_fill")]
     pub buffer_high_fill: usize,
+    /// A command older than this when its period comes (by its timestamp, on the host's
+    /// monotonic clock) is dropped unsent (s), > 0: after a stall of the actuation loop, or
+    /// when a stalled planner's late commands arrive together, the drives go on from the
+    /// commands that are still current instead of replaying the past, so the latency stays
+    /// bounded. It should exceed the band's middle times the period.
+    #[serde(default = "d_max_age")]
+    pub max_command_age_s: f64,
     /// Object order in RPDO1 and TPDO1.
     #[serde(default)]
     pub pdo: PdoLayout,
@@ -160,6 +169,9 @@ fn d_low_fill() -> usize {
 }
 fn d_high_fill() -> usize {
     DEFAULT_BUFFER_HIGH_FILL
+}
+fn d_max_age() -> f64 {
+    DEFAULT_MAX_COMMAND_AGE_S
 }
 
 /// How the built-in LOCH configurations spread the joints over buses.
@@ -213,6 +225,7 @@ impl CanConfig {
             pdo_timeout_s: DEFAULT_PDO_TIMEOUT_S,
             buffer_low_fill: DEFAULT_BUFFER_LOW_FILL,
             buffer_high_fill: DEFAULT_BUFFER_HIGH_FILL,
+            max_command_age_s: DEFAULT_MAX_COMMAND_AGE_S,
             pdo: PdoLayout::default(),
             buses,
             joints,
@@ -317,6 +330,7 @@ impl CanConfig {
         }
         positive_finite("sdo_timeout_s", self.sdo_timeout_s)?;
         positive_finite("pdo_timeout_s", self.pdo_timeout_s)?;
+        positive_finite("max_command_age_s", self.max_command_age_s)?;
         let capacity = crate::daemon::BUFFER_CAPACITY;
         if !(1..=capacity).contains(&self.buffer_high_fill) {
             return Err(invalid(
@@ -622,8 +636,9 @@ mod tests {
             hold_timeout_s: 0.5,
             sdo_timeout_s: 0.5,
             pdo_timeout_s: 0.5,
-            buffer_low_fill: 8,
-            buffer_high_fill: 24,
+            buffer_low_fill: 4,
+            buffer_high_fill: 20,
+            max_command_age_s: 0.08,
             ..CanConfig::loch(BusSplit::OneBus, false)
         };
         assert_eq!(sim, tolerant);

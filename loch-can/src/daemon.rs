@@ -14,6 +14,13 @@ use loch_msg::{DriveStateCode, JointCommand, JointState, MsgError};
 /// Slots of the adaptive buffer between the planner's commands and the bus cycle.
 pub const BUFFER_CAPACITY: usize = 32;
 
+/// A joint command waiting in the buffer: the targets and the planner's timestamp.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Timed {
+    q: [f64; JOINTS],
+    t_ns: u64,
+}
+
 /// Fault codes reported per joint in `JointState::fault_code` (CiA 301 emergency codes where
 /// one fits): heartbeat lost.
 pub const FAULT_HEARTBEAT: u16 = 0x8130;
@@ -49,7 +56,8 @@ pub struct ActuationCore<B: CanBus> {
     master: Master,
     buses: Vec<B>,
     drives: Vec<(DriveBank, Loopback)>,
-    buffer: AdaptiveBuffer<[f64; JOINTS], BUFFER_CAPACITY>,
+    buffer: AdaptiveBuffer<Timed, BUFFER_CAPACITY>,
+    max_age_ns: Option<u64>,
     primed: bool,
     seq: u64,
     rejected: u64,
@@ -105,12 +113,26 @@ impl<B: CanBus> ActuationCore<B> {
             buses,
             drives: Vec::new(),
             buffer: AdaptiveBuffer::new(buffer)?,
+            max_age_ns: None,
             primed: false,
             seq: 0,
             rejected: 0,
             last: None,
             last_q: [0.0; JOINTS],
         })
+    }
+
+    /// Drop commands older than `max_age_s` at their period instead of sending them (by
+    /// their timestamps against the `now_s` of [`cycle`](Self::cycle), one clock); `None`
+    /// (the default) sends every command. See [`crate::CanConfig::max_command_age_s`].
+    pub fn set_max_command_age_s(&mut self, max_age_s: Option<f64>) {
+        self.max_age_ns = max_age_s.filter(|a| a.is_finite() && *a > 0.0).map(loch_msg::nanos);
+    }
+
+    /// Commands dropped unsent because they were too old, so far.
+    #[must_use]
+    pub fn discarded(&self) -> u64 {
+        self.buffer.discarded()
     }
 
     /// A joint command from the planner: validated, then into the buffer. An invalid one is
@@ -120,7 +142,7 @@ impl<B: CanBus> ActuationCore<B> {
             self.rejected += 1;
             return Err(e);
         }
-        let _ = self.buffer.push(cmd.q);
+        let _ = self.buffer.push(Timed { q: cmd.q, t_ns: cmd.t_ns });
         Ok(())
     }
 
@@ -147,13 +169,19 @@ impl<B: CanBus> ActuationCore<B> {
     /// the emulated drives answer. Returns the joint state to publish and the period until
     /// the next cycle (s).
     pub fn cycle(&mut self, now_s: f64) -> (JointState, f64) {
+        if let Some(max_age) = self.max_age_ns
+            && self.primed
+        {
+            let now_ns = loch_msg::nanos(now_s);
+            self.buffer.discard_while(|c| now_ns.saturating_sub(c.t_ns) > max_age);
+        }
         let fill = self.buffer.len();
         if !self.primed && fill as f64 >= self.buffer.adapter().config().target_fill() {
             self.primed = true;
         }
         let (target, period_s) = if self.primed {
             let take = self.buffer.take();
-            (take.item, take.period_s)
+            (take.item.map(|c| c.q), take.period_s)
         } else {
             (None, self.buffer.actuation_period_s())
         };

@@ -64,14 +64,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         args.ipc_prefix.as_deref(),
         args.ipc_root.as_deref(),
     )?;
+    let max_age = Some(can.max_command_age_s);
     match args.bus.as_str() {
-        "loopback" => serve(
-            args,
-            &ipc,
-            &node,
-            ActuationCore::loopback(setup, limits, start, args.drive_lag, buffer)?,
-            setup.bus_count,
-        ),
+        "loopback" => {
+            let mut core = ActuationCore::loopback(setup, limits, start, args.drive_lag, buffer)?;
+            core.set_max_command_age_s(max_age);
+            serve(args, &ipc, &node, core, setup.bus_count)
+        }
         "sim" => {
             let mut buses = Vec::new();
             for bus in &can.buses {
@@ -80,7 +79,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                         .with_context(|| format!("joining the simulator's bus {}", bus.name))?,
                 );
             }
-            serve(args, &ipc, &node, ActuationCore::new(setup, limits, buses, buffer)?, setup.bus_count)
+            let mut core = ActuationCore::new(setup, limits, buses, buffer)?;
+            core.set_max_command_age_s(max_age);
+            serve(args, &ipc, &node, core, setup.bus_count)
         }
         "socketcan" => {
             let mut buses = Vec::new();
@@ -90,7 +91,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                         .with_context(|| format!("opening {}", bus.name))?,
                 );
             }
-            serve(args, &ipc, &node, ActuationCore::new(setup, limits, buses, buffer)?, setup.bus_count)
+            let mut core = ActuationCore::new(setup, limits, buses, buffer)?;
+            core.set_max_command_age_s(max_age);
+            serve(args, &ipc, &node, core, setup.bus_count)
         }
         other => bail!("--bus {other}: expected loopback, sim or socketcan"),
     }
@@ -112,7 +115,11 @@ fn serve<B: crate::CanBus>(
     info!("actuation on {bus_count} bus(es), {} (ipc prefix `{}`)", args.bus, ipc.effective_prefix());
     let mut notify = loch_msg::Notifier::from_env();
     notify.ready();
-    let mut pacer = loch_msg::Pacer::new(Duration::ZERO, 10); // each period from the buffer
+    // Each period from the buffer. Woken late, one cycle catches up, no burst: the commands of
+    // the periods that passed are dropped once too old (`max_command_age_s`).
+    let mut pacer = loch_msg::Pacer::new(Duration::ZERO, 1);
+    let mut discarded_logged = 0;
+    let mut discard_log_at = Instant::now();
     let mut last_command = Instant::now();
     let mut silent_logged = false;
     let mut safe_logged = false;
@@ -135,6 +142,15 @@ fn serve<B: crate::CanBus>(
             }
         })?;
         let (js, period) = core.cycle(now_s);
+        if core.discarded() > discarded_logged && discard_log_at.elapsed() > Duration::from_secs(1) {
+            warn!(
+                "{} joint command(s) older than max_command_age_s dropped unsent ({} in all)",
+                core.discarded() - discarded_logged,
+                core.discarded()
+            );
+            discarded_logged = core.discarded();
+            discard_log_at = Instant::now();
+        }
         states.publish_copy(&js)?;
         if last_command.elapsed() > Duration::from_millis(200) {
             if !silent_logged {

@@ -58,7 +58,13 @@ pub fn urdf_text(config: Option<&std::path::Path>, c: &loch_config::LochConfig) 
 
 /// Runs the demo; returns the summary JSON to print.
 pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
-    let loaded = loch_config::load(args.config.as_deref())?;
+    // In lockstep the built-in loch.toml; as processes, configs/sim.toml (the simulated
+    // set-up behind its actuation buffer); either way `--config` if given.
+    let loaded = if args.lockstep {
+        loch_config::load(args.config.as_deref())?
+    } else {
+        crate::sim::load_config(args.config.as_deref())?
+    };
     let mut params = loaded.config.walk;
     params.step_length_m = args.step_length;
     params.validate(&loch_gait::GaitLimits::from_model(&loaded.model))?;

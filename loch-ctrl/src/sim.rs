@@ -225,19 +225,33 @@ fn up_dir(ipc: &IpcConfig) -> PathBuf {
     ipc.root().join("sim-up")
 }
 
-/// The shipped `configs/sim.toml`: the tolerances of the simulated set-up on a machine without
-/// a real-time kernel (its `stale_periods` is the least the simulated daemons run with).
+/// The shipped `configs/sim.toml`: the simulated set-up's configuration on a machine without a
+/// real-time kernel, the default of the multi-process demo and of `sim up` (its
+/// `stale_periods` is also the least they run with under any other configuration).
 pub const SIM_TOML: &str = include_str!("../../configs/sim.toml");
 
 /// The shipped `configs/can/sim.toml`: the CAN configuration of the simulated robot.
 pub const SIM_CAN_TOML: &str = include_str!("../../configs/can/sim.toml");
 
-/// The configuration the simulated daemons run with, written to `dir`: the given one (or the
-/// built-in one) with its URDF beside it, tolerant of late timers on a machine without a
+/// The configuration of the simulated set-up: `config`, or without one configs/sim.toml (with
+/// the built-in robot).
+pub fn load_config(config: Option<&Path>) -> anyhow::Result<loch_config::Loaded> {
+    if config.is_some() {
+        return Ok(loch_config::load(config)?);
+    }
+    let file = PathBuf::from("<built-in configs/sim.toml>");
+    let config = loch_config::LochConfig::from_toml(SIM_TOML, &file)?;
+    let model = loch_model::nominal()?;
+    config.validate_with_model(&model, &file)?;
+    Ok(loch_config::Loaded { config, file, model })
+}
+
+/// The configuration the simulated daemons run with, written to `dir`: the given one (or
+/// configs/sim.toml, see [`load_config`]) with its URDF beside it, tolerant of late timers on a machine without a
 /// real-time kernel (configs/sim.toml), and the simulated robot's CAN configuration
 /// (configs/can/sim.toml) as `can.toml`. Returns the LOCH configuration file.
 pub fn write_config(config: Option<&Path>, dir: &Path) -> anyhow::Result<PathBuf> {
-    let loaded = loch_config::load(config)?;
+    let loaded = load_config(config)?;
     let mut effective = loch_config::LochConfig {
         robot: loch_config::RobotSection { urdf: "loch.urdf".into() },
         ..loaded.config.clone()
@@ -282,7 +296,7 @@ fn up(floor: &str, config: Option<&Path>, ipc_args: &crate::ops::IpcArgs) -> any
         );
     }
     // Check the floor here, for a clear error before anything starts.
-    let loaded = loch_config::load(config)?;
+    let loaded = load_config(config)?;
     loch_sim::Floor::by_name(floor, loaded.config.walk.step_length_m, loaded.config.walk.step_width_m)?;
     write_config(config, &dir)?;
     let spec = Spec::in_dir(floor, &dir, ipc.clone(), true)?;
@@ -378,6 +392,12 @@ mod tests {
                 > loch_config::load(None).expect("built in").config.control.stale_periods
         );
         assert_eq!(written.config.control.stale_periods, tolerant.control.stale_periods);
+        // Without --config the simulated set-up runs sim.toml as a whole: its landing approach
+        // too, which the built-in loch.toml leaves off.
+        assert_eq!(written.config.planner, tolerant.planner);
+        assert_eq!(written.config.control, tolerant.control);
+        assert!(tolerant.planner.landing_approach_m > 0.0);
+        assert_eq!(loch_config::load(None).expect("built in").config.planner.landing_approach_m, 0.0);
         assert!(dir.join("can.toml").is_file() && dir.join("loch.urdf").is_file());
         std::fs::remove_dir_all(&dir).expect("removed");
     }

@@ -117,6 +117,9 @@ fn run(args: &Args) -> anyhow::Result<()> {
             return Ok(());
         }
         notify.watchdog();
+        // The tick's time is its scheduled time: ticks that catch up after a late wake-up
+        // plan their own periods (and stamp their commands so), not all the same moment.
+        let tick_s = seconds(pacer.scheduled_ns());
         // A bad sample is refused and logged; the tick goes on with the last good one, whose
         // age the supervisor checks.
         if let Some(f) = sensors.try_latest_or(|seq, e| refusals.log("sensor frame", seq, e))? {
@@ -125,7 +128,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
         if let Some(j) = joints.try_latest_or(|seq, e| refusals.log("joint state", seq, e))? {
             last_joints = Some(j);
         }
-        let drained = walks.try_recv_all(|req| match core.handle(now_s, &req) {
+        let drained = walks.try_recv_all(|req| match core.handle(tick_s, &req) {
             Ok(()) => info!("walk request {} ({}): accepted", req.seq, req.kind().map_or("?", |k| k.name())),
             Err(e) => warn!("walk request {} refused: {e}", req.seq),
         })?;
@@ -142,7 +145,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
                 waiting_logged = Instant::now();
             }
         } else {
-            let (cmd, mut st) = core.step(now_s, last_sensor.as_ref(), last_joints.as_ref());
+            let (cmd, mut st) = core.step(tick_s, last_sensor.as_ref(), last_joints.as_ref());
             st.deadline_misses = deadline_misses;
             st.period_jitter_s = jitter_s;
             commands.publish_copy(&cmd)?;

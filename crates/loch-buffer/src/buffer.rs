@@ -46,6 +46,8 @@ pub struct BufferStatus {
     pub actuation_period_s: f64,
     /// Current fractional adjustment of the period from nominal.
     pub adjust: f64,
+    /// Items dropped unsent by [`AdaptiveBuffer::discard_while`] (stale ones).
+    pub discarded: u64,
 }
 
 /// A [`Fifo`] of `N` items of `T` and a [`PeriodAdapter`] steering its fill.
@@ -70,6 +72,7 @@ pub struct AdaptiveBuffer<T: Copy, const N: usize> {
     fifo: Fifo<T, N>,
     adapter: PeriodAdapter,
     fill_stats: FillStats,
+    discarded: u64,
 }
 
 impl<T: Copy, const N: usize> AdaptiveBuffer<T, N> {
@@ -83,6 +86,7 @@ impl<T: Copy, const N: usize> AdaptiveBuffer<T, N> {
             fifo: Fifo::new(),
             adapter: PeriodAdapter::new(config, N)?,
             fill_stats: FillStats::default(),
+            discarded: 0,
         })
     }
 
@@ -102,6 +106,25 @@ impl<T: Copy, const N: usize> AdaptiveBuffer<T, N> {
         self.fill_stats.record(fill);
         let period_s = self.adapter.next_period_s(fill);
         Take { item: self.fifo.pop(), period_s, fill }
+    }
+
+    /// Drops the oldest items for as long as `stale` says so (a consumer that will not send
+    /// items too old to be of use); returns how many went. The adapter does not see it: the
+    /// next [`take`](Self::take) steers from the fill that is left.
+    pub fn discard_while(&mut self, mut stale: impl FnMut(&T) -> bool) -> usize {
+        let mut n = 0;
+        while self.fifo.peek().is_some_and(&mut stale) {
+            self.fifo.pop();
+            n += 1;
+        }
+        self.discarded += n as u64;
+        n
+    }
+
+    /// Items dropped by [`discard_while`](Self::discard_while) so far.
+    #[must_use]
+    pub const fn discarded(&self) -> u64 {
+        self.discarded
     }
 
     /// Items held.
@@ -176,6 +199,7 @@ impl<T: Copy, const N: usize> AdaptiveBuffer<T, N> {
             counters: self.fifo.counters(),
             actuation_period_s: self.adapter.period_s(),
             adjust: self.adapter.adjust(),
+            discarded: self.discarded,
         }
     }
 
@@ -185,5 +209,33 @@ impl<T: Copy, const N: usize> AdaptiveBuffer<T, N> {
         self.fifo.reset_counters();
         self.adapter.reset();
         self.fill_stats = FillStats::default();
+        self.discarded = 0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn discard_drops_only_the_stale_front_and_counts_it() {
+        let mut b =
+            AdaptiveBuffer::<u32, 8>::new(AdaptiveConfig { low_fill: 1, high_fill: 4, ..Default::default() })
+                .expect("config");
+        for t in [1, 2, 3, 10, 4] {
+            b.push(t).expect("room");
+        }
+        // Stale: below 5. The 4 behind the fresh 10 stays: only the oldest items go.
+        assert_eq!(b.discard_while(|&t| t < 5), 3);
+        assert_eq!(b.len(), 2);
+        assert_eq!(b.take().item, Some(10));
+        assert_eq!(b.take().item, Some(4));
+        assert_eq!(b.discard_while(|_| true), 0, "empty");
+        assert_eq!(b.discarded(), 3);
+        assert_eq!(b.status().discarded, 3);
+        // Discarding is not a take: no underrun.
+        assert_eq!(b.counters().underruns, 0);
+        b.reset();
+        assert_eq!(b.discarded(), 0);
     }
 }

@@ -71,13 +71,26 @@ pub struct Pacer {
     period: std::time::Duration,
     catch_up: u32,
     next: std::time::Instant,
+    /// `next` at construction, and the monotonic clock's reading then (ns).
+    origin: (std::time::Instant, u64),
 }
 
 impl Pacer {
     /// A timer of `period` that catches up at most `catch_up` periods.
     #[must_use]
     pub fn new(period: std::time::Duration, catch_up: u32) -> Self {
-        Self { period, catch_up, next: std::time::Instant::now() }
+        let now = std::time::Instant::now();
+        Self { period, catch_up, next: now, origin: (now, crate::monotonic_ns()) }
+    }
+
+    /// The scheduled start of the current period on the monotonic clock of
+    /// [`crate::monotonic_ns`] (ns): the deadline the last [`wait`](Self::wait) waited for
+    /// (its wake-up time when the clock started again), the construction time before the
+    /// first. A loop catching up gives each missed period its own time this way.
+    #[must_use]
+    pub fn scheduled_ns(&self) -> u64 {
+        let since = self.next.saturating_duration_since(self.origin.0).as_nanos();
+        self.origin.1.saturating_add(u64::try_from(since).unwrap_or(u64::MAX))
     }
 
     /// Sleeps until the next period is due. Returns `false` when it was due already (the loop
@@ -129,6 +142,21 @@ mod tests {
         assert!(!pacer.wait(), "late");
         // ... so the next period is a whole period away, not due at once.
         assert!(pacer.wait(), "on time after the restart");
+    }
+
+    #[test]
+    fn a_pacer_catching_up_gives_each_missed_period_its_own_time() {
+        let period = std::time::Duration::from_millis(10);
+        let mut pacer = Pacer::new(period, 1_000_000);
+        let start = pacer.scheduled_ns();
+        assert!(start <= monotonic_ns());
+        // At least three periods late: the next three waits return at once, each period
+        // scheduled one period after the last, not at the (same) wake-up time.
+        std::thread::sleep(period * 3);
+        for k in 1..=3u64 {
+            assert!(!pacer.wait(), "late");
+            assert_eq!(pacer.scheduled_ns() - start, k * 10_000_000);
+        }
     }
 
     #[test]

@@ -40,7 +40,8 @@ pub struct DemoArgs {
     /// Run the modules in one process in simulated time.
     #[arg(long)]
     pub lockstep: bool,
-    /// Configuration file (default: the built-in configs/loch.toml).
+    /// Configuration file (default: the built-in configs/sim.toml as processes, the built-in
+    /// configs/loch.toml with --lockstep).
     #[arg(long)]
     pub config: Option<PathBuf>,
 }

@@ -183,8 +183,8 @@ pub enum SimCommandArgs {
         /// The floor: flat, hump, steps, slope, or a height-map CSV file.
         #[arg(long, default_value = "flat")]
         floor: String,
-        /// Configuration file (default: the built-in configs/loch.toml, made tolerant of late
-        /// timers as configs/sim.toml).
+        /// Configuration file, made tolerant of late timers as configs/sim.toml (default: the
+        /// built-in configs/sim.toml).
         #[arg(long)]
         config: Option<PathBuf>,
         /// Where the daemons meet.

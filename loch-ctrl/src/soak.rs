@@ -37,7 +37,7 @@ pub struct SoakArgs {
     /// Where to write soak.json, trace.mcap and the daemons' logs.
     #[arg(long, default_value = "out/soak")]
     pub out: PathBuf,
-    /// Configuration file (default: the built-in configs/loch.toml).
+    /// Configuration file (default: the built-in configs/sim.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,
 }

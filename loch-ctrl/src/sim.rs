@@ -236,19 +236,16 @@ pub const SIM_CAN_TOML: &str = include_str!("../../configs/can/sim.toml");
 /// The configuration of the simulated set-up: `config`, or without one configs/sim.toml (with
 /// the built-in robot).
 pub fn load_config(config: Option<&Path>) -> anyhow::Result<loch_config::Loaded> {
-    if config.is_some() {
-        return Ok(loch_config::load(config)?);
-    }
-    let file = PathBuf::from("<built-in configs/sim.toml>");
-    let config = loch_config::LochConfig::from_toml(SIM_TOML, &file)?;
-    let model = loch_model::nominal()?;
-    config.validate_with_model(&model, &file)?;
-    Ok(loch_config::Loaded { config, file, model })
+    Ok(match config {
+        Some(_) => loch_config::load(config)?,
+        None => loch_config::load_built_in(SIM_TOML, "configs/sim.toml")?,
+    })
 }
 
 /// The configuration the simulated daemons run with, written to `dir`: the given one (or
-/// configs/sim.toml, see [`load_config`]) with its URDF beside it, tolerant of late timers on a machine without a
-/// real-time kernel (configs/sim.toml), and the simulated robot's CAN configuration
+/// configs/sim.toml, see [`load_config`]) with its URDF beside it, tolerant of late timers on a
+/// machine without a real-time kernel (configs/sim.toml), and the simulated robot's CAN
+/// configuration
 /// (configs/can/sim.toml) as `can.toml`. Returns the LOCH configuration file.
 pub fn write_config(config: Option<&Path>, dir: &Path) -> anyhow::Result<PathBuf> {
     let loaded = load_config(config)?;

@@ -301,12 +301,18 @@ pub fn load(path: Option<&Path>) -> Result<Loaded, ConfigError> {
             let model = RobotModel::from_urdf_file(&urdf)?;
             (config, path.to_path_buf(), model)
         }
-        None => {
-            let file = PathBuf::from("<built-in configs/loch.toml>");
-            let config = LochConfig::from_toml(DEFAULT_TOML, &file)?;
-            (config, file, loch_model::nominal()?)
-        }
+        None => return load_built_in(DEFAULT_TOML, "configs/loch.toml"),
     };
+    config.validate_with_model(&model, &file)?;
+    Ok(Loaded { config, file, model })
+}
+
+/// Loads configuration text built into a binary (`name`: the shipped file it comes from, for
+/// errors) with the built-in robot model, and validates everything.
+pub fn load_built_in(text: &str, name: &str) -> Result<Loaded, ConfigError> {
+    let file = PathBuf::from(format!("<built-in {name}>"));
+    let config = LochConfig::from_toml(text, &file)?;
+    let model = loch_model::nominal()?;
     config.validate_with_model(&model, &file)?;
     Ok(Loaded { config, file, model })
 }

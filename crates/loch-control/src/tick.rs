@@ -99,8 +99,9 @@ pub struct Controller {
     planner: GaitPlanner,
     balance: BalancePi,
     landing: LandingPd,
-    /// After the swing sole's first touch in a landing: the lowest plan height of the foot
-    /// until the landing is over or overdue (m, plan frame).
+    /// After the swing sole's first touch in a landing: the lowest plan height of the foot,
+    /// lowered each tick at the press or the descent speed, until the landing ends (m, plan
+    /// frame).
     touch_z_m: Option<f64>,
     contact: ContactDetector,
     last_q: JointVector,

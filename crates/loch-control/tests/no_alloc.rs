@@ -1,5 +1,7 @@
 //! The control tick allocates nothing: a counting global allocator over 10 000 ticks of
-//! walking, with every controller on and the landings ended by contact.
+//! walking, with every controller on and the landings ended by contact. Only the allocations
+//! of the thread that runs the ticks count (the controller starts no thread): the test
+//! harness's own thread may allocate meanwhile, printing the test's name.
 
 mod common;
 
@@ -7,16 +9,29 @@ use common::Plant;
 use loch_control::{ControlConfig, ControlState, Controller};
 use loch_gait::{PhaseKind, PlannerConfig, WalkParams};
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 struct Counting;
 
 static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
 
+thread_local! {
+    /// Whether this thread's allocations count (a const initialiser: reading it never
+    /// allocates).
+    static COUNTED: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTED.with(Cell::get) {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
 // SAFETY: forwards to the system allocator and only counts.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
@@ -25,7 +40,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         // SAFETY: same contract as the caller's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -44,6 +59,7 @@ fn ten_thousand_ticks_of_walking_allocate_nothing() {
             .expect("controller");
     let mut plant = Plant::new(model, *c.last_command(), params.step_width_m);
     c.walk(0.0, None, None).expect("walk");
+    COUNTED.with(|c| c.set(true));
     let mut during_ticks = 0;
     let mut landings = 0;
     let mut last_steps = 0;

@@ -21,6 +21,7 @@ fn main() {
         settle_s: 0.5,
         max_duration_s: 60.0,
         actuation_delay_periods: 0,
+        min_zmp_margin_m: loch_gait::evaluate::DEFAULT_MIN_ZMP_MARGIN_M,
     };
     let runs = 10;
     let mut best = f64::INFINITY;

@@ -445,3 +445,83 @@ fn sim_up_walk_and_down() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no simulated robot is up"));
 }
+
+/// A walk that the cart-table evaluation calls unstable (what `loch-ctrl plan` reports) is
+/// refused by the running planner before a step: `walk` exits 2 naming the margin, the limit
+/// and the phase, the status and the log say the same, and the robot keeps standing. The
+/// README's walk and the paper's short-step walk are taken; a change to unstable parameters
+/// while walking is refused and the walk goes on unchanged. (The paper's 0.30 m walk: the
+/// simulated set-up's landing approach, configs/sim.toml, makes it unstable, and the planner
+/// refuses it as `plan --config configs/sim.toml` does; in-process tests take it with
+/// configs/loch.toml.)
+#[test]
+fn a_walk_the_plan_calls_unstable_is_refused_and_the_robot_keeps_standing() {
+    let mut s = Setup::new("unstable");
+    s.start_all();
+    let unstable: [&[&str]; 3] = [
+        &["--steps", "4", "--step-length", "0.29", "--ssp", "0.5", "--dsp", "0.1"],
+        &["--steps", "4", "--step-length", "0.25", "--ssp", "1.2", "--dsp", "0.4"],
+        &["--steps", "4", "--step-length", "0.30", "--ssp", "0.9", "--dsp", "0.7"],
+    ];
+    for args in unstable {
+        let out = s.ctrl(&[&["walk"], args].concat());
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert_eq!(out.status.code(), Some(2), "walk {args:?}: {err}\n{}", s.logs());
+        for part in
+            ["walk refused: ZMP margin -", "is below [walk] min_zmp_margin_m = 0.01 m in ", "into the plan"]
+        {
+            assert!(err.contains(part), "walk {args:?}: `{part}` not in {err}");
+        }
+        let reason = err.trim().trim_start_matches("loch-ctrl: walk refused: ").to_string();
+        let status = s.status().expect("status");
+        assert_eq!((status["state"].as_str(), status["steps_done"].as_u64()), (Some("standing"), Some(0)));
+        assert_eq!(status["last_fault"].as_str(), Some(reason.as_str()), "the status says the same");
+        assert!(s.log("loch-planner").contains(&format!("refused: {reason}")), "{}", s.log("loch-planner"));
+        // Offline, with the daemons' configuration: the same verdict, exit code 1.
+        let plan = s.ctrl(&[&["plan", "--config", CONFIG], args].concat());
+        let plan_err = String::from_utf8_lossy(&plan.stderr);
+        assert_eq!(plan.status.code(), Some(1), "plan {args:?}: {plan_err}");
+        assert!(plan_err.contains("the planner would refuse this walk: ZMP margin -"), "{plan_err}");
+    }
+    // Standing through all of it.
+    let status = s.status().expect("status");
+    assert_eq!(status["state"], "standing");
+    // The README's walk, then the paper's 0.10 m walk with a change to unstable parameters
+    // on the way, which is refused while the walk goes on.
+    for (k, args) in
+        [&["--steps", "4"][..], &["--steps", "4", "--step-length", "0.10", "--ssp", "0.9", "--dsp", "0.7"]]
+            .into_iter()
+            .enumerate()
+    {
+        let out = s.ctrl_ok(&[&["walk"], args].concat());
+        assert!(out.contains("walking: 4 steps"), "{out}");
+        if k == 1 {
+            s.wait_for(Duration::from_secs(30), "single support", |st| st["phase"] == 2);
+            let out = s.ctrl(&[&["walk"], unstable[0]].concat());
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{err}");
+            assert!(err.contains("walk refused: ZMP margin -"), "{err}");
+            let st = s.status().expect("status");
+            assert_ne!(st["state"], "fault", "{st}");
+        }
+        s.wait_for(Duration::from_secs(60), "four steps and standing", |st| {
+            assert_ne!(st["state"], "fault", "{st}\n{}", s.logs());
+            st["state"] == "standing" && st["steps_done"] == 4
+        });
+    }
+    // Where an allowed parameter set makes the walk stable, the refusal names it, and
+    // `--from-sets` takes it.
+    let hurried = ["walk", "--steps", "2", "--step-length", "0.10", "--ssp", "0.5", "--dsp", "0.1"];
+    let out = s.ctrl(&hurried);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--ssp 0.9 --dsp 0.7 (or add --from-sets configs/gait_sets.toml)"), "{err}");
+    let sets = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/gait_sets.toml");
+    let out = s.ctrl_ok(&[&hurried[..], &["--from-sets", sets]].concat());
+    assert!(out.contains("walking: 2 steps"), "{out}");
+    s.wait_for(Duration::from_secs(60), "two steps and standing", |st| {
+        assert_ne!(st["state"], "fault", "{st}\n{}", s.logs());
+        st["state"] == "standing" && st["steps_done"] == 2
+    });
+    s.no_panics();
+}

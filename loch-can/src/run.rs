@@ -54,8 +54,11 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         high_fill: can.buffer_high_fill,
         ..AdaptiveConfig::default()
     };
-    let standing =
-        loch_gait::evaluate::standing_posture(&loaded.model, loaded.config.planner, loaded.config.walk)?;
+    let standing = loch_gait::evaluate::standing_posture(
+        &loaded.model,
+        loaded.config.planner,
+        loaded.config.walk.params,
+    )?;
     let mut start = [0.0; crate::JOINTS];
     start.copy_from_slice(standing.as_slice());
     let (ipc, node) = loch_msg::start_daemon(

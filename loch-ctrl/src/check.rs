@@ -112,7 +112,7 @@ fn model_summary(model: &RobotModel, urdf: &Path) -> String {
 }
 
 fn walk_summary(config: &LochConfig, model: &RobotModel) -> String {
-    let ranges = config.walk.ranges(&GaitLimits::from_model(model));
+    let ranges = config.walk.params.ranges(&GaitLimits::from_model(model));
     let max = |name: &str| ranges.iter().find(|r| r.name == name).map_or(f64::NAN, |r| r.max);
     format!(
         "inside the model's ranges (with these values: step_length_m <= {:.3} m, step_height_m <= \
@@ -219,7 +219,7 @@ pub fn check(args: &CheckArgs) -> Report {
     match &model {
         Some(model) => {
             let walk = config.validate_with_model(model, &file).map_err(|e| e.to_string()).and_then(|()| {
-                loch_gait::evaluate::standing_posture(model, config.planner, config.walk)
+                loch_gait::evaluate::standing_posture(model, config.planner, config.walk.params)
                     .map(|_| walk_summary(&config, model))
                     .map_err(|e| format!("{}: [walk] standing posture: {e}", file.display()))
             });

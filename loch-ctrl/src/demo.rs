@@ -66,7 +66,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
     } else {
         crate::sim::load_config(args.config.as_deref())?
     };
-    let mut params = loaded.config.walk;
+    let mut params = loaded.config.walk.params;
     params.step_length_m = args.step_length;
     params.validate(&loch_gait::GaitLimits::from_model(&loaded.model))?;
     let mut control = loaded.config.control;
@@ -86,13 +86,15 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
         settle_s: 0.5,
         max_duration_s: 20.0 + 2.0 * f64::from(args.steps) * (params.ssp_s + params.dsp_s),
         actuation_delay_periods: 0,
+        min_zmp_margin_m: loaded.config.walk.min_zmp_margin_m,
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     if !args.lockstep {
         return processes(args, &loaded, params, control, planner);
     }
     // The trace carries the robot and the configuration as they ran, for replay.
-    let effective = loch_config::LochConfig { walk: params, control, planner, ..loaded.config.clone() };
+    let walk = loch_config::WalkSection { params, ..loaded.config.walk };
+    let effective = loch_config::LochConfig { walk, control, planner, ..loaded.config.clone() };
     let mut recorder = loch_sim::trace::Recorder::create(
         &args.out.join("trace.mcap"),
         &urdf_text(args.config.as_deref(), &loaded.config)?,
@@ -173,7 +175,7 @@ fn processes(
     // The daemons read the effective configuration, tolerant of late timers (configs/sim.toml).
     let config_file = crate::sim::write_config(args.config.as_deref(), &args.out)?;
     let mut effective = loch_config::load(Some(&config_file))?.config;
-    effective.walk = params;
+    effective.walk.params = params;
     effective.control =
         loch_control::ControlConfig { stale_periods: effective.control.stale_periods, ..control };
     effective.planner = planner;

@@ -82,9 +82,16 @@ fn main() -> ExitCode {
             println!("{text}");
             ExitCode::SUCCESS
         }
-        Err(e) => {
-            eprintln!("loch-ctrl: {e:#}");
-            ExitCode::from(2)
-        }
+        Err(e) => match e.downcast_ref::<loch_ctrl::plan::WouldRefuse>() {
+            Some(refused) => {
+                println!("{}", refused.output);
+                eprintln!("loch-ctrl: {refused}");
+                ExitCode::from(1)
+            }
+            None => {
+                eprintln!("loch-ctrl: {e:#}");
+                ExitCode::from(2)
+            }
+        },
     }
 }

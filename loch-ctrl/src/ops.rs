@@ -32,6 +32,11 @@ pub struct WalkArgs {
     /// Configuration file, for the parameters' ranges (default: the built-in one).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Take the pelvis offset, pelvis height and phase times from the nearest allowed set in
+    /// this file (written by `loch-ctrl tune`, e.g. configs/gait_sets.toml), as `plan
+    /// --from-sets` does.
+    #[arg(long)]
+    pub from_sets: Option<PathBuf>,
     /// Where the daemons are.
     #[command(flatten)]
     pub ipc: IpcArgs,
@@ -125,9 +130,20 @@ fn linger<T: loch_msg::Message>(publisher: loch_msg::Publisher<T>) {
 /// `loch-ctrl walk`: checks the parameters against their ranges, then asks the planner.
 pub fn walk(args: &WalkArgs) -> anyhow::Result<String> {
     let loaded = loch_config::load(args.config.as_deref())?;
-    let p: WalkParams = args.params.apply(loaded.config.walk);
+    let mut p: WalkParams = args.params.apply(loaded.config.walk.params);
+    let mut given = args.params.given();
+    if let Some(path) = &args.from_sets {
+        // Every value the set changes is sent, so the planner walks the set as it is.
+        let chosen = loch_config::load_param_sets(path)?.choose(&p);
+        for ((_, value), (old, new)) in given.iter_mut().zip(p.values().into_iter().zip(chosen.values())) {
+            if new != old {
+                *value = Some(new);
+            }
+        }
+        p = chosen;
+    }
     let mut req = WalkRequest::walk(1, monotonic_ns(), args.steps);
-    for (param, value) in args.params.given() {
+    for (param, value) in given {
         if let Some(v) = value {
             req = req.with_param(param, v);
         }
@@ -140,25 +156,25 @@ pub fn walk(args: &WalkArgs) -> anyhow::Result<String> {
         bail!("walk refused: the planner is in safe stop ({}); clear the fault first", before.last_fault());
     }
     let _publisher = send(&node, &req)?;
-    // The planner answers in its status: walking, or a refusal in last_fault.
+    // The planner answers in its status: the request it served last, refused (the reason in
+    // last_fault) or taken.
     let start = Instant::now();
     let mut sub = node.subscriber::<PlannerStatus>(STATUS_SERVICE)?;
     while start.elapsed() < PEER_TIMEOUT {
         if let Some(s) = sub.try_latest()?
-            && s.t_ns > req.t_ns
+            && s.request_t_ns == req.t_ns
         {
-            match s.state() {
-                Ok(PlannerState::Walking | PlannerState::Stopping) => {
-                    return Ok(format!("walking: {} steps", args.steps));
-                }
-                Ok(PlannerState::Fault) => bail!("walk refused: safe stop ({})", s.last_fault()),
-                _ if !s.last_fault().is_empty() => bail!("walk refused: {}", s.last_fault()),
-                _ => {}
+            if s.request_refused != 0 {
+                bail!("walk refused: {}", s.last_fault());
             }
+            return Ok(match before.state() {
+                Ok(PlannerState::Standing) => format!("walking: {} steps", args.steps),
+                _ => "new walking parameters from the next phase boundary".to_string(),
+            });
         }
         std::thread::sleep(Duration::from_millis(10));
     }
-    bail!("the planner did not start walking within {} s", PEER_TIMEOUT.as_secs())
+    bail!("the planner did not answer the walk request within {} s", PEER_TIMEOUT.as_secs())
 }
 
 /// `loch-ctrl stop`: the planner stops at the next double support, feet together.

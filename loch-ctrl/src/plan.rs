@@ -80,7 +80,7 @@ pub struct PlanJson {
 /// Runs `plan`, writes the files it was asked for and returns the text to print.
 pub fn run(args: &PlanArgs) -> anyhow::Result<String> {
     let loaded = loch_config::load(args.config.as_deref())?;
-    let mut p = args.params.apply(loaded.config.walk);
+    let mut p = args.params.apply(loaded.config.walk.params);
     if let Some(path) = &args.from_sets {
         p = loch_config::load_param_sets(path)?.choose(&p);
     }
@@ -117,9 +117,22 @@ pub fn run(args: &PlanArgs) -> anyhow::Result<String> {
         min_margin_m: eval.min_margin_m,
         stable: eval.stable,
     };
-    if args.json {
-        return Ok(serde_json::to_string_pretty(&out)?);
-    }
+    let text = if args.json { serde_json::to_string_pretty(&out)? } else { table(&out) };
+    let min_margin_m = loaded.config.walk.min_zmp_margin_m;
+    let Err(reason) = eval.judge(min_margin_m) else { return Ok(text) };
+    // As the planner would say it: with the nearest allowed set the planner would take.
+    let hint = match &args.from_sets {
+        Some(_) => None,
+        None => loch_config::built_in_param_sets()?.suggest(&p, |tried| {
+            evaluate_walk(&loaded.model, loaded.config.planner, *tried, args.steps, dt)
+                .is_ok_and(|e| e.judge(min_margin_m).is_ok())
+        }),
+    };
+    Err(WouldRefuse { output: text, reason, hint }.into())
+}
+
+/// The plan as a table of its phases.
+fn table(out: &PlanJson) -> String {
     let mut text = String::new();
     let _ = writeln!(
         text,
@@ -139,7 +152,20 @@ pub fn run(args: &PlanArgs) -> anyhow::Result<String> {
         out.min_margin_m,
         if out.stable { "stable (the ZMP stays inside the support polygon)" } else { "NOT stable" }
     );
-    Ok(text)
+    text
+}
+
+/// `plan` of a walk the planner would refuse: the plan is printed all the same, the refusal
+/// goes to stderr, and the exit code is 1.
+#[derive(Debug, thiserror::Error)]
+#[error("the planner would refuse this walk: {reason}{}", hint.as_ref().map_or(String::new(), |h| format!("; {h}")))]
+pub struct WouldRefuse {
+    /// What `plan` prints.
+    pub output: String,
+    /// Why the planner would refuse it (the message of `loch-ctrl walk`).
+    pub reason: loch_gait::GaitError,
+    /// The nearest allowed parameters that the planner would take.
+    pub hint: Option<String>,
 }
 
 /// Full precision: the shortest text that reads back to the same number.

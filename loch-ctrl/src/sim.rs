@@ -294,7 +294,11 @@ fn up(floor: &str, config: Option<&Path>, ipc_args: &crate::ops::IpcArgs) -> any
     }
     // Check the floor here, for a clear error before anything starts.
     let loaded = load_config(config)?;
-    loch_sim::Floor::by_name(floor, loaded.config.walk.step_length_m, loaded.config.walk.step_width_m)?;
+    loch_sim::Floor::by_name(
+        floor,
+        loaded.config.walk.params.step_length_m,
+        loaded.config.walk.params.step_width_m,
+    )?;
     write_config(config, &dir)?;
     let spec = Spec::in_dir(floor, &dir, ipc.clone(), true)?;
     let daemons = start(&spec)?;

@@ -134,7 +134,7 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<String> {
     for &turn in &turns {
         for &length in &lengths {
             done += 1;
-            let mut base = WalkParams { step_length_m: length, turn_rad: turn, ..loaded.config.walk };
+            let mut base = WalkParams { step_length_m: length, turn_rad: turn, ..loaded.config.walk.params };
             base.pelvis_height_m = base.pelvis_height_m.clamp(lo, hi);
             base.validate(&limits).with_context(|| format!("step length {length} m, turn {turn} rad"))?;
             let problem = Problem {

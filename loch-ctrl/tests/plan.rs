@@ -168,3 +168,43 @@ fn plan_from_parameter_sets() {
     assert_eq!(v["params"]["pelvis_lateral_m"].as_f64(), Some(nearest.params.pelvis_lateral_m));
     assert_eq!(v["stable"], true);
 }
+
+/// A walk the planner would refuse: `plan` prints the plan, says why on stderr, as the
+/// planner would, with the nearest allowed set, and exits 1; a stable walk exits 0.
+#[test]
+fn an_unstable_plan_exits_1_with_the_planners_message() {
+    let (code, out, err) =
+        run(&["plan", "--steps", "4", "--step-length", "0.29", "--ssp", "0.5", "--dsp", "0.1"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(out.contains("NOT stable") && out.contains("margin_m"), "the plan is printed: {out}");
+    assert!(
+        err.starts_with("loch-ctrl: the planner would refuse this walk: ZMP margin -5.7138 m is below [walk] min_zmp_margin_m = 0.01 m in phase "),
+        "{err}"
+    );
+    assert!(err.contains("--ssp 0.9 --dsp 0.7 (or add --from-sets configs/gait_sets.toml)"), "{err}");
+    let (code, _, err) =
+        run(&["plan", "--steps", "4", "--step-length", "0.25", "--ssp", "1.2", "--dsp", "0.4", "--json"]);
+    assert_eq!(code, 1, "{err}");
+    for l in ["0.10", "0.30"] {
+        let (code, out, err) =
+            run(&["plan", "--steps", "4", "--step-length", l, "--ssp", "0.9", "--dsp", "0.7"]);
+        assert_eq!(code, 0, "{err}");
+        assert!(out.ends_with("stable (the ZMP stays inside the support polygon)\n"), "{out}");
+    }
+    // The nearest set is taken with --from-sets.
+    let sets = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/gait_sets.toml");
+    let (code, _, err) = run(&[
+        "plan",
+        "--steps",
+        "4",
+        "--step-length",
+        "0.29",
+        "--ssp",
+        "0.5",
+        "--dsp",
+        "0.1",
+        "--from-sets",
+        sets,
+    ]);
+    assert_eq!(code, 0, "{err}");
+}

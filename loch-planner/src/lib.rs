@@ -13,14 +13,23 @@ use nalgebra::Vector6;
 pub use loch_msg::{nanos, seconds};
 
 /// Why a walk request was refused.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RequestError {
     /// The request did not pass validation at the boundary.
     #[error("invalid walk request: {0}")]
     Invalid(loch_msg::MsgError),
-    /// The controller refused it (parameters out of range, not standing, in safe stop).
+    /// The controller refused it (parameters out of range, not standing, in safe stop, a
+    /// plan that is not stable).
     #[error(transparent)]
     Refused(#[from] ControlError),
+    /// Refused as not stable, with the nearest allowed parameters that are.
+    #[error("{reason}; {hint}")]
+    Unstable {
+        /// The refusal.
+        reason: ControlError,
+        /// What to try instead ("try --ssp 0.9 --dsp 0.7 ...").
+        hint: String,
+    },
 }
 
 /// The planning-and-control core of the daemon: a plain struct stepped with injected time.
@@ -35,7 +44,10 @@ pub struct PlannerCore {
     last_fault_text: Option<String>,
     refusal: Option<String>,
     sets: loch_gait::ParamSets,
+    suggested_sets: loch_gait::ParamSets,
     started_from_drives: bool,
+    /// The `t_ns` of the last request served, and whether it was refused.
+    last_request: (u64, bool),
 }
 
 impl PlannerCore {
@@ -51,6 +63,8 @@ impl PlannerCore {
             refusal: None,
             started_from_drives: false,
             sets: loch_gait::ParamSets::default(),
+            suggested_sets: loch_gait::ParamSets::default(),
+            last_request: (0, false),
         }
     }
 
@@ -58,7 +72,17 @@ impl PlannerCore {
     /// the pelvis offset, pelvis height and phase times of the set nearest its step.
     #[must_use]
     pub fn with_parameter_sets(mut self, sets: loch_gait::ParamSets) -> Self {
+        self.suggested_sets = sets.clone();
         self.sets = sets;
+        self
+    }
+
+    /// Allowed parameter sets that a walk refused as not stable is pointed to (`try --ssp
+    /// 0.9 --dsp 0.7`), without applying them to every request as
+    /// [`Self::with_parameter_sets`] does.
+    #[must_use]
+    pub fn with_suggested_sets(mut self, sets: loch_gait::ParamSets) -> Self {
+        self.suggested_sets = sets;
         self
     }
 
@@ -92,6 +116,7 @@ impl PlannerCore {
     pub fn handle(&mut self, now_s: f64, req: &WalkRequest) -> Result<(), RequestError> {
         let result = self.handle_inner(now_s, req);
         self.refusal = result.as_ref().err().map(|e| e.to_string());
+        self.last_request = (req.t_ns, result.is_err());
         result
     }
 
@@ -100,21 +125,52 @@ impl PlannerCore {
         // `validate` has checked the kind: an unknown one cannot get here; refuse it anyway.
         let Ok(kind) = req.kind() else { return Ok(()) };
         match kind {
-            WalkKind::Walk => {
+            WalkKind::Walk | WalkKind::SetParams => {
                 let params = self.request_params(req);
                 let steps = (req.steps > 0).then_some(req.steps);
-                if self.controller.status().state == ControlState::Standing {
-                    self.controller.walk(now_s, steps, Some(params))?;
+                let start =
+                    kind == WalkKind::Walk && self.controller.status().state == ControlState::Standing;
+                let result = if start {
+                    self.controller.walk(now_s, steps, Some(params))
                 } else {
-                    self.controller.set_params(params)?;
+                    self.controller.set_params(now_s, params)
+                };
+                if let Err(e) = result {
+                    return Err(match self.suggestion(now_s, start.then_some(steps), &params, &e) {
+                        Some(hint) => RequestError::Unstable { reason: e, hint },
+                        None => RequestError::Refused(e),
+                    });
                 }
             }
-            WalkKind::SetParams => self.controller.set_params(self.request_params(req))?,
             WalkKind::Stop => self.controller.stop(),
             WalkKind::EmergencyStop => self.controller.emergency_stop(),
             WalkKind::ClearFault => self.controller.clear_fault(now_s)?,
         }
         Ok(())
+    }
+
+    /// For a walk refused as unstable: the parameters of the nearest allowed set (the
+    /// suggested sets, `configs/gait_sets.toml`) as options to try, if the planner would take
+    /// them. `start`: the walk's steps, for a walk from standing; None for a change while
+    /// walking.
+    fn suggestion(
+        &mut self,
+        now_s: f64,
+        start: Option<Option<u32>>,
+        requested: &WalkParams,
+        refusal: &ControlError,
+    ) -> Option<String> {
+        if !matches!(refusal, ControlError::Gait(loch_gait::GaitError::Unstable { .. })) {
+            return None;
+        }
+        let controller = &mut self.controller;
+        self.suggested_sets.suggest(requested, |tried| {
+            match start {
+                Some(steps) => controller.check_walk(now_s, steps, Some(*tried)),
+                None => controller.check_params(now_s, *tried),
+            }
+            .is_ok()
+        })
     }
 
     /// One control tick at `now_s` with the newest sensor frame and joint state (None: none
@@ -198,6 +254,8 @@ impl PlannerCore {
                 loch_model::Side::Left => loch_msg::Side::Left,
                 loch_model::Side::Right => loch_msg::Side::Right,
             } as u8,
+            request_t_ns: self.last_request.0,
+            request_refused: u8::from(self.last_request.1),
             ..PlannerStatus::default()
         };
         let text = self.last_fault_text.as_deref().or(self.refusal.as_deref()).unwrap_or("");

@@ -71,17 +71,22 @@ fn run(args: &Args) -> anyhow::Result<()> {
         loaded.model.clone(),
         loaded.config.control,
         loaded.config.planner,
-        loaded.config.walk,
+        loaded.config.walk.params,
         period_s,
         now,
     )
+    .and_then(|c| c.with_min_zmp_margin(loaded.config.walk.min_zmp_margin_m))
     .context("setting up the controller")?;
-    let mut core = PlannerCore::new(controller, loaded.config.walk);
-    if let Some(path) = &args.parameter_sets {
-        let sets = loch_config::load_param_sets(path)?;
-        info!("{} allowed parameter sets from {}", sets.sets.len(), path.display());
-        core = core.with_parameter_sets(sets);
-    }
+    let mut core = PlannerCore::new(controller, loaded.config.walk.params);
+    core = match &args.parameter_sets {
+        Some(path) => {
+            let sets = loch_config::load_param_sets(path)?;
+            info!("{} allowed parameter sets from {}", sets.sets.len(), path.display());
+            core.with_parameter_sets(sets)
+        }
+        // A walk refused as not stable is pointed to the shipped sets.
+        None => core.with_suggested_sets(loch_config::built_in_param_sets()?),
+    };
     info!(
         "running at {} Hz (config {}, ipc prefix `{}`)",
         loaded.config.timing.control_rate_hz,

@@ -131,3 +131,66 @@ fn each_request_parameter_lands_in_its_own_field() {
         assert_eq!(field, v, "{}", p.name());
     }
 }
+
+/// With the robot's configuration (configs/loch.toml), the planning core takes the paper's
+/// two walks and refuses the walks that `loch-ctrl plan` calls unstable, naming the margin,
+/// the limit, the phase and the nearest allowed set of configs/gait_sets.toml; the status
+/// says the same and the robot keeps standing.
+#[test]
+fn unstable_walks_are_refused_with_the_nearest_allowed_set() {
+    let loaded = loch_config::load(None).expect("configs/loch.toml");
+    let new_core = || {
+        let c = Controller::new(
+            loaded.model.clone(),
+            loaded.config.control,
+            loaded.config.planner,
+            loaded.config.walk.params,
+            0.005,
+            0.0,
+        )
+        .and_then(|c| c.with_min_zmp_margin(loaded.config.walk.min_zmp_margin_m))
+        .expect("controller");
+        PlannerCore::new(c, loaded.config.walk.params)
+            .with_suggested_sets(loch_config::built_in_param_sets().expect("shipped sets"))
+    };
+    let walk = |l: f64, ssp: f64, dsp: f64| {
+        WalkRequest::walk(7, nanos(0.1), 4)
+            .with_param(WalkParam::StepLengthM, l)
+            .with_param(WalkParam::SspS, ssp)
+            .with_param(WalkParam::DspS, dsp)
+    };
+    for l in [0.10, 0.30] {
+        let mut c = new_core();
+        c.handle(0.1, &walk(l, 0.9, 0.7)).unwrap_or_else(|e| panic!("the paper's {l} m walk: {e}"));
+        let (f, j) = standing_inputs(&c, 0.1);
+        let (_, status) = c.step(0.1, Some(&f), Some(&j));
+        assert_eq!(status.state(), Ok(PlannerState::Walking));
+        assert_eq!((status.request_t_ns, status.request_refused), (nanos(0.1), 0));
+    }
+    for (l, ssp, dsp) in [(0.29, 0.5, 0.1), (0.25, 1.2, 0.4)] {
+        let mut c = new_core();
+        let err = c.handle(0.1, &walk(l, ssp, dsp)).expect_err("unstable").to_string();
+        assert!(
+            err.starts_with("ZMP margin -") && err.contains("is below [walk] min_zmp_margin_m = 0.01 m in ")
+        );
+        assert!(err.contains("--ssp 0.9 --dsp 0.7 (or add --from-sets configs/gait_sets.toml)"), "{err}");
+        let (f, j) = standing_inputs(&c, 0.1);
+        let (_, status) = c.step(0.1, Some(&f), Some(&j));
+        assert_eq!(status.state(), Ok(PlannerState::Standing));
+        assert_eq!((status.request_t_ns, status.request_refused), (nanos(0.1), 1));
+        assert_eq!(status.last_fault(), err, "the status says the same, whole");
+        // The suggestion is what `--from-sets` sends: taken.
+        let sets = loch_config::built_in_param_sets().expect("sets");
+        let chosen = sets.choose(&WalkParams {
+            step_length_m: l,
+            ssp_s: ssp,
+            dsp_s: dsp,
+            ..loaded.config.walk.params
+        });
+        let mut req = WalkRequest::walk(8, nanos(0.2), 4);
+        for (param, v) in WalkParam::ALL.iter().zip(chosen.values()) {
+            req = req.with_param(*param, v);
+        }
+        c.handle(0.2, &req).expect("the nearest allowed set");
+    }
+}

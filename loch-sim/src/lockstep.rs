@@ -33,6 +33,9 @@ pub struct RunOptions {
     /// Control periods between a command leaving the controller and reaching the drives: the
     /// actuation buffer of the multi-process set-up (its fill) in lockstep. 0: the next period.
     pub actuation_delay_periods: u32,
+    /// The smallest planned ZMP margin of a walk the controller takes (m; `[walk]
+    /// min_zmp_margin_m`): a walk below it is refused, and the run returns the refusal.
+    pub min_zmp_margin_m: f64,
 }
 
 /// The run's outcome: `summary.json`.
@@ -101,7 +104,8 @@ pub fn run(
     // the controller the very same f64 values again on replay.
     let period_ns = (opts.period_s * 1e9).round() as u64;
     let dt = period_ns as f64 * 1e-9;
-    let mut controller = Controller::new(model.clone(), opts.control, opts.planner, opts.params, dt, 0.0)?;
+    let mut controller = Controller::new(model.clone(), opts.control, opts.planner, opts.params, dt, 0.0)?
+        .with_min_zmp_margin(opts.min_zmp_margin_m)?;
     let mut robot = SimRobot::new(
         model.clone(),
         opts.floor.clone(),

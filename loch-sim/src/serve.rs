@@ -76,7 +76,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let loaded = loch_config::load(args.config.as_deref())?;
     let (can, setup) = CanConfig::load(args.can_config.as_deref()).context("loading the CAN config")?;
     let sim = load_sim_config(args.sim_config.as_deref())?;
-    let params = loaded.config.walk;
+    let params = loaded.config.walk.params;
     let standing = loch_gait::evaluate::standing_posture(&loaded.model, loaded.config.planner, params)?;
     let floor = Floor::by_name(&args.floor, params.step_length_m, params.step_width_m)?;
     let (ipc, node) = loch_msg::start_daemon(

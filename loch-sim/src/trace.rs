@@ -244,10 +244,12 @@ fn replay_with(
     model: RobotModel,
     control: ControlConfig,
     planner: PlannerConfig,
-    params: WalkParams,
+    walk: loch_config::WalkSection,
     period_s: f64,
 ) -> Result<ReplayReport, ReplayError> {
-    let mut controller = Controller::new(model, control, planner, params, period_s, 0.0)?;
+    let params = walk.params;
+    let mut controller = Controller::new(model, control, planner, params, period_s, 0.0)?
+        .with_min_zmp_margin(walk.min_zmp_margin_m)?;
     let mut sensor: Option<SensorSample> = None;
     let mut joints: Option<JointFeedback> = None;
     let mut report =
@@ -327,6 +329,7 @@ mod tests {
             settle_s: 0.5,
             max_duration_s: 30.0,
             actuation_delay_periods: 0,
+            min_zmp_margin_m: loch_gait::evaluate::DEFAULT_MIN_ZMP_MARGIN_M,
         };
         let model = loch_model::nominal().expect("model");
         let dir = std::env::temp_dir().join(format!("loch-sim-trace-{}-{name}", std::process::id()));
@@ -366,7 +369,7 @@ mod tests {
     fn a_run_behind_the_actuation_buffer_replays_bit_for_bit() {
         let params = WalkParams { step_length_m: 0.15, ..WalkParams::default() };
         let config = loch_config::LochConfig {
-            walk: params,
+            walk: loch_config::WalkSection { params, ..Default::default() },
             control: ControlConfig { landing_fraction: 0.55, ..ControlConfig::default() },
             planner: PlannerConfig {
                 landing_approach_m: 0.02,
@@ -390,6 +393,7 @@ mod tests {
             settle_s: 0.5,
             max_duration_s: 30.0,
             actuation_delay_periods: 12,
+            min_zmp_margin_m: loch_gait::evaluate::DEFAULT_MIN_ZMP_MARGIN_M,
         };
         let model = loch_model::nominal().expect("model");
         let dir = std::env::temp_dir().join(format!("loch-sim-trace-{}-delay", std::process::id()));

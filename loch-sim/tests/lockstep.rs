@@ -17,6 +17,7 @@ fn options(floor: &str, control: ControlConfig, imaginary: bool) -> RunOptions {
         settle_s: 0.5,
         max_duration_s: 30.0,
         actuation_delay_periods: 0,
+        min_zmp_margin_m: loch_gait::evaluate::DEFAULT_MIN_ZMP_MARGIN_M,
     }
 }
 

@@ -22,9 +22,12 @@ impl Rig {
         let loaded = loch_config::load(None).expect("the built-in config");
         let setup = CanConfig::default().validate().expect("the built-in CAN config");
         let limits = loaded.model.limits.map(|l| JointLimit::new(l.lower_rad, l.upper_rad));
-        let standing =
-            loch_gait::evaluate::standing_posture(&loaded.model, loaded.config.planner, loaded.config.walk)
-                .expect("a standing posture");
+        let standing = loch_gait::evaluate::standing_posture(
+            &loaded.model,
+            loaded.config.planner,
+            loaded.config.walk.params,
+        )
+        .expect("a standing posture");
         let (m, d) = Loopback::pair_classic(512);
         let core = SimCore::new(
             loaded.model.clone(),
@@ -32,7 +35,11 @@ impl Rig {
             SimConfig::default(),
             setup,
             vec![d],
-            SimStart { q: standing, step_width_m: loaded.config.walk.step_width_m, period_s: SIM_PERIOD_S },
+            SimStart {
+                q: standing,
+                step_width_m: loaded.config.walk.params.step_width_m,
+                period_s: SIM_PERIOD_S,
+            },
         )
         .expect("the simulated robot");
         let mut master = Master::new(setup, limits).expect("the master");

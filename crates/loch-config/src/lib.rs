@@ -8,6 +8,9 @@ use std::path::{Path, PathBuf};
 
 /// The shipped `configs/loch.toml`.
 pub const DEFAULT_TOML: &str = include_str!("../../../configs/loch.toml");
+/// The shipped `configs/gait_sets.toml`: the allowed parameter sets of `loch-ctrl tune` for
+/// the nominal robot.
+pub const GAIT_SETS_TOML: &str = include_str!("../../../configs/gait_sets.toml");
 
 /// A configuration error; every variant names the file.
 #[derive(Debug, thiserror::Error)]
@@ -169,6 +172,47 @@ impl RealtimeSection {
     }
 }
 
+/// `[walk]`: the walking parameters, and the smallest ZMP margin of a walk the planner takes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct WalkSection {
+    /// The walking parameters (every key of [`WalkParams`]).
+    #[serde(flatten)]
+    pub params: WalkParams,
+    /// A walk, or a change of parameters while walking, whose planned cart-table ZMP comes
+    /// closer than this to the support polygon's edge is refused (m).
+    pub min_zmp_margin_m: f64,
+}
+
+impl Default for WalkSection {
+    fn default() -> Self {
+        Self {
+            params: WalkParams::default(),
+            min_zmp_margin_m: loch_gait::evaluate::DEFAULT_MIN_ZMP_MARGIN_M,
+        }
+    }
+}
+
+/// The keys of [`WalkParams`] and `min_zmp_margin_m`, each at most once, unknown keys named.
+impl<'de> Deserialize<'de> for WalkSection {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let mut table = toml::Table::deserialize(d)?;
+        let min_zmp_margin_m = match table.remove("min_zmp_margin_m") {
+            None => loch_gait::evaluate::DEFAULT_MIN_ZMP_MARGIN_M,
+            Some(toml::Value::Float(v)) => v,
+            Some(toml::Value::Integer(v)) => v as f64,
+            Some(other) => {
+                return Err(D::Error::custom(format!(
+                    "[walk] min_zmp_margin_m: expected a number of metres, got {other}"
+                )));
+            }
+        };
+        let params =
+            toml::Value::Table(table).try_into().map_err(|e| D::Error::custom(format!("[walk] {e}")))?;
+        Ok(Self { params, min_zmp_margin_m })
+    }
+}
+
 /// The whole configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
@@ -177,8 +221,8 @@ pub struct LochConfig {
     pub robot: RobotSection,
     /// `[timing]`.
     pub timing: TimingSection,
-    /// `[walk]`: the walking parameters.
-    pub walk: WalkParams,
+    /// `[walk]`: the walking parameters and the stability margin.
+    pub walk: WalkSection,
     /// `[planner]`.
     pub planner: PlannerConfig,
     /// `[control]`: the controllers and the supervisor.
@@ -193,6 +237,14 @@ pub fn load_param_sets(path: &Path) -> Result<ParamSets, ConfigError> {
         .map_err(|source| ConfigError::Read { file: path.to_path_buf(), source })?;
     toml::from_str(&text)
         .map_err(|e| ConfigError::Syntax { file: path.to_path_buf(), message: one_line(&e.to_string()) })
+}
+
+/// The shipped parameter sets ([`GAIT_SETS_TOML`]).
+pub fn built_in_param_sets() -> Result<ParamSets, ConfigError> {
+    toml::from_str(GAIT_SETS_TOML).map_err(|e| ConfigError::Syntax {
+        file: PathBuf::from("<built-in configs/gait_sets.toml>"),
+        message: one_line(&e.to_string()),
+    })
 }
 
 /// A loaded configuration with the file it came from and the robot model it names.
@@ -279,7 +331,19 @@ impl LochConfig {
                 ConfigError::Syntax { file: file.to_path_buf(), message: format!("[{section}] {other}") }
             }
         };
-        self.walk.validate(&limits).map_err(|e| gait_err("walk", e))?;
+        self.walk.params.validate(&limits).map_err(|e| gait_err("walk", e))?;
+        let (min, max) = loch_gait::evaluate::MIN_ZMP_MARGIN_RANGE_M;
+        if !(min..=max).contains(&self.walk.min_zmp_margin_m) {
+            return Err(ConfigError::OutOfRange {
+                file: file.to_path_buf(),
+                section: "walk",
+                key: "min_zmp_margin_m",
+                value: self.walk.min_zmp_margin_m,
+                min,
+                max,
+                unit: "m",
+            });
+        }
         self.planner.validate().map_err(|e| gait_err("planner", e))?;
         Ok(())
     }

@@ -15,7 +15,8 @@ use crate::zmp::measured_zmp;
 use loch_gait::evaluate::{joint_angles, support_polygon};
 use loch_gait::zmp::STANDARD_GRAVITY_M_S2;
 use loch_gait::{
-    GaitLimits, GaitPlanner, GaitSample, Landing, Phase, PhaseKind, PlannerConfig, WalkParams, WalkState,
+    CheckReport, GaitLimits, GaitPlanner, GaitSample, Landing, Phase, PhaseKind, PlannerConfig, WalkCheck,
+    WalkParams, WalkState,
 };
 use loch_model::{JointVector, RobotModel, Rpy, Side, rot_from_rpy, rpy_from_rot};
 use nalgebra::{Isometry3, Point3, Vector2, Vector3};
@@ -110,6 +111,8 @@ pub struct Controller {
     last_state: WalkState,
     landing_active: bool,
     status: ControlStatus,
+    /// The check of every walk and parameter change before the planner takes it.
+    walk_check: WalkCheck,
 }
 
 impl Controller {
@@ -132,6 +135,12 @@ impl Controller {
             return Err(ControlError::BadPeriod { period_s });
         }
         let mut planner = GaitPlanner::new(GaitLimits::from_model(&model), planner_config, params, now_s)?;
+        let walk_check = WalkCheck::new(
+            period_s,
+            loch_gait::evaluate::DEFAULT_MIN_ZMP_MARGIN_M,
+            &planner_config,
+            &params,
+        )?;
         planner.set_contact_landing(config.landing);
         planner.set_landing_step_limit(period_s);
         let sample = planner.sample(now_s);
@@ -182,7 +191,17 @@ impl Controller {
             last_state: WalkState::Standing,
             landing_active: false,
             status,
+            walk_check,
         })
+    }
+
+    /// The same controller refusing walks whose planned ZMP comes closer than `min_margin_m`
+    /// to the support polygon's edge (`[walk] min_zmp_margin_m`; the default is
+    /// [`loch_gait::evaluate::DEFAULT_MIN_ZMP_MARGIN_M`]).
+    pub fn with_min_zmp_margin(mut self, min_margin_m: f64) -> Result<Self, ControlError> {
+        self.walk_check =
+            WalkCheck::new(self.period_s, min_margin_m, &self.planner_config, self.planner.params())?;
+        Ok(self)
     }
 
     /// The robot model.
@@ -232,25 +251,48 @@ impl Controller {
         true
     }
 
-    /// Starts a walk from standing (None: until [`Self::stop`]).
+    /// Starts a walk from standing (None: until [`Self::stop`]), once [`Self::check_walk`] has
+    /// found it stable; a refused walk leaves the robot standing.
     pub fn walk(
         &mut self,
         now_s: f64,
         steps: Option<u32>,
         params: Option<WalkParams>,
-    ) -> Result<(), ControlError> {
-        if let Some(f) = self.fault {
-            return Err(ControlError::InFault(f));
-        }
+    ) -> Result<CheckReport, ControlError> {
+        let report = self.check_walk(now_s, steps, params)?;
         self.planner.start_walk(now_s, steps, params)?;
         // The balance integrator starts afresh with each walk.
         self.balance.reset();
-        Ok(())
+        Ok(report)
     }
 
-    /// New walking parameters from the next phase boundary on.
-    pub fn set_params(&mut self, params: WalkParams) -> Result<(), ControlError> {
-        Ok(self.planner.set_params(params)?)
+    /// Checks the walk that [`Self::walk`] would start now, changing nothing: the planned
+    /// walk's ZMP margins, reach and joint limits ([`WalkCheck`]).
+    pub fn check_walk(
+        &mut self,
+        now_s: f64,
+        steps: Option<u32>,
+        params: Option<WalkParams>,
+    ) -> Result<CheckReport, ControlError> {
+        if let Some(f) = self.fault {
+            return Err(ControlError::InFault(f));
+        }
+        Ok(self.walk_check.check_start(&self.model, &self.planner, now_s, steps, params)?)
+    }
+
+    /// New walking parameters from the next phase boundary on, once [`Self::check_params`]
+    /// has found the phases they make stable; refused, the walk goes on as it was.
+    pub fn set_params(&mut self, now_s: f64, params: WalkParams) -> Result<CheckReport, ControlError> {
+        let report = self.check_params(now_s, params)?;
+        self.planner.set_params(params)?;
+        Ok(report)
+    }
+
+    /// Checks new walking parameters as [`Self::set_params`] would take them now, changing
+    /// nothing. Standing, only their ranges: the walk that uses them is checked when it
+    /// starts.
+    pub fn check_params(&mut self, now_s: f64, params: WalkParams) -> Result<CheckReport, ControlError> {
+        Ok(self.walk_check.check_change(&self.model, &self.planner, now_s, params)?)
     }
 
     /// A planned stop: the next single support becomes the closing step.

@@ -80,3 +80,39 @@ fn ten_thousand_ticks_of_walking_allocate_nothing() {
     assert!(landings >= 25, "walked {landings} steps");
     assert_eq!(during_ticks, 0, "the control tick allocated");
 }
+
+/// The checks before a walk and before a change of parameters (the cart-table evaluation of
+/// the next swings) run on buffers the controller sized at start-up: a walk taken, a change
+/// taken and a change refused allocate nothing either.
+#[test]
+fn checking_walks_and_changes_allocates_nothing() {
+    let dt = 0.005;
+    let model = loch_model::nominal().expect("model");
+    let params = WalkParams::default();
+    let mut c =
+        Controller::new(model.clone(), ControlConfig::default(), PlannerConfig::default(), params, dt, 0.0)
+            .expect("controller");
+    let mut plant = Plant::new(model, *c.last_command(), params.step_width_m);
+    let hurried = WalkParams { step_length_m: 0.29, ssp_s: 0.5, dsp_s: 0.1, ..params };
+    COUNTED.with(|c| c.set(true));
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    assert!(c.walk(0.0, Some(4), Some(hurried)).is_err(), "unstable");
+    c.walk(0.0, None, None).expect("walk");
+    let mut changes = 0;
+    for k in 0..1000u64 {
+        let t = k as f64 * dt;
+        let dsp = c.status().phase.kind() == PhaseKind::Dsp;
+        let (s, j) = plant.sense(t, dt, dsp);
+        let out = c.tick(t, &s, &j);
+        plant.apply(&out);
+        if k % 250 == 100 {
+            assert!(c.set_params(t, hurried).is_err(), "unstable change");
+            c.set_params(t, WalkParams { step_length_m: 0.15, ..params }).expect("stable change");
+            changes += 1;
+        }
+    }
+    let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
+    COUNTED.with(|c| c.set(false));
+    assert_eq!(changes, 4);
+    assert_eq!(allocated, 0, "the checks allocated");
+}

@@ -126,7 +126,7 @@ fn lands_flat_on_a_five_degree_slope() {
     let slope = 5.0f64.to_radians().tan();
     plant.floor = Floor { from_x_m: 0.15, origin_m: land, slope: nalgebra::Vector2::new(slope, 0.0) };
     let floor_at = plant.floor.height_m(land.x, land.y);
-    c.set_params(params).expect("params");
+    c.set_params(0.0, params).expect("params");
     c.walk(0.0, Some(2), None).expect("walk");
     let mut k = 0;
     let mut landed = None;
@@ -263,19 +263,45 @@ fn each_fault_ends_in_the_safe_stop() {
 }
 
 #[test]
-fn ik_failure_is_a_safe_stop() {
+fn ik_failure_is_refused_at_the_edge_or_a_safe_stop_in_the_tick() {
     // A robot whose knees bend at most 1 rad: it stands with the pelvis high, but lifting the
-    // swing foot by 8 cm needs more knee than it has.
+    // swing foot by 8 cm needs more knee than it has: the check refuses the walk.
     let urdf = loch_model::NOMINAL_URDF.replace(
         r#"<limit lower="0.0" upper="2.3" effort="250" velocity="8.0"/>"#,
         r#"<limit lower="0.0" upper="1.0" effort="250" velocity="8.0"/>"#,
     );
     let model = loch_model::RobotModel::from_urdf_str(&urdf, "stiff-knees.urdf").expect("loads");
     let params = WalkParams { pelvis_height_m: 0.76, step_height_m: 0.08, ..WalkParams::default() };
+    let mut c = Controller::new(model, ControlConfig::default(), PlannerConfig::default(), params, DT, 0.0)
+        .expect("stands");
+    let err = c.walk(0.0, Some(2), None).expect_err("unreachable");
+    assert!(
+        matches!(
+            err,
+            loch_control::ControlError::Gait(loch_gait::GaitError::Unreachable {
+                ik: loch_model::IkError::JointLimit { joint: 3 | 9, .. },
+                ..
+            })
+        ),
+        "{err}"
+    );
+    assert_eq!(c.status().state, ControlState::Standing);
+
+    // A pose the plan reaches and the tick does not: a hole 8 cm deep under the first
+    // landing, into which the swing foot goes on down looking for the floor until the leg,
+    // under a high pelvis, no longer reaches.
+    let model = loch_model::nominal().expect("model");
+    let params = WalkParams { pelvis_height_m: 0.80, ..WalkParams::default() };
+    let planner = PlannerConfig { landing_max_extra_m: 0.1, ..PlannerConfig::default() };
     let mut c =
-        Controller::new(model.clone(), ControlConfig::default(), PlannerConfig::default(), params, DT, 0.0)
-            .expect("stands");
+        Controller::new(model.clone(), ControlConfig::default(), planner, params, DT, 0.0).expect("stands");
     let mut plant = Plant::new(model, *c.last_command(), params.step_width_m);
+    let land = nalgebra::Vector2::new(params.step_length_m, params.step_width_m / 2.0);
+    plant.floor = Floor {
+        from_x_m: 0.15,
+        origin_m: land + nalgebra::Vector2::new(0.0, 800.0),
+        slope: nalgebra::Vector2::new(0.0, 1e-4),
+    };
     c.walk(0.0, Some(2), None).expect("walk");
     let mut outs = Vec::new();
     for k in 0..2000 {
@@ -286,14 +312,7 @@ fn ik_failure_is_a_safe_stop() {
         }
     }
     let at = outs.len() - 1;
-    assert!(
-        matches!(
-            outs[at].status.fault,
-            Some(Fault::Ik(loch_model::IkError::JointLimit { joint: 3 | 9, .. }))
-        ),
-        "{:?}",
-        outs[at].status.fault
-    );
+    assert!(matches!(outs[at].status.fault, Some(Fault::Ik(_))), "{:?}", outs[at].status.fault);
     assert_eq!(outs[at].q, outs[at - 1].q, "holds the last valid posture");
 }
 
@@ -384,7 +403,9 @@ fn behind_a_slow_actuation_path_a_late_landing_is_not_driven_far_below_the_foot(
 /// the floor and whether the landing ended on contact without a fault.
 fn land_early_behind(in_flight: usize, config: ControlConfig, planner: PlannerConfig) -> (f64, bool) {
     let model = loch_model::nominal().expect("model");
-    let params = WalkParams { step_length_m: 0.30, ..WalkParams::default() };
+    // 0.27 m steps: with the 2 cm landing approach, the planner refuses 0.30 m steps as not
+    // stable (the approach leaves less time for the swing forward).
+    let params = WalkParams { step_length_m: 0.27, ..WalkParams::default() };
     let mut c = Controller::new(model.clone(), config, planner, params, DT, 0.0).expect("controller");
     let mut plant = Plant::new(model, *c.last_command(), params.step_width_m);
     let roll = 3.0f64.to_radians().tan();
@@ -429,7 +450,8 @@ fn land_early_behind(in_flight: usize, config: ControlConfig, planner: PlannerCo
 /// Behind 60 and 80 ms of commands in flight, a foot meeting the tilted top early lands less
 /// than 5 mm deep (the simulator's fall) only with both the touch hold and the landing gains
 /// scaled down by the latency the joint feedback reports; without either it goes deeper.
-/// Without commands in flight neither changes the landing.
+/// Without commands in flight neither is needed: the foot lands less than 2 mm deep without
+/// either.
 #[test]
 fn behind_the_buffer_an_early_touch_holds_the_foot_and_the_landing_gains_shrink() {
     let approach =
@@ -437,10 +459,10 @@ fn behind_the_buffer_an_early_touch_holds_the_foot_and_the_landing_gains_shrink(
     let config = ControlConfig { landing_fraction: 0.55, ..ControlConfig::default() };
     let no_hold = ControlConfig { landing_touch_hold: false, ..config };
     let unscaled = ControlConfig { landing_latency_ref_s: 1.0, ..config };
-    let direct = land_early_behind(0, config, approach);
-    assert!(direct.1 && direct.0 < 0.005, "{direct:?}");
-    assert_eq!(land_early_behind(0, no_hold, approach), direct);
-    assert_eq!(land_early_behind(0, unscaled, approach), direct);
+    for variant in [config, no_hold, unscaled] {
+        let direct = land_early_behind(0, variant, approach);
+        assert!(direct.1 && direct.0 < 0.002, "nothing in flight: {direct:?}");
+    }
     for in_flight in [12, 16] {
         let (deepest_m, landed) = land_early_behind(in_flight, config, approach);
         assert!(landed && deepest_m < 0.005, "{in_flight} in flight: {deepest_m} m deep");
@@ -449,4 +471,53 @@ fn behind_the_buffer_an_early_touch_holds_the_foot_and_the_landing_gains_shrink(
         let (unscaled_m, _) = land_early_behind(in_flight, unscaled, approach);
         assert!(unscaled_m > 0.005, "{in_flight} in flight, gains as set: {unscaled_m} m");
     }
+}
+
+/// A walk the cart-table evaluation calls unstable is refused before a step: the robot keeps
+/// standing; new parameters while walking are checked from the next boundary on: unstable
+/// ones are refused and the walk goes on unchanged, stable ones take effect at the next
+/// phase boundary.
+#[test]
+fn unstable_walks_and_changes_are_refused_stable_changes_take_effect_at_the_boundary() {
+    let (mut c, mut plant) = setup(ControlConfig::default());
+    let hurried = WalkParams { step_length_m: 0.29, ssp_s: 0.5, dsp_s: 0.1, ..WalkParams::default() };
+    let err = c.walk(0.0, Some(4), Some(hurried)).expect_err("unstable").to_string();
+    assert!(err.contains("ZMP margin -5.71") && err.contains("min_zmp_margin_m = 0.01 m"), "{err}");
+    let mut k = 0;
+    for _ in 0..100 {
+        let out = step(&mut c, &mut plant, k);
+        k += 1;
+        assert_eq!(out.status.state, ControlState::Standing, "refused: the robot keeps standing");
+    }
+    let paper = WalkParams { step_length_m: 0.10, ..WalkParams::default() };
+    let report = c.walk(k as f64 * DT, None, Some(paper)).expect("the paper's walk");
+    assert!(report.worst.min_margin_m > 0.05, "{report:?}");
+    // Into the first single support; then ask for the unstable parameters.
+    while c.status().phase != loch_gait::Phase::Two {
+        step(&mut c, &mut plant, k);
+        k += 1;
+    }
+    let err = c.set_params(k as f64 * DT, hurried).expect_err("unstable change").to_string();
+    assert!(err.contains("ZMP margin") && err.contains("min_zmp_margin_m"), "{err}");
+    assert_eq!(*c.planner().params(), paper);
+    assert!(c.planner().pending_params().is_none(), "nothing pending");
+    // The walk goes on with its parameters, through the next boundary.
+    while c.status().phase == loch_gait::Phase::Two {
+        let out = step(&mut c, &mut plant, k);
+        k += 1;
+        assert_ne!(out.status.state, ControlState::Fault, "{:?}", out.status.fault);
+    }
+    assert_eq!(*c.planner().params(), paper);
+    // A stable change is taken, pending until the next boundary, then in force.
+    let longer = WalkParams { step_length_m: 0.15, ..paper };
+    c.set_params(k as f64 * DT, longer).expect("stable change");
+    assert_eq!((*c.planner().params(), c.planner().pending_params().copied()), (paper, Some(longer)));
+    let phase = c.status().phase;
+    while c.status().phase == phase {
+        let out = step(&mut c, &mut plant, k);
+        k += 1;
+        assert_ne!(out.status.state, ControlState::Fault, "{:?}", out.status.fault);
+    }
+    assert_eq!(*c.planner().params(), longer, "in force from the boundary on");
+    assert!(c.planner().pending_params().is_none());
 }

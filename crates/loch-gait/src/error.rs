@@ -165,6 +165,37 @@ pub enum GaitError {
         ik: loch_model::IkError,
     },
 
+    /// A planned joint speed above the joint's velocity limit.
+    #[error("at t = {t_s} s: joint `{}` would move at {speed_rad_s} rad/s, its limit is {limit_rad_s} rad/s", loch_model::joint_name(*.joint))]
+    JointSpeed {
+        /// When, in walk time.
+        t_s: f64,
+        /// The joint index.
+        joint: usize,
+        /// The planned speed (rad/s).
+        speed_rad_s: f64,
+        /// The limit (rad/s).
+        limit_rad_s: f64,
+    },
+
+    /// A planned walk whose cart-table ZMP comes closer to the support polygon's edge than the
+    /// configured margin (negative: outside the polygon): the planner refuses it.
+    #[error(
+        "ZMP margin {margin_m:.4} m is below [walk] min_zmp_margin_m = {limit_m} m in {phase}, {t0_s:.2}-{t1_s:.2} s into the plan"
+    )]
+    Unstable {
+        /// The phase with the smallest margin.
+        phase: crate::phase::Phase,
+        /// Its start, from the start of the plan checked (s).
+        t0_s: f64,
+        /// Its end, from the start of the plan checked (s).
+        t1_s: f64,
+        /// Its smallest margin (m).
+        margin_m: f64,
+        /// The configured limit (m).
+        limit_m: f64,
+    },
+
     /// A walk request that does not fit the planner's state.
     #[error("cannot {action} while {state}")]
     BadState {

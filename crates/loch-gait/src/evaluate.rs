@@ -114,29 +114,74 @@ pub fn evaluate_walk(
     steps: u32,
     dt_s: f64,
 ) -> Result<WalkEvaluation, GaitError> {
-    if !(dt_s > 0.0 && dt_s.is_finite()) {
-        return Err(GaitError::NonPositiveDuration { name: "dt_s", value_s: dt_s });
-    }
+    check_period(dt_s)?;
     let limits = GaitLimits::from_model(model);
     let mut planner = GaitPlanner::new(limits, config, params, 0.0)?;
     planner.start_walk(0.0, Some(steps), None)?;
     let mut ticks = Vec::new();
-    let mut k: u64 = 0;
-    loop {
-        let t_s = k as f64 * dt_s;
-        if t_s > MAX_WALK_S {
-            return Err(GaitError::NonPositiveDuration { name: "walk (did not stop)", value_s: t_s });
-        }
-        let sample = planner.sample(t_s);
-        ticks.push(tick_record(model, &sample)?);
-        if sample.state == WalkState::Standing {
-            break;
-        }
-        k += 1;
-    }
+    plan_ticks(model, &mut planner, 0.0, dt_s, None, &mut ticks)?;
     let phases = score(model, &mut ticks, dt_s)?;
     let min_margin_m = phases.iter().map(|p| p.min_margin_m).fold(f64::INFINITY, f64::min);
     Ok(WalkEvaluation { params, dt_s, ticks, phases, min_margin_m, stable: min_margin_m > 0.0 })
+}
+
+fn check_period(dt_s: f64) -> Result<(), GaitError> {
+    if dt_s > 0.0 && dt_s.is_finite() {
+        Ok(())
+    } else {
+        Err(GaitError::NonPositiveDuration { name: "dt_s", value_s: dt_s })
+    }
+}
+
+/// Samples `planner` every `dt_s` from `t0_s` until it stands, appending one record per tick
+/// to `ticks`. With `max_swings`, a walk that would swing more often is closed after that
+/// many swings from now (the closing step counted), so the plan stays bounded. A pose the legs
+/// cannot take (reach, joint position limits) or a joint faster than its limit is an error.
+fn plan_ticks(
+    model: &RobotModel,
+    planner: &mut GaitPlanner,
+    t0_s: f64,
+    dt_s: f64,
+    max_swings: Option<u32>,
+    ticks: &mut Vec<TickRecord>,
+) -> Result<(), GaitError> {
+    let stop_after = max_swings.map(|n| planner.steps_done().saturating_add(n.saturating_sub(1)));
+    let mut k: u64 = 0;
+    loop {
+        let t_s = t0_s + k as f64 * dt_s;
+        if t_s - t0_s > MAX_WALK_S {
+            return Err(GaitError::NonPositiveDuration { name: "walk (did not stop)", value_s: t_s - t0_s });
+        }
+        if stop_after.is_some_and(|n| planner.steps_done() >= n) {
+            planner.request_stop();
+        }
+        let sample = planner.sample(t_s);
+        let record = tick_record(model, &sample)?;
+        if let Some(prev) = ticks.last() {
+            check_speed(model, prev, &record, dt_s)?;
+        }
+        ticks.push(record);
+        if sample.state == WalkState::Standing {
+            return Ok(());
+        }
+        k += 1;
+    }
+}
+
+/// Refuses a joint that moves faster than its velocity limit between two ticks.
+fn check_speed(model: &RobotModel, prev: &TickRecord, next: &TickRecord, dt_s: f64) -> Result<(), GaitError> {
+    for (joint, lim) in model.limits.iter().enumerate() {
+        let speed_rad_s = (next.q[joint] - prev.q[joint]).abs() / dt_s;
+        if speed_rad_s > lim.velocity_rad_s {
+            return Err(GaitError::JointSpeed {
+                t_s: next.t_s,
+                joint,
+                speed_rad_s,
+                limit_rad_s: lim.velocity_rad_s,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The joint angles, centre of mass and support polygon of one planned sample; the ZMP and
@@ -206,10 +251,23 @@ fn support_of(
 /// Fills in the ZMP and the margins of the records, phase by phase, and returns the phases
 /// with their costs.
 pub fn score(model: &RobotModel, ticks: &mut [TickRecord], dt_s: f64) -> Result<Vec<PhaseReport>, GaitError> {
-    let ankle_m = model.sole(Side::Left).ankle_height_m();
     let mut phases = Vec::new();
+    score_into(model, ticks, dt_s, &mut Vec::new(), &mut phases)?;
+    Ok(phases)
+}
+
+/// [`score`] into buffers of the caller's (cleared first): no allocation while they have the
+/// capacity.
+fn score_into(
+    model: &RobotModel,
+    ticks: &mut [TickRecord],
+    dt_s: f64,
+    com_sole: &mut Vec<Vector3<f64>>,
+    phases: &mut Vec<PhaseReport>,
+) -> Result<(), GaitError> {
+    let ankle_m = model.sole(Side::Left).ankle_height_m();
+    phases.clear();
     let mut start = 0;
-    let mut com_sole = Vec::new();
     while start < ticks.len() {
         let phase = ticks[start].phase;
         let mut end = start + 1;
@@ -241,7 +299,7 @@ pub fn score(model: &RobotModel, ticks: &mut [TickRecord], dt_s: f64) -> Result<
         let mut acc = CostAccumulator::new(cost, dt_s)?;
         let mut min_margin = f64::INFINITY;
         if seg.len() > crate::zmp::MIN_DIFFERENTIATOR_SAMPLES {
-            for (r, zmp) in seg.iter_mut().zip(ZmpSamples::new(&com_sole, dt_s)?) {
+            for (r, zmp) in seg.iter_mut().zip(ZmpSamples::new(com_sole, dt_s)?) {
                 acc.push(zmp);
                 r.zmp_plan_m = zmp;
                 let floor = r.w_from_plan * Point3::new(zmp.x, zmp.y, -ankle_m);
@@ -270,5 +328,180 @@ pub fn score(model: &RobotModel, ticks: &mut [TickRecord], dt_s: f64) -> Result<
         });
         start = end;
     }
-    Ok(phases)
+    Ok(())
+}
+
+/// Default of `[walk] min_zmp_margin_m`: the smallest distance of the planned cart-table ZMP
+/// to the support polygon's edge that the planner accepts (m).
+pub const DEFAULT_MIN_ZMP_MARGIN_M: f64 = 0.01;
+/// The range of `[walk] min_zmp_margin_m` (m): 0 accepts any walk whose ZMP stays inside the
+/// polygon; the paper's walks keep about 5 cm.
+pub const MIN_ZMP_MARGIN_RANGE_M: (f64, f64) = (0.0, 0.05);
+/// Swings a [`WalkCheck`] plans at most, the closing step counted: the first step, the steady
+/// steps and the closing step, after which a longer walk only repeats the steady step.
+pub const CHECK_SWINGS: u32 = 4;
+
+/// What a [`WalkCheck`] found in the phases it judged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CheckReport {
+    /// The phase with the smallest ZMP margin, its times from the start of the plan checked.
+    pub worst: PhaseReport,
+    /// J1..J4 summed over the phases judged (m² s).
+    pub cost_m2_s: f64,
+    /// Phases judged.
+    pub phases: usize,
+}
+
+/// The check the planner makes before it takes a walk or new walking parameters: the same
+/// evaluation as [`evaluate_walk`] (the planned poses through the inverse kinematics, with the
+/// joints' position and speed limits, the cart-table ZMP, J1..J4 and the ZMP's margin to the
+/// support polygon), run on a copy of the planner from its current state, at most
+/// [`CHECK_SWINGS`] swings ahead. A plan whose margin falls below the limit is
+/// [`GaitError::Unstable`].
+///
+/// It holds its buffers, sized at construction for walks with the given parameters: checks
+/// of walks as long allocate nothing (a slower walk grows them once).
+#[derive(Debug, Clone)]
+pub struct WalkCheck {
+    dt_s: f64,
+    min_margin_m: f64,
+    ticks: Vec<TickRecord>,
+    com_sole: Vec<Vector3<f64>>,
+    phases: Vec<PhaseReport>,
+}
+
+impl WalkCheck {
+    /// A check at the control period `dt_s` with the smallest accepted margin `min_margin_m`
+    /// (m, in [`MIN_ZMP_MARGIN_RANGE_M`]), its buffers sized for walks with `params` planned
+    /// with `config`.
+    pub fn new(
+        dt_s: f64,
+        min_margin_m: f64,
+        config: &PlannerConfig,
+        params: &WalkParams,
+    ) -> Result<Self, GaitError> {
+        check_period(dt_s)?;
+        let (min, max) = MIN_ZMP_MARGIN_RANGE_M;
+        if !(min..=max).contains(&min_margin_m) {
+            return Err(GaitError::ParamOutOfRange {
+                name: "min_zmp_margin_m",
+                value: min_margin_m,
+                min,
+                max,
+                unit: "m",
+            });
+        }
+        // The phase under way, the start, the swings and double supports, the stop; twice.
+        let cycle_s = params.ssp_s + params.dsp_s;
+        let walk_s = config.start_s + config.stop_s + (f64::from(CHECK_SWINGS) + 1.0) * cycle_s;
+        let ticks = (2.0 * walk_s / dt_s).ceil().min(MAX_WALK_S / dt_s) as usize;
+        let phases = 2 * (2 * CHECK_SWINGS as usize + 4);
+        Ok(Self {
+            dt_s,
+            min_margin_m,
+            ticks: Vec::with_capacity(ticks),
+            com_sole: Vec::with_capacity(ticks),
+            phases: Vec::with_capacity(phases),
+        })
+    }
+
+    /// The smallest accepted margin (m).
+    #[must_use]
+    pub fn min_margin_m(&self) -> f64 {
+        self.min_margin_m
+    }
+
+    /// Checks the walk that `planner`, standing, would start at `now_s` with these arguments
+    /// of [`GaitPlanner::start_walk`]. The planner is not changed.
+    pub fn check_start(
+        &mut self,
+        model: &RobotModel,
+        planner: &GaitPlanner,
+        now_s: f64,
+        steps: Option<u32>,
+        params: Option<WalkParams>,
+    ) -> Result<CheckReport, GaitError> {
+        let mut copy = planner.clone();
+        copy.start_walk(now_s, steps, params)?;
+        self.run(model, copy, now_s, 0)
+    }
+
+    /// Checks new parameters for `planner`, walking: the rest of the phase under way, then
+    /// the phases the parameters take effect in, from the next boundary on (the phase under
+    /// way is planned already and is not judged). The planner is not changed.
+    pub fn check_change(
+        &mut self,
+        model: &RobotModel,
+        planner: &GaitPlanner,
+        now_s: f64,
+        params: WalkParams,
+    ) -> Result<CheckReport, GaitError> {
+        let mut copy = planner.clone();
+        copy.set_params(params)?;
+        self.run(model, copy, now_s, 1)
+    }
+
+    fn run(
+        &mut self,
+        model: &RobotModel,
+        mut planner: GaitPlanner,
+        now_s: f64,
+        skip: usize,
+    ) -> Result<CheckReport, GaitError> {
+        // Phases end at their planned times here: no sole will report a contact.
+        planner.set_contact_landing(false);
+        self.ticks.clear();
+        plan_ticks(model, &mut planner, now_s, self.dt_s, Some(CHECK_SWINGS), &mut self.ticks)?;
+        score_into(model, &mut self.ticks, self.dt_s, &mut self.com_sole, &mut self.phases)?;
+        let judged = self.phases.get(skip..).unwrap_or(&[]);
+        let Some(worst) = worst_of(judged) else {
+            // Nothing to judge: standing, or the change comes after the walk's last phase.
+            let standing = PhaseReport {
+                index: 0,
+                phase: planner.phase(),
+                t0_s: 0.0,
+                t1_s: 0.0,
+                cost_m2_s: 0.0,
+                min_margin_m: f64::INFINITY,
+            };
+            return Ok(CheckReport { worst: standing, cost_m2_s: 0.0, phases: 0 });
+        };
+        let worst = PhaseReport { t0_s: worst.t0_s - now_s, t1_s: worst.t1_s - now_s, ..*worst };
+        judge(worst, self.min_margin_m)?;
+        Ok(CheckReport { worst, cost_m2_s: judged.iter().map(|p| p.cost_m2_s).sum(), phases: judged.len() })
+    }
+}
+
+/// The phase with the smallest margin.
+fn worst_of(phases: &[PhaseReport]) -> Option<&PhaseReport> {
+    phases.iter().min_by(|a, b| a.min_margin_m.total_cmp(&b.min_margin_m))
+}
+
+/// [`GaitError::Unstable`] when the smallest margin of `worst` is below `min_margin_m` (or
+/// not a number).
+pub fn judge(worst: PhaseReport, min_margin_m: f64) -> Result<(), GaitError> {
+    if worst.min_margin_m >= min_margin_m {
+        return Ok(());
+    }
+    Err(GaitError::Unstable {
+        phase: worst.phase,
+        t0_s: worst.t0_s,
+        t1_s: worst.t1_s,
+        margin_m: worst.min_margin_m,
+        limit_m: min_margin_m,
+    })
+}
+
+impl WalkEvaluation {
+    /// The phase with the smallest margin (None: no phase).
+    #[must_use]
+    pub fn worst_phase(&self) -> Option<&PhaseReport> {
+        worst_of(&self.phases)
+    }
+
+    /// Whether the planner would take this walk with the limit `min_margin_m`: the same
+    /// judgement as [`WalkCheck`].
+    pub fn judge(&self, min_margin_m: f64) -> Result<(), GaitError> {
+        self.worst_phase().map_or(Ok(()), |w| judge(*w, min_margin_m))
+    }
 }

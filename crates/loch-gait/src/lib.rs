@@ -13,7 +13,7 @@ pub mod support;
 pub mod zmp;
 
 pub use error::GaitError;
-pub use evaluate::{PhaseReport, TickRecord, WalkEvaluation, evaluate_walk};
+pub use evaluate::{CheckReport, PhaseReport, TickRecord, WalkCheck, WalkEvaluation, evaluate_walk};
 pub use params::{GaitLimits, ParamRange, PlannerConfig, WalkParams};
 pub use phase::{Phase, PhaseKind, Role};
 pub use planner::{GaitPlanner, GaitSample, Landing, WalkState};

@@ -107,6 +107,11 @@ impl GaitLimits {
 }
 
 impl WalkParams {
+    /// The operator's option of each parameter (`loch-ctrl walk --ssp 0.9`, without the
+    /// dashes), in the order of [`WalkParams::values`].
+    pub const FLAGS: [&'static str; 8] =
+        ["step-length", "step-width", "step-height", "pelvis-height", "pelvis-lateral", "ssp", "dsp", "turn"];
+
     /// Every parameter, in field order (step length, step width, step height, pelvis height,
     /// pelvis lateral, SSP, DSP, turn: the order of the wire's `WalkParam` codes), to set by
     /// position.

@@ -63,6 +63,23 @@ pub enum Phase {
     Stop(Side),
 }
 
+/// "phase 2 (single support on the right foot)", "the start phase (double support on the right
+/// foot)", "the stop phase (..)".
+impl std::fmt::Display for Phase {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Phase::Start => write!(f, "the start phase")?,
+            Phase::Stop(_) => write!(f, "the stop phase")?,
+            _ => write!(f, "phase {}", self.number())?,
+        }
+        let kind = match self.kind() {
+            PhaseKind::Dsp => "double",
+            PhaseKind::Ssp => "single",
+        };
+        write!(f, " ({kind} support on the {} foot)", self.base())
+    }
+}
+
 impl Phase {
     /// The phase number of Table I; 0 for start and stop.
     #[must_use]

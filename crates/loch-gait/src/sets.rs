@@ -55,6 +55,34 @@ impl ParamSets {
     }
 }
 
+impl ParamSets {
+    /// For a walk refused as not stable: the parameters of the nearest set that differ from
+    /// `requested`, as the options to type (four decimals, within any set's margin), if
+    /// `accept` takes the walk with them: "try --ssp 0.9 --dsp 0.7 (or add --from-sets
+    /// configs/gait_sets.toml)".
+    pub fn suggest(
+        &self,
+        requested: &WalkParams,
+        mut accept: impl FnMut(&WalkParams) -> bool,
+    ) -> Option<String> {
+        let chosen = self.choose(requested);
+        let mut tried = *requested;
+        let mut hint = String::from("try");
+        for ((flag, field), (old, new)) in WalkParams::FLAGS
+            .iter()
+            .zip(tried.values_mut())
+            .zip(requested.values().into_iter().zip(chosen.values()))
+        {
+            if new != old {
+                *field = (new * 1e4).round() / 1e4;
+                hint.push_str(&format!(" --{flag} {}", *field));
+            }
+        }
+        (tried != *requested && accept(&tried))
+            .then(|| format!("{hint} (or add --from-sets configs/gait_sets.toml)"))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -19,8 +19,11 @@ use crate::validate::{
 
 /// Number of walking joints (DESIGN.md "Frames and conventions" gives the order).
 pub const JOINTS: usize = 14;
-/// Capacity of `PlannerStatus::last_fault` in bytes.
-pub const FAULT_TEXT_LEN: usize = 64;
+/// Capacity of `PlannerStatus::last_fault` in bytes: a refusal names the phase, the margin,
+/// the limit and the parameters to try instead.
+pub const FAULT_TEXT_LEN: usize = 384;
+/// Capacity of `SimState::fall` in bytes.
+pub const FALL_TEXT_LEN: usize = 64;
 /// Largest data length of a CAN FD frame.
 pub const CAN_MAX_DATA: usize = 64;
 /// Largest data length of a classic CAN frame.
@@ -544,11 +547,14 @@ impl WalkRequest {
 /// - `period_jitter_s`: largest deviation of the control period from nominal over the last
 ///   second (s); `deadline_misses`: ticks that ran late, since start; `sensor_seq_used`: the
 ///   `seq` of the sensor frame the last tick used.
+/// - `request_t_ns`: the `t_ns` of the last walk request served (0: none yet), so that the
+///   sender knows its request was read; `request_refused`: 1 when it was refused, the reason
+///   in `last_fault`.
 ///
-/// 192 bytes.
+/// 520 bytes.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("loch::PlannerStatus.v1")]
+#[type_name("loch::PlannerStatus.v2")]
 pub struct PlannerStatus {
     /// The publisher's sequence number.
     pub seq: u64,
@@ -580,15 +586,19 @@ pub struct PlannerStatus {
     pub phase: u8,
     /// The base foot: a [`Side`] code.
     pub support: u8,
+    /// 1 when the last walk request served was refused, else 0.
+    pub request_refused: u8,
     /// Always zero.
-    pub reserved: [u8; 5],
+    pub reserved: [u8; 4],
+    /// The `t_ns` of the last walk request served; 0 for none.
+    pub request_t_ns: u64,
     /// The last fault, UTF-8, NUL-padded.
     pub last_fault: [u8; FAULT_TEXT_LEN],
 }
 
 impl_message!(
     PlannerStatus,
-    "loch::PlannerStatus.v1",
+    "loch::PlannerStatus.v2",
     Qos { history: 1, buffer: 128, max_publishers: 2, max_subscribers: 8, max_nodes: 16 }
 );
 
@@ -611,7 +621,9 @@ impl Default for PlannerStatus {
             state: 0,
             phase: 0,
             support: 0,
-            reserved: [0; 5],
+            request_refused: 0,
+            reserved: [0; 4],
+            request_t_ns: 0,
             last_fault: [0; FAULT_TEXT_LEN],
         }
     }
@@ -620,7 +632,7 @@ impl Default for PlannerStatus {
 impl PlannerStatus {
     const CHECK: Checker = Checker { message: "PlannerStatus" };
 
-    /// Stores `text` in `last_fault` (cut at a character boundary to 64 bytes, NUL-padded).
+    /// Stores `text` in `last_fault` (cut at a character boundary to [`FAULT_TEXT_LEN`] bytes, NUL-padded).
     /// Returns the number of bytes stored.
     pub fn set_last_fault(&mut self, text: &str) -> usize {
         text::write_text(&mut self.last_fault, text)
@@ -659,6 +671,9 @@ impl PlannerStatus {
         c.range("zmp_margin_m", None, self.zmp_margin_m, -MAX_MARGIN_M, MAX_MARGIN_M)?;
         c.range("actuation_period_s", None, self.actuation_period_s, 0.0, MAX_PERIOD_S)?;
         c.range("period_jitter_s", None, self.period_jitter_s, 0.0, MAX_PERIOD_S)?;
+        if self.request_refused > 1 {
+            return Err(c.err("request_refused", None, Problem::InvalidCode(self.request_refused)));
+        }
         if let Err(at) = text::read_text(&self.last_fault) {
             return Err(c.err("last_fault", None, Problem::BadText { at: index(at) }));
         }
@@ -840,7 +855,7 @@ pub struct SimState {
     /// Always zero.
     pub reserved: [u8; 7],
     /// Why it fell, UTF-8, NUL-padded ("" while standing).
-    pub fall: [u8; FAULT_TEXT_LEN],
+    pub fall: [u8; FALL_TEXT_LEN],
 }
 
 impl_message!(
@@ -862,7 +877,7 @@ impl Default for SimState {
             max_penetration_m: 0.0,
             fallen: 0,
             reserved: [0; 7],
-            fall: [0; FAULT_TEXT_LEN],
+            fall: [0; FALL_TEXT_LEN],
         }
     }
 }
@@ -1030,7 +1045,7 @@ mod tests {
         assert_eq!(size_of::<JointCommand>(), 144);
         assert_eq!(size_of::<JointState>(), 192);
         assert_eq!(size_of::<WalkRequest>(), 88);
-        assert_eq!(size_of::<PlannerStatus>(), 192);
+        assert_eq!(size_of::<PlannerStatus>(), 520);
         assert_eq!(size_of::<CanFrameMsg>(), 88);
         assert_eq!(size_of::<SimState>(), 8 + 8 + 16 + 24 + 24 + 8 * 3 + 1 + 7 + 64);
         assert_eq!(size_of::<SimState>(), 176);
@@ -1040,7 +1055,7 @@ mod tests {
         // Sum of the field sizes equals the struct size: no hidden padding bytes.
         assert_eq!(8 + 8 + 6 * 8 * 2 + 4 * 8 * 2 + 3 * 8 * 2 + 1 + 3 + 4, 232);
         assert_eq!(8 + 8 + 14 * 8 + 8 + 8 + 14 * 2 + 14 + 2 + 4, 192);
-        assert_eq!(8 + 8 + 16 + 16 + 24 + 8 * 5 + 4 + 4 + 3 + 5 + 64, 192);
+        assert_eq!(8 + 8 + 16 + 16 + 24 + 8 * 5 + 4 + 4 + 3 + 1 + 4 + 8 + FAULT_TEXT_LEN, 520);
     }
 
     #[test]
@@ -1223,7 +1238,7 @@ mod tests {
         assert_eq!(field_of(s.validate()), ("last_fault", None));
         assert_eq!(s.last_fault(), "");
         let mut s = ok;
-        s.last_fault[63] = b'x';
+        s.last_fault[FAULT_TEXT_LEN - 1] = b'x';
         assert_eq!(field_of(s.validate()), ("last_fault", None));
         assert_eq!(s.last_fault(), "none");
     }

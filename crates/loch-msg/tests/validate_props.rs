@@ -107,8 +107,9 @@ proptest! {
     fn planner_status(
         seq in any::<u64>(), t_ns in any::<u64>(), zmp_ref in f64s::<2>(), zmp_meas in f64s::<2>(),
         com in f64s::<3>(), scalars in f64s::<3>(), counters in any::<(u64, u64, u32, u32)>(),
-        state in code(), phase in code(), support in code(), reserved in bytes::<5>(),
-        last_fault in prop_oneof![bytes::<64>(), "[ -~é]{0,70}".prop_map(|s| {
+        state in code(), phase in code(), support in code(), reserved in bytes::<4>(),
+        request in any::<(u64, u8)>(),
+        last_fault in prop_oneof![bytes::<{ loch_msg::FAULT_TEXT_LEN }>(), "[ -~é]{0,400}".prop_map(|s| {
             let mut m = PlannerStatus::default();
             m.set_last_fault(&s);
             m.last_fault
@@ -119,6 +120,7 @@ proptest! {
             zmp_margin_m: scalars[0], actuation_period_s: scalars[1], period_jitter_s: scalars[2],
             deadline_misses: counters.0, sensor_seq_used: counters.1, steps_done: counters.2,
             buffer_fill: counters.3, state, phase, support, reserved, last_fault,
+            request_t_ns: request.0, request_refused: request.1,
         };
         let _ = m.last_fault();
         if m.validate().is_ok() {

@@ -12,6 +12,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+/// The demo's step length unless `--step-length` is given (m).
+pub const DEMO_STEP_LENGTH_M: f64 = 0.15;
+
 /// Options of `loch-ctrl demo`.
 #[derive(Debug, clap::Args)]
 pub struct DemoArgs {
@@ -22,9 +25,10 @@ pub struct DemoArgs {
     /// height-map CSV file.
     #[arg(long, default_value = "hump")]
     pub floor: String,
-    /// Step length l_s (m); the hump is placed under the left foot's second landing.
-    #[arg(long, default_value_t = 0.15)]
-    pub step_length: f64,
+    /// The walking parameters, as `plan` and `walk` take them (default: the configuration's,
+    /// with 0.15 m steps); the hump is placed under the left foot's second landing.
+    #[command(flatten)]
+    pub params: crate::params::WalkParamArgs,
     /// Where to write summary.json, gait.svg and trace.mcap.
     #[arg(long, default_value = "out/demo")]
     pub out: PathBuf,
@@ -40,6 +44,10 @@ pub struct DemoArgs {
     /// Run the modules in one process in simulated time.
     #[arg(long)]
     pub lockstep: bool,
+    /// The engine that moves the simulated robot: kinematic, or mujoco (rigid-body physics;
+    /// a build with the `mujoco` feature).
+    #[arg(long, value_enum, default_value_t = loch_sim::Engine::Kinematic)]
+    pub engine: loch_sim::Engine,
     /// Configuration file (default: the built-in configs/sim.toml as processes, the built-in
     /// configs/loch.toml with --lockstep).
     #[arg(long)]
@@ -66,8 +74,10 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
     } else {
         crate::sim::load_config(args.config.as_deref())?
     };
-    let mut params = loaded.config.walk.params;
-    params.step_length_m = args.step_length;
+    let mut params = args.params.apply(loaded.config.walk.params);
+    if args.params.step_length.is_none() {
+        params.step_length_m = DEMO_STEP_LENGTH_M;
+    }
     params.validate(&loch_gait::GaitLimits::from_model(&loaded.model))?;
     let mut control = loaded.config.control;
     control.balance &= !args.no_balance;
@@ -87,9 +97,20 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
         max_duration_s: 20.0 + 2.0 * f64::from(args.steps) * (params.ssp_s + params.dsp_s),
         actuation_delay_periods: 0,
         min_zmp_margin_m: loaded.config.walk.min_zmp_margin_m,
+        engine: args.engine,
+        urdf: urdf_text(args.config.as_deref(), &loaded.config)?,
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    if !args.engine.available() {
+        return Err(loch_sim::SimError::EngineUnavailable { engine: args.engine.name() }.into());
+    }
     if !args.lockstep {
+        if args.engine != loch_sim::Engine::Kinematic {
+            anyhow::bail!(
+                "the simulated robot process runs the kinematic engine only so far: use --lockstep with --engine {}",
+                args.engine.name()
+            );
+        }
         return processes(args, &loaded, params, control, planner);
     }
     // The trace carries the robot and the configuration as they ran, for replay.
@@ -158,7 +179,17 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
         svg_paths(&feet, &pelvis, &zmp, sole.length_m, sole.width_m, &title),
     )
     .context("writing gait.svg")?;
-    Ok(json)
+    fell_verdict(json, summary.fall_reason.as_deref())
+}
+
+/// The summary, or the verdict that the robot fell (exit code 1).
+fn fell_verdict(json: String, fall: Option<&str>) -> anyhow::Result<String> {
+    match fall {
+        None => Ok(json),
+        Some(reason) => {
+            Err(crate::Verdict { output: json, message: format!("the robot fell: {reason}") }.into())
+        }
+    }
 }
 
 /// The demo as separate processes ([`crate::sim::start`]): loch-sim (the robot and its
@@ -265,11 +296,12 @@ fn processes(
     let _ = std::fs::remove_dir_all(&root);
     let s = final_status.context("no status from the planner during the walk")?;
     let fall = truth.filter(|t| t.fallen == 1).map(|t| t.fall().to_string());
+    let fall_reason = fall.clone();
     let summary = serde_json::json!({
         "steps_requested": args.steps,
         "steps_completed": s.steps_done,
         "fell": fall.is_some(),
-        "fall_reason": fall,
+        "fall_reason": fall.clone(),
         "fault": (s.state() == Ok(PlannerState::Fault)).then(|| s.last_fault().to_string()),
         "floor": args.floor,
         "duration_s": walk_start.elapsed().as_secs_f64(),
@@ -294,5 +326,5 @@ fn processes(
     let sole = loaded.model.sole(Side::Left);
     std::fs::write(args.out.join("gait.svg"), crate::plan::svg(&eval, sole.length_m, sole.width_m))
         .context("writing gait.svg")?;
-    Ok(json)
+    fell_verdict(json, fall_reason.as_deref())
 }

@@ -12,6 +12,18 @@ pub mod soak;
 pub mod tune;
 
 use anyhow::{Context, bail};
+
+/// A command that ran to the end but whose verdict is "no": a walk the planner would refuse
+/// (`plan`), a robot that fell (`demo`). `main` prints the output as usual, the message on
+/// stderr, and exits 1 (bad input exits 2).
+#[derive(Debug, thiserror::Error)]
+#[error("{message}")]
+pub struct Verdict {
+    /// What the command prints.
+    pub output: String,
+    /// Why the verdict is no.
+    pub message: String,
+}
 use loch_model::RobotModel;
 use std::path::Path;
 

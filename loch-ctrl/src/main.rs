@@ -82,7 +82,7 @@ fn main() -> ExitCode {
             println!("{text}");
             ExitCode::SUCCESS
         }
-        Err(e) => match e.downcast_ref::<loch_ctrl::plan::WouldRefuse>() {
+        Err(e) => match e.downcast_ref::<loch_ctrl::Verdict>() {
             Some(refused) => {
                 println!("{}", refused.output);
                 eprintln!("loch-ctrl: {refused}");

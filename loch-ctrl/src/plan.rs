@@ -128,7 +128,12 @@ pub fn run(args: &PlanArgs) -> anyhow::Result<String> {
                 .is_ok_and(|e| e.judge(min_margin_m).is_ok())
         }),
     };
-    Err(WouldRefuse { output: text, reason, hint }.into())
+    let hint = hint.map(|h| format!("; {h}")).unwrap_or_default();
+    Err(crate::Verdict {
+        output: text,
+        message: format!("the planner would refuse this walk: {reason}{hint}"),
+    }
+    .into())
 }
 
 /// The plan as a table of its phases.
@@ -153,19 +158,6 @@ fn table(out: &PlanJson) -> String {
         if out.stable { "stable (the ZMP stays inside the support polygon)" } else { "NOT stable" }
     );
     text
-}
-
-/// `plan` of a walk the planner would refuse: the plan is printed all the same, the refusal
-/// goes to stderr, and the exit code is 1.
-#[derive(Debug, thiserror::Error)]
-#[error("the planner would refuse this walk: {reason}{}", hint.as_ref().map_or(String::new(), |h| format!("; {h}")))]
-pub struct WouldRefuse {
-    /// What `plan` prints.
-    pub output: String,
-    /// Why the planner would refuse it (the message of `loch-ctrl walk`).
-    pub reason: loch_gait::GaitError,
-    /// The nearest allowed parameters that the planner would take.
-    pub hint: Option<String>,
 }
 
 /// Full precision: the shortest text that reads back to the same number.

@@ -3,11 +3,17 @@
 
 use std::process::Command;
 
+/// Runs the lockstep demo, which exits 0, or 1 when the robot fell.
 fn demo(out: &std::path::Path, extra: &[&str]) -> serde_json::Value {
     let mut args = vec!["demo", "--lockstep", "--out", out.to_str().expect("utf8")];
     args.extend_from_slice(extra);
     let o = Command::new(env!("CARGO_BIN_EXE_loch-ctrl")).args(&args).output().expect("runs");
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let code = o.status.code();
+    assert!(
+        code == Some(0) || (code == Some(1) && stderr.contains("loch-ctrl: the robot fell: ")),
+        "{code:?}: {stderr}"
+    );
     let text = std::fs::read_to_string(out.join("summary.json")).expect("summary.json");
     assert_eq!(
         serde_json::from_str::<serde_json::Value>(&String::from_utf8_lossy(&o.stdout)).ok(),
@@ -50,6 +56,7 @@ fn hump_with_and_without_the_controllers() {
     assert!(on["max_penetration_m"].as_f64().expect("number") < 0.005);
     let off = demo(&dir.join("off"), &["--no-balance", "--no-landing", "--no-imaginary-foot"]);
     assert_eq!(off["fell"], true, "{off}");
+    assert_eq!(on["engine"], "kinematic");
     assert!(off["fall_reason"].as_str().expect("reason").contains("floor"), "{off}");
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -77,5 +84,75 @@ fn demo_as_separate_processes() {
         assert!(channels.iter().any(|c| c == ch), "{ch} recorded: {channels:?}");
     }
     assert!(dir.join("gait.svg").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The same demo in rigid-body physics: `summary.json` names the engine and the trunk's tilt;
+/// the robot crosses the hump with the controllers and falls without them (exit code 1).
+#[cfg(feature = "mujoco")]
+#[test]
+fn hump_in_physics() {
+    let dir = std::env::temp_dir().join(format!("loch-demo-physics-{}", std::process::id()));
+    let on = demo(&dir.join("on"), &["--engine", "mujoco"]);
+    assert_eq!(
+        (on["engine"].as_str(), on["fell"].as_bool(), on["steps_completed"].as_u64()),
+        (Some("mujoco"), Some(false), Some(6)),
+        "{on}"
+    );
+    assert!(on["max_trunk_tilt_deg"].as_f64().expect("tilt") < 10.0, "{on}");
+    let off = demo(
+        &dir.join("off"),
+        &["--engine", "mujoco", "--no-balance", "--no-landing", "--no-imaginary-foot"],
+    );
+    assert_eq!(off["fell"], true, "{off}");
+    assert!(off["fall_reason"].as_str().expect("reason").contains("tilted"), "{off}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Bad input to the demo is a clear error and exit code 2, never a panic: an unknown engine,
+/// a floor file with a number that is not one, a truncated URDF.
+#[test]
+fn bad_input_exits_2_with_the_reason() {
+    let dir = std::env::temp_dir().join(format!("loch-demo-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let run = |args: &[&str]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_loch-ctrl")).args(args).output().expect("runs");
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        err
+    };
+    let out = dir.join("out");
+    let out = out.to_str().expect("utf8");
+    let err = run(&["demo", "--lockstep", "--engine", "bullet", "--out", out]);
+    assert!(err.contains("bullet") && err.contains("kinematic") && err.contains("mujoco"), "{err}");
+    let floor = dir.join("floor.csv");
+    std::fs::write(&floor, "0,0,0.1\n0,0,0\n0,NaN,0\n").expect("write");
+    let err = run(&[
+        "demo",
+        "--lockstep",
+        "--engine",
+        "mujoco",
+        "--floor",
+        floor.to_str().expect("utf8"),
+        "--out",
+        out,
+    ]);
+    assert!(err.contains("floor.csv") && err.contains("line 3"), "{err}");
+    let config = dir.join("loch.toml");
+    std::fs::write(&config, loch_config::DEFAULT_TOML).expect("write");
+    let urdf = loch_model::NOMINAL_URDF;
+    std::fs::write(dir.join("loch.urdf"), &urdf[..urdf.len() / 2]).expect("write");
+    let err = run(&[
+        "demo",
+        "--lockstep",
+        "--engine",
+        "mujoco",
+        "--config",
+        config.to_str().expect("utf8"),
+        "--out",
+        out,
+    ]);
+    assert!(err.contains("loch.urdf"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -25,10 +25,21 @@ pub enum SimError {
         /// Highest allowed.
         max: f64,
     },
+    /// An engine this build does not have.
+    #[error(
+        "this build has no {engine} engine: build with `--features mujoco` after scripts/setup (scripts/demo and scripts/test do both)"
+    )]
+    EngineUnavailable {
+        /// The engine's name.
+        engine: &'static str,
+    },
     /// The simulated robot's process could not be set up (the message says why).
     #[error("{0}")]
     Setup(String),
     /// The controller could not be set up.
     #[error(transparent)]
     Control(#[from] loch_control::ControlError),
+    /// The walk could not be planned.
+    #[error(transparent)]
+    Gait(#[from] loch_gait::GaitError),
 }

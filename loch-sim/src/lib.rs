@@ -3,6 +3,10 @@
 pub mod error;
 pub mod floor;
 pub mod lockstep;
+pub mod mjcf;
+#[cfg(feature = "mujoco")]
+pub mod physics;
+pub mod plant;
 pub mod process;
 pub mod robot;
 pub mod serve;
@@ -11,6 +15,8 @@ pub mod trace;
 pub use error::SimError;
 pub use floor::Floor;
 pub use lockstep::{RunOptions, Summary, TickLog, run};
+pub use mjcf::MujocoConfig;
+pub use plant::{ControllerView, Engine, Plant, PlantSpec, make_plant};
 pub use process::{SimCore, SimOutput, SimStart};
 pub use robot::{
     BASE_MIN_POINTS, BASE_SWITCH_FRACTION, ContactModel, FACE_HIT_DEPTH_M, Fall, SUPPORT_GAP_M, SimConfig,

@@ -3,11 +3,15 @@
 
 use crate::error::SimError;
 use crate::floor::Floor;
-use crate::robot::{SimConfig, SimRobot, Truth};
+use crate::plant::{ControllerView, Engine, PlantSpec, make_plant};
+use crate::robot::{SimConfig, Truth};
 use loch_control::{ControlConfig, ControlOutput, ControlState, Controller};
 use loch_gait::{PhaseKind, PlannerConfig, WalkParams};
 use loch_model::RobotModel;
 use serde::Serialize;
+
+/// How long a run goes on after the controller's safe stop, the robot holding its posture (s).
+pub const FAULT_HOLD_S: f64 = 1.0;
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -36,11 +40,17 @@ pub struct RunOptions {
     /// The smallest planned ZMP margin of a walk the controller takes (m; `[walk]
     /// min_zmp_margin_m`): a walk below it is refused, and the run returns the refusal.
     pub min_zmp_margin_m: f64,
+    /// The engine that moves the robot.
+    pub engine: Engine,
+    /// The URDF text of the model (the physics engine builds its robot from it).
+    pub urdf: String,
 }
 
 /// The run's outcome: `summary.json`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
+    /// The engine that moved the robot.
+    pub engine: Engine,
     /// Steps asked for.
     pub steps_requested: u32,
     /// Steps (landings) done.
@@ -61,6 +71,13 @@ pub struct Summary {
     pub max_zmp_error_m: f64,
     /// Deepest any foot went into the floor (m).
     pub max_penetration_m: f64,
+    /// Largest tilt of the trunk from vertical (degrees).
+    pub max_trunk_tilt_deg: f64,
+    /// How far the pelvis went in {W}, from where it stood when the walk began to where it
+    /// ended (m, straight line).
+    pub pelvis_travel_m: f64,
+    /// The same for the planned walk (m).
+    pub planned_travel_m: f64,
     /// Control periods that missed their deadline (none in lockstep).
     pub deadline_misses: u64,
     /// Actuation periods without a fresh command (none in lockstep).
@@ -106,12 +123,19 @@ pub fn run(
     let dt = period_ns as f64 * 1e-9;
     let mut controller = Controller::new(model.clone(), opts.control, opts.planner, opts.params, dt, 0.0)?
         .with_min_zmp_margin(opts.min_zmp_margin_m)?;
-    let mut robot = SimRobot::new(
-        model.clone(),
-        opts.floor.clone(),
-        opts.sim,
-        *controller.last_command(),
-        opts.params.step_width_m,
+    // The floor the walk may cover: its steps forward and a metre either side.
+    let reach_m = 2.0 * f64::from(opts.steps + 1) * opts.params.step_length_m;
+    let mut robot = make_plant(
+        opts.engine,
+        &PlantSpec {
+            urdf: &opts.urdf,
+            model,
+            floor: &opts.floor,
+            config: opts.sim,
+            q: *controller.last_command(),
+            step_width_m: opts.params.step_width_m,
+            x_range_m: (-1.0, reach_m + 1.0),
+        },
     )?;
     // The actuation buffer of the multi-process set-up, in lockstep: the commands in flight.
     let delay = opts.actuation_delay_periods as usize;
@@ -119,9 +143,13 @@ pub fn run(
     let latency_s = f64::from(opts.actuation_delay_periods) * dt;
     let mut min_margin = f64::INFINITY;
     let mut max_error = 0.0f64;
+    let mut max_tilt_rad = 0.0f64;
+    let mut pelvis_start: Option<nalgebra::Vector3<f64>> = None;
+    let mut pelvis_now: nalgebra::Vector3<f64>;
     let mut started = false;
     let mut k: u64 = 0;
     let mut summary_fault = None;
+    let mut fault_at_s: Option<f64> = None;
     loop {
         let t_ns = k * period_ns;
         let t = t_ns as f64 * 1e-9;
@@ -133,7 +161,9 @@ pub fn run(
             || status.landing_active
             || status.phase_progress < 0.2
             || status.phase_progress >= 1.0 - opts.control.landing_fraction;
-        let (sensor, mut joints, truth) = robot.sense(t, dt, both, window);
+        let view =
+            ControllerView { support: status.phase.base(), both_loaded: both, contact_allowed: window };
+        let (sensor, mut joints, truth) = robot.sense(t, dt, &view);
         joints.command_latency_s = latency_s;
         let mut walk = None;
         if !started && t >= opts.settle_s {
@@ -149,7 +179,8 @@ pub fn run(
         } else {
             *in_flight.front().unwrap_or(&out.q)
         };
-        robot.step(&q, out.status.phase.base(), dt);
+        let view = ControllerView { support: out.status.phase.base(), ..view };
+        robot.step(&q, &view, dt);
         on_tick(&TickLog {
             t_s: t,
             t_ns,
@@ -165,6 +196,12 @@ pub fn run(
         if truth.zmp_margin_m.is_finite() {
             min_margin = min_margin.min(truth.zmp_margin_m);
         }
+        pelvis_now = truth.w_from_pv.translation.vector;
+        if started {
+            pelvis_start.get_or_insert(pelvis_now);
+        }
+        let up = truth.w_from_pv.rotation.to_rotation_matrix()[(2, 2)];
+        max_tilt_rad = max_tilt_rad.max(up.clamp(-1.0, 1.0).acos());
         if started && out.status.state != ControlState::Standing {
             let e = (out.status.zmp_ref_m - out.status.zmp_meas_m).norm();
             if e.is_finite() {
@@ -172,9 +209,14 @@ pub fn run(
             }
         }
         k += 1;
+        // After a safe stop the robot holds its posture; whether it stands so is the engine's
+        // to say (in physics a robot held tilted falls): the run goes on a while.
         if let Some(f) = out.status.fault {
-            summary_fault = Some(f.to_string());
-            break;
+            let since = *fault_at_s.get_or_insert(t);
+            summary_fault.get_or_insert_with(|| f.to_string());
+            if t - since >= FAULT_HOLD_S {
+                break;
+            }
         }
         let done =
             started && out.status.state == ControlState::Standing && out.status.steps_done >= opts.steps;
@@ -183,7 +225,14 @@ pub fn run(
         }
     }
     let status = controller.status();
+    let plan = loch_gait::evaluate_walk(model, opts.planner, opts.params, opts.steps, dt)?;
+    let planned = |r: &loch_gait::TickRecord| r.w_from_pv.translation.vector.xy();
+    let planned_travel_m = match (plan.ticks.first(), plan.ticks.last()) {
+        (Some(a), Some(b)) => (planned(b) - planned(a)).norm(),
+        _ => 0.0,
+    };
     Ok(Summary {
+        engine: robot.engine(),
         steps_requested: opts.steps,
         steps_completed: status.steps_done,
         fell: robot.fall().is_some(),
@@ -194,6 +243,9 @@ pub fn run(
         min_zmp_margin_m: min_margin,
         max_zmp_error_m: max_error,
         max_penetration_m: robot.max_penetration_m(),
+        max_trunk_tilt_deg: max_tilt_rad.to_degrees(),
+        pelvis_travel_m: pelvis_start.map_or(0.0, |a| (pelvis_now - a).xy().norm()),
+        planned_travel_m,
         deadline_misses: 0,
         buffer_underruns: 0,
         cycles: k,

@@ -83,8 +83,11 @@ pub struct SimConfig {
     /// whose joint positions arrive in bursts (a process scheduled late) needs it, or each
     /// burst is an acceleration spike.
     pub force_bandwidth_hz: f64,
-    /// How the robot stands on the floor: `planned` or `settled` ([`ContactModel`]).
+    /// How the robot stands on the floor: `planned` or `settled` ([`ContactModel`]); the
+    /// kinematic engine's.
     pub contact: ContactModel,
+    /// `[sim.mujoco]`: the physics engine's model of the robot and the floor.
+    pub mujoco: crate::mjcf::MujocoConfig,
 }
 
 impl Default for SimConfig {
@@ -101,6 +104,7 @@ impl Default for SimConfig {
             max_penetration_m: 0.005,
             force_bandwidth_hz: 0.0,
             contact: ContactModel::Planned,
+            mujoco: crate::mjcf::MujocoConfig::default(),
         }
     }
 }
@@ -127,7 +131,7 @@ impl SimConfig {
                 return Err(crate::SimError::OutOfRange { name, value, min, max });
             }
         }
-        Ok(())
+        self.mujoco.validate()
     }
 }
 
@@ -153,6 +157,22 @@ pub enum Fall {
         /// How deep (m).
         depth_m: f64,
     },
+    /// Physics: the trunk tilted past the limit (`[sim.mujoco] fall_tilt_deg`).
+    Tilt {
+        /// Its tilt from vertical (degrees).
+        tilt_deg: f64,
+    },
+    /// Physics: the pelvis came lower than the limit above the floor
+    /// (`[sim.mujoco] fall_pelvis_height_m`).
+    PelvisLow {
+        /// Its height (m).
+        height_m: f64,
+    },
+    /// Physics: a body other than a sole touched the floor.
+    BodyOnFloor {
+        /// The link.
+        body: &'static str,
+    },
 }
 
 impl std::fmt::Display for Fall {
@@ -165,15 +185,23 @@ impl std::fmt::Display for Fall {
             Fall::SwingCollision { foot, depth_m } => {
                 write!(f, "{foot} swing foot hit the floor or an obstacle ({:.1} mm deep)", depth_m * 1e3)
             }
+            Fall::Tilt { tilt_deg } => write!(f, "trunk tilted {tilt_deg:.1} degrees from vertical"),
+            Fall::PelvisLow { height_m } => write!(f, "pelvis {height_m:.3} m above the floor"),
+            Fall::BodyOnFloor { body } => write!(f, "`{body}` touched the floor"),
         }
     }
 }
 
 /// A small deterministic noise source (splitmix64 and Box-Muller).
 #[derive(Debug, Clone)]
-struct Noise(u64);
+pub(crate) struct Noise(u64);
 
 impl Noise {
+    /// A source from a seed.
+    pub(crate) fn new(seed: u64) -> Self {
+        Self(seed)
+    }
+
     fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
@@ -182,7 +210,7 @@ impl Noise {
         z ^ (z >> 31)
     }
 
-    fn gauss(&mut self, sigma: f64) -> f64 {
+    pub(crate) fn gauss(&mut self, sigma: f64) -> f64 {
         if sigma <= 0.0 {
             return 0.0;
         }
@@ -246,7 +274,7 @@ impl SimRobot {
         let ankle = model.sole(Side::Right).ankle_height_m();
         let floor_z = floor.height_m(0.0, -step_width_m / 2.0);
         let mut robot = Self {
-            noise: Noise(config.seed),
+            noise: Noise::new(config.seed),
             w_from_base: Isometry3::translation(0.0, -step_width_m / 2.0, ankle + floor_z),
             model,
             floor,

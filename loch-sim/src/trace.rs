@@ -330,6 +330,8 @@ mod tests {
             max_duration_s: 30.0,
             actuation_delay_periods: 0,
             min_zmp_margin_m: loch_gait::evaluate::DEFAULT_MIN_ZMP_MARGIN_M,
+            engine: crate::Engine::Kinematic,
+            urdf: loch_model::NOMINAL_URDF.to_string(),
         };
         let model = loch_model::nominal().expect("model");
         let dir = std::env::temp_dir().join(format!("loch-sim-trace-{}-{name}", std::process::id()));
@@ -394,6 +396,8 @@ mod tests {
             max_duration_s: 30.0,
             actuation_delay_periods: 12,
             min_zmp_margin_m: loch_gait::evaluate::DEFAULT_MIN_ZMP_MARGIN_M,
+            engine: crate::Engine::Kinematic,
+            urdf: loch_model::NOMINAL_URDF.to_string(),
         };
         let model = loch_model::nominal().expect("model");
         let dir = std::env::temp_dir().join(format!("loch-sim-trace-{}-delay", std::process::id()));

@@ -18,6 +18,8 @@ fn options(floor: &str, control: ControlConfig, imaginary: bool) -> RunOptions {
         max_duration_s: 30.0,
         actuation_delay_periods: 0,
         min_zmp_margin_m: loch_gait::evaluate::DEFAULT_MIN_ZMP_MARGIN_M,
+        engine: loch_sim::Engine::Kinematic,
+        urdf: loch_model::NOMINAL_URDF.to_string(),
     }
 }
 

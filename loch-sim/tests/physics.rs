@@ -1,0 +1,199 @@
+//! The whole walk closed loop in rigid-body physics (MuJoCo), in lockstep: deterministic.
+#![cfg(feature = "mujoco")]
+
+use loch_control::ControlConfig;
+use loch_gait::{PlannerConfig, WalkParams};
+use loch_sim::{Engine, Floor, RunOptions, SimConfig, Summary, run};
+
+fn options(engine: Engine, floor: Floor, params: WalkParams, steps: u32, on: bool) -> RunOptions {
+    RunOptions {
+        steps,
+        params,
+        control: ControlConfig { balance: on, landing: on, ..ControlConfig::default() },
+        planner: PlannerConfig { imaginary_foot: on, ..PlannerConfig::default() },
+        sim: SimConfig::default(),
+        period_s: 0.005,
+        floor,
+        settle_s: 0.5,
+        max_duration_s: 10.0 + 2.0 * f64::from(steps) * (params.ssp_s + params.dsp_s),
+        actuation_delay_periods: 0,
+        min_zmp_margin_m: loch_gait::evaluate::DEFAULT_MIN_ZMP_MARGIN_M,
+        engine,
+        urdf: loch_model::NOMINAL_URDF.to_string(),
+    }
+}
+
+fn go(opts: &RunOptions) -> Summary {
+    let model = loch_model::nominal().expect("model");
+    let s = run(&model, opts, |_| {}).expect("runs");
+    eprintln!("{:?} {}: {s:?}", opts.engine, opts.floor.name());
+    s
+}
+
+/// A hump like the paper's (a raised block with a tilted top) `height_m` high at its centre.
+fn hump(height_m: f64, roll_deg: f64, step_length_m: f64) -> Floor {
+    let Floor::Hump { x0_m, x1_m, y0_m, y1_m, pitch_slope, .. } = Floor::paper_hump(step_length_m, 0.18)
+    else {
+        unreachable!("the paper's hump is a hump")
+    };
+    Floor::Hump { x0_m, x1_m, y0_m, y1_m, height_m, roll_slope: roll_deg.to_radians().tan(), pitch_slope }
+}
+
+#[test]
+#[ignore = "a sweep, run by hand"]
+fn sweep_the_smallest_hump_that_fells_the_open_loop_walk() {
+    let params = WalkParams { step_length_m: 0.15, ..WalkParams::default() };
+    for roll_deg in [0.0, 1.5, 3.0] {
+        for mm in [2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 10.0] {
+            let floor = hump(mm / 1000.0, roll_deg, params.step_length_m);
+            let off = go(&options(Engine::Mujoco, floor.clone(), params, 6, false));
+            let on = go(&options(Engine::Mujoco, floor, params, 6, true));
+            println!(
+                "hump {mm} mm, roll {roll_deg} deg: off fell {} ({:?}, tilt {:.1}), on fell {} ({} steps, tilt {:.1})",
+                off.fell,
+                off.fall_reason,
+                off.max_trunk_tilt_deg,
+                on.fell,
+                on.steps_completed,
+                on.max_trunk_tilt_deg
+            );
+        }
+    }
+}
+
+/// The paper's two walks (Figs 8, 9: steps of 0.10 m and 0.30 m, SSP 0.9 s, DSP 0.7 s, four
+/// steps) on the flat floor in physics: no fall, the pelvis covers the planned distance within
+/// 5 %.
+#[test]
+fn the_papers_walks_on_the_flat_floor() {
+    for step_length_m in [0.10, 0.30] {
+        let params = WalkParams { step_length_m, ssp_s: 0.9, dsp_s: 0.7, ..WalkParams::default() };
+        let s = go(&options(Engine::Mujoco, Floor::Flat, params, 4, true));
+        assert!(!s.fell && s.fault.is_none() && s.steps_completed == 4, "{step_length_m} m: {s:?}");
+        let ratio = s.pelvis_travel_m / s.planned_travel_m;
+        assert!(
+            (ratio - 1.0).abs() < 0.05,
+            "{step_length_m} m: {} of {} m",
+            s.pelvis_travel_m,
+            s.planned_travel_m
+        );
+    }
+}
+
+/// A curved walk (0.1 rad a step to the left) in physics.
+#[test]
+fn a_curved_walk() {
+    let params = WalkParams { step_length_m: 0.10, turn_rad: 0.1, ..WalkParams::default() };
+    let s = go(&options(Engine::Mujoco, Floor::Flat, params, 6, true));
+    assert!(!s.fell && s.fault.is_none() && s.steps_completed == 6, "{s:?}");
+}
+
+/// The `steps` floor (two 1 cm steps up) and the 3 degree slope, six steps each, in physics.
+#[test]
+fn steps_and_slope() {
+    let params = WalkParams { step_length_m: 0.15, ..WalkParams::default() };
+    for name in ["steps", "slope"] {
+        let floor = Floor::by_name(name, params.step_length_m, params.step_width_m).expect("floor");
+        let s = go(&options(Engine::Mujoco, floor, params, 6, true));
+        assert!(!s.fell && s.fault.is_none() && s.steps_completed == 6, "{name}: {s:?}");
+    }
+}
+
+/// A hump under the foot that takes the first step (1 cm, the paper's tilt, the landing heel
+/// 2 cm over its back edge): the walk goes on over it in physics.
+#[test]
+fn starting_on_a_hump() {
+    let (params, first, _) = start_stop_humps();
+    let s = go(&options(Engine::Mujoco, first, params, 4, true));
+    assert!(!s.fell && s.fault.is_none() && s.steps_completed == 4, "{s:?}");
+}
+
+/// The cases that fail today, for the work on the landing: the kinematic engine on both humps
+/// (the first: the ZMP leaves the support polygon after the landing on the edge; the last: the
+/// closing foot goes 7 mm into the hump), and physics on the hump under the closing step (no
+/// firm contact: the landing ends in the safe stop).
+#[test]
+#[ignore = "fails today: the landing on a hump in the closing step"]
+fn stopping_on_a_hump() {
+    let (params, first, last) = start_stop_humps();
+    for (engine, floor) in
+        [(Engine::Kinematic, first), (Engine::Kinematic, last.clone()), (Engine::Mujoco, last)]
+    {
+        let mut opts = options(engine, floor, params, 4, true);
+        opts.sim.contact = loch_sim::ContactModel::Planned;
+        let s = go(&opts);
+        assert!(!s.fell && s.fault.is_none() && s.steps_completed == 4, "{engine:?}: {s:?}");
+    }
+}
+
+/// 0.25 m steps, a hump under the first left landing and one under the closing right landing.
+fn start_stop_humps() -> (WalkParams, Floor, Floor) {
+    let params = WalkParams { step_length_m: 0.25, ..WalkParams::default() };
+    let l = params.step_length_m;
+    // The left foot lands at 1 and 3 step lengths, the right closes at 3: humps 1 cm high with
+    // the paper's tilt under those soles (0.24 m long, the ankle 0.12 m from either end); the
+    // first starts 3 cm in front of the left toe at the start.
+    let tilted = |x: f64, y0_m: f64, y1_m: f64, roll_slope: f64| Floor::Hump {
+        x0_m: (x - 0.125).max(0.15),
+        x1_m: x + 0.14,
+        y0_m,
+        y1_m,
+        height_m: 0.01,
+        roll_slope,
+        pitch_slope: 1.0f64.to_radians().tan(),
+    };
+    let roll = 3.0f64.to_radians().tan();
+    (params, tilted(l, 0.0, 0.21, roll), tilted(3.0 * l, -0.21, 0.0, -roll))
+}
+
+/// The paper's hump, and the smallest hump found on which the walk without the controllers
+/// falls (2 mm with the paper's tilt; the sweep above): with balance, landing and the
+/// imaginary foot on, the walk crosses both; with all three off it falls on both. On the
+/// paper's hump the landing controller and the imaginary-foot re-plan are the ones needed:
+/// without either the walk falls; without balance it crosses.
+#[test]
+fn the_hump_needs_the_controllers() {
+    let params = WalkParams { step_length_m: 0.15, ..WalkParams::default() };
+    for (name, floor) in [("paper's", Floor::paper_hump(0.15, 0.18)), ("2 mm", hump(0.002, 3.0, 0.15))] {
+        let on = go(&options(Engine::Mujoco, floor.clone(), params, 6, true));
+        assert!(!on.fell && on.fault.is_none() && on.steps_completed == 6, "{name}, controllers on: {on:?}");
+        let off = go(&options(Engine::Mujoco, floor, params, 6, false));
+        assert!(off.fell, "{name}, controllers off: {off:?}");
+        assert!(off.fall_reason.as_deref().is_some_and(|r| r.contains("tilted")), "{off:?}");
+    }
+    let paper = |f: &dyn Fn(&mut RunOptions)| {
+        let mut o = options(Engine::Mujoco, Floor::paper_hump(0.15, 0.18), params, 6, true);
+        f(&mut o);
+        go(&o)
+    };
+    assert!(paper(&|o| o.control.landing = false).fell, "without the landing controller");
+    assert!(paper(&|o| o.planner.imaginary_foot = false).fell, "without the imaginary foot");
+    let s = paper(&|o| o.control.balance = false);
+    assert!(!s.fell && s.steps_completed == 6, "without balance: {s:?}");
+}
+
+#[test]
+#[ignore = "a sweep, run by hand"]
+fn sweep_servo_gains_on_the_long_walk() {
+    let params = WalkParams { step_length_m: 0.30, ssp_s: 0.9, dsp_s: 0.7, ..WalkParams::default() };
+    for kp in [5000.0, 20000.0, 60000.0] {
+        for kv in [100.0, 300.0, 1000.0] {
+            for lag in [0.0, 0.01] {
+                let mut o = options(Engine::Mujoco, Floor::Flat, params, 4, true);
+                o.sim.mujoco.servo_kp_nm_per_rad = kp;
+                o.sim.mujoco.servo_kv_nms_per_rad = kv;
+                o.sim.drive_lag_s = lag;
+                let s = go(&o);
+                println!(
+                    "kp {kp} kv {kv} lag {lag}: fell {} steps {} tilt {:.1} travel {:.3}/{:.3} fault {:?}",
+                    s.fell,
+                    s.steps_completed,
+                    s.max_trunk_tilt_deg,
+                    s.pelvis_travel_m,
+                    s.planned_travel_m,
+                    s.fault
+                );
+            }
+        }
+    }
+}

@@ -57,6 +57,7 @@ fn main() {
     let config_file = loch_ctrl::sim::write_config(None, &out).expect("the configuration");
     let ipc = IpcConfig::new(format!("loch_e2e_{}_", std::process::id()), out.join("ipc")).expect("ipc");
     let spec = loch_ctrl::sim::Spec {
+        engine: loch_sim::Engine::Kinematic,
         floor: "flat".into(),
         config_file,
         can_config_file: out.join("can.toml"),

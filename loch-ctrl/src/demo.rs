@@ -54,17 +54,6 @@ pub struct DemoArgs {
     pub config: Option<PathBuf>,
 }
 
-/// The URDF the run used, as text.
-pub fn urdf_text(config: Option<&std::path::Path>, c: &loch_config::LochConfig) -> anyhow::Result<String> {
-    Ok(match config {
-        Some(file) => {
-            let path = file.parent().unwrap_or(std::path::Path::new(".")).join(&c.robot.urdf);
-            std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?
-        }
-        None => loch_model::NOMINAL_URDF.to_string(),
-    })
-}
-
 /// Runs the demo; returns the summary JSON to print.
 pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
     // In lockstep the built-in loch.toml; as processes, configs/sim.toml (the simulated
@@ -98,19 +87,13 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
         actuation_delay_periods: 0,
         min_zmp_margin_m: loaded.config.walk.min_zmp_margin_m,
         engine: args.engine,
-        urdf: urdf_text(args.config.as_deref(), &loaded.config)?,
+        urdf: loaded.urdf.clone(),
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     if !args.engine.available() {
         return Err(loch_sim::SimError::EngineUnavailable { engine: args.engine.name() }.into());
     }
     if !args.lockstep {
-        if args.engine != loch_sim::Engine::Kinematic {
-            anyhow::bail!(
-                "the simulated robot process runs the kinematic engine only so far: use --lockstep with --engine {}",
-                args.engine.name()
-            );
-        }
         return processes(args, &loaded, params, control, planner);
     }
     // The trace carries the robot and the configuration as they ran, for replay.
@@ -118,7 +101,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
     let effective = loch_config::LochConfig { walk, control, planner, ..loaded.config.clone() };
     let mut recorder = loch_sim::trace::Recorder::create(
         &args.out.join("trace.mcap"),
-        &urdf_text(args.config.as_deref(), &loaded.config)?,
+        &loaded.urdf,
         &toml::to_string(&effective)?,
     )?;
     let mut record_error = None;
@@ -212,11 +195,11 @@ fn processes(
     effective.planner = planner;
     let toml_text = toml::to_string(&effective)?;
     std::fs::write(&config_file, &toml_text).context("writing loch.toml")?;
-    let urdf = urdf_text(args.config.as_deref(), &loaded.config)?;
+    let urdf = loaded.urdf.clone();
     let prefix = format!("loch_demo_{}_", std::process::id());
     let root = std::env::temp_dir().join(format!("loch-demo-{}", std::process::id()));
     let ipc = IpcConfig::new(prefix.clone(), root.clone())?;
-    let spec = crate::sim::Spec::in_dir(&args.floor, &args.out, ipc.clone(), false)?;
+    let spec = crate::sim::Spec::in_dir(&args.floor, args.engine, &args.out, ipc.clone(), false)?;
     let daemons = crate::sim::start(&spec)?;
     let node = crate::ops::node_for(&ipc)?;
     // Record every topic from here on, in a thread of its own.
@@ -312,6 +295,7 @@ fn processes(
         "buffer_underruns": underruns,
         "cycles": recorded.commands,
         "mode": "processes",
+        "engine": args.engine.name(),
     });
     let json = serde_json::to_string_pretty(&summary)?;
     std::fs::write(args.out.join("summary.json"), &json).context("writing summary.json")?;

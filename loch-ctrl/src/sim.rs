@@ -22,6 +22,8 @@ const STOP_TIMEOUT: Duration = Duration::from_secs(5);
 pub struct Spec {
     /// The floor (`loch-sim run --floor`).
     pub floor: String,
+    /// The engine that moves the robot (`loch-sim run --engine`).
+    pub engine: loch_sim::Engine,
     /// The LOCH configuration every daemon reads.
     pub config_file: PathBuf,
     /// The CAN configuration of loch-sim's drives and loch-can's master.
@@ -43,9 +45,16 @@ impl Spec {
     ///
     /// # Errors
     /// The path of this executable cannot be found.
-    pub fn in_dir(floor: &str, dir: &Path, ipc: IpcConfig, detach: bool) -> anyhow::Result<Self> {
+    pub fn in_dir(
+        floor: &str,
+        engine: loch_sim::Engine,
+        dir: &Path,
+        ipc: IpcConfig,
+        detach: bool,
+    ) -> anyhow::Result<Self> {
         Ok(Self {
             floor: floor.to_string(),
+            engine,
             config_file: dir.join("loch.toml"),
             can_config_file: dir.join("can.toml"),
             ipc,
@@ -130,7 +139,15 @@ pub fn start(spec: &Spec) -> anyhow::Result<Daemons> {
     let mut daemons = Daemons(Vec::new());
     for name in PROCESSES {
         let extra: &[&str] = match name {
-            "loch-sim" => &["run", "--floor", spec.floor.as_str(), "--can-config", can_config.as_str()],
+            "loch-sim" => &[
+                "run",
+                "--floor",
+                spec.floor.as_str(),
+                "--engine",
+                spec.engine.name(),
+                "--can-config",
+                can_config.as_str(),
+            ],
             "loch-can" => &["run", "--bus", "sim", "--can-config", can_config.as_str()],
             "loch-sensor" => &["--source", "sim"],
             _ => &[],
@@ -187,6 +204,9 @@ pub enum SimCommandArgs {
         /// built-in configs/sim.toml).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// The engine that moves the robot: kinematic, or mujoco (rigid-body physics).
+        #[arg(long, value_enum, default_value_t = loch_sim::Engine::Kinematic)]
+        engine: loch_sim::Engine,
         /// Where the daemons meet.
         #[command(flatten)]
         ipc: crate::ops::IpcArgs,
@@ -256,8 +276,7 @@ pub fn write_config(config: Option<&Path>, dir: &Path) -> anyhow::Result<PathBuf
     let tolerant = loch_config::LochConfig::from_toml(SIM_TOML, Path::new("configs/sim.toml"))?;
     effective.control.stale_periods = effective.control.stale_periods.max(tolerant.control.stale_periods);
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    std::fs::write(dir.join("loch.urdf"), crate::demo::urdf_text(config, &loaded.config)?)
-        .context("writing loch.urdf")?;
+    std::fs::write(dir.join("loch.urdf"), &loaded.urdf).context("writing loch.urdf")?;
     std::fs::write(dir.join("can.toml"), SIM_CAN_TOML).context("writing can.toml")?;
     let file = dir.join("loch.toml");
     std::fs::write(&file, toml::to_string(&effective)?)
@@ -268,7 +287,7 @@ pub fn write_config(config: Option<&Path>, dir: &Path) -> anyhow::Result<PathBuf
 /// `loch-ctrl sim ...`.
 pub fn run(cmd: &SimCommandArgs) -> anyhow::Result<String> {
     match cmd {
-        SimCommandArgs::Up { floor, config, ipc } => up(floor, config.as_deref(), ipc),
+        SimCommandArgs::Up { floor, config, engine, ipc } => up(floor, config.as_deref(), *engine, ipc),
         SimCommandArgs::Down { ipc } => down(ipc),
         SimCommandArgs::Fault { kind, joint, code, ipc } => fault(kind, *joint, code, ipc),
     }
@@ -278,7 +297,15 @@ fn resolve(ipc: &crate::ops::IpcArgs) -> anyhow::Result<IpcConfig> {
     Ok(IpcConfig::resolve(ipc.ipc_prefix.as_deref(), ipc.ipc_root.as_deref())?)
 }
 
-fn up(floor: &str, config: Option<&Path>, ipc_args: &crate::ops::IpcArgs) -> anyhow::Result<String> {
+fn up(
+    floor: &str,
+    config: Option<&Path>,
+    engine: loch_sim::Engine,
+    ipc_args: &crate::ops::IpcArgs,
+) -> anyhow::Result<String> {
+    if !engine.available() {
+        return Err(loch_sim::SimError::EngineUnavailable { engine: engine.name() }.into());
+    }
     let ipc = resolve(ipc_args)?;
     let dir = up_dir(&ipc);
     let state_file = dir.join("state.json");
@@ -300,7 +327,7 @@ fn up(floor: &str, config: Option<&Path>, ipc_args: &crate::ops::IpcArgs) -> any
         loaded.config.walk.params.step_width_m,
     )?;
     write_config(config, &dir)?;
-    let spec = Spec::in_dir(floor, &dir, ipc.clone(), true)?;
+    let spec = Spec::in_dir(floor, engine, &dir, ipc.clone(), true)?;
     let daemons = start(&spec)?;
     let state = UpState {
         floor: floor.to_string(),
@@ -311,8 +338,9 @@ fn up(floor: &str, config: Option<&Path>, ipc_args: &crate::ops::IpcArgs) -> any
         .with_context(|| format!("writing {}", state_file.display()))?;
     daemons.release();
     Ok(format!(
-        "the simulated robot is up on the {floor} floor (ipc prefix `{}`), standing; logs in {}; \
+        "the simulated robot is up on the {floor} floor ({} engine, ipc prefix `{}`), standing; logs in {}; \
          drive it with `loch-ctrl walk`, `stop` and `status`; `loch-ctrl sim down` stops it",
+        engine.name(),
         ipc.prefix(),
         dir.display()
     ))

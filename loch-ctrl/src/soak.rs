@@ -168,7 +168,7 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<String> {
     let prefix = format!("loch_soak_{}_", std::process::id());
     let root = std::env::temp_dir().join(format!("loch-soak-{}", std::process::id()));
     let ipc = IpcConfig::new(prefix, root.clone())?;
-    let spec = crate::sim::Spec::in_dir("flat", &args.out, ipc.clone(), false)?;
+    let spec = crate::sim::Spec::in_dir("flat", loch_sim::Engine::Kinematic, &args.out, ipc.clone(), false)?;
     let daemons = crate::sim::start(&spec)?;
     let pids = daemons.pids();
     let stop = Arc::new(AtomicBool::new(false));

@@ -65,9 +65,30 @@ fn hump_with_and_without_the_controllers() {
 /// loch-ctrl): on the flat floor, two steps, recorded.
 #[test]
 fn demo_as_separate_processes() {
-    let dir = std::env::temp_dir().join(format!("loch-demo-mp-{}", std::process::id()));
+    processes("kinematic");
+}
+
+/// The same as processes with the simulated robot in physics (`loch-sim run --engine mujoco`).
+#[cfg(feature = "mujoco")]
+#[test]
+fn demo_as_separate_processes_in_physics() {
+    processes("mujoco");
+}
+
+fn processes(engine: &str) {
+    let dir = std::env::temp_dir().join(format!("loch-demo-mp-{engine}-{}", std::process::id()));
     let o = Command::new(env!("CARGO_BIN_EXE_loch-ctrl"))
-        .args(["demo", "--floor", "flat", "--steps", "2", "--out", dir.to_str().expect("utf8")])
+        .args([
+            "demo",
+            "--floor",
+            "flat",
+            "--steps",
+            "2",
+            "--engine",
+            engine,
+            "--out",
+            dir.to_str().expect("utf8"),
+        ])
         .output()
         .expect("runs");
     assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
@@ -77,6 +98,7 @@ fn demo_as_separate_processes() {
     assert_eq!(s["steps_completed"], 2, "{s}");
     assert_eq!(s["fell"], false, "{s}");
     assert!(s["fault"].is_null(), "{s}");
+    assert_eq!(s["engine"], engine, "{s}");
     let trace = loch_trace::TraceReader::open(dir.join("trace.mcap")).expect("trace.mcap");
     trace.require_complete().expect("complete");
     let channels: Vec<String> = trace.channels().iter().map(|c| c.name.clone()).collect();

@@ -43,3 +43,12 @@ pub enum SimError {
     #[error(transparent)]
     Gait(#[from] loch_gait::GaitError),
 }
+
+/// [`SimError::OutOfRange`] for the first `(name, value, min, max)` whose value is outside
+/// `[min, max]` (or not a number).
+pub(crate) fn check_ranges(checks: &[(&'static str, f64, f64, f64)]) -> Result<(), SimError> {
+    match checks.iter().find(|(_, value, min, max)| !(*min..=*max).contains(value)) {
+        Some(&(name, value, min, max)) => Err(SimError::OutOfRange { name, value, min, max }),
+        None => Ok(()),
+    }
+}

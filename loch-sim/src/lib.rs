@@ -17,7 +17,7 @@ pub use floor::Floor;
 pub use lockstep::{RunOptions, Summary, TickLog, run};
 pub use mjcf::MujocoConfig;
 pub use plant::{ControllerView, Engine, Plant, PlantSpec, make_plant};
-pub use process::{SimCore, SimOutput, SimStart};
+pub use process::{SimCore, SimOutput};
 pub use robot::{
     BASE_MIN_POINTS, BASE_SWITCH_FRACTION, ContactModel, FACE_HIT_DEPTH_M, Fall, SUPPORT_GAP_M, SimConfig,
     SimRobot, Truth,

@@ -123,8 +123,6 @@ pub fn run(
     let dt = period_ns as f64 * 1e-9;
     let mut controller = Controller::new(model.clone(), opts.control, opts.planner, opts.params, dt, 0.0)?
         .with_min_zmp_margin(opts.min_zmp_margin_m)?;
-    // The floor the walk may cover: its steps forward and a metre either side.
-    let reach_m = 2.0 * f64::from(opts.steps + 1) * opts.params.step_length_m;
     let mut robot = make_plant(
         opts.engine,
         &PlantSpec {
@@ -134,7 +132,6 @@ pub fn run(
             config: opts.sim,
             q: *controller.last_command(),
             step_width_m: opts.params.step_width_m,
-            x_range_m: (-1.0, reach_m + 1.0),
         },
     )?;
     // The actuation buffer of the multi-process set-up, in lockstep: the commands in flight.

@@ -35,8 +35,6 @@ pub struct MujocoConfig {
     pub sole_sphere_radius_m: f64,
     /// Sliding friction coefficient between sole and floor, [0.1, 3].
     pub friction: f64,
-    /// Cell of the height field a floor other than flat becomes (m), [0.001, 0.05].
-    pub floor_cell_m: f64,
     /// A trunk tilted further than this from vertical is a fall (degrees), [5, 90].
     pub fall_tilt_deg: f64,
     /// The pelvis lower than this above the floor under it is a fall (m), [0.1, 1.5].
@@ -53,7 +51,6 @@ impl Default for MujocoConfig {
             joint_damping_nms_per_rad: 1.0,
             sole_sphere_radius_m: 0.005,
             friction: 1.0,
-            floor_cell_m: 0.005,
             fall_tilt_deg: 30.0,
             fall_pelvis_height_m: 0.5,
         }
@@ -71,16 +68,10 @@ impl MujocoConfig {
             ("mujoco.joint_damping_nms_per_rad", self.joint_damping_nms_per_rad, 0.0, 100.0),
             ("mujoco.sole_sphere_radius_m", self.sole_sphere_radius_m, 0.001, 0.02),
             ("mujoco.friction", self.friction, 0.1, 3.0),
-            ("mujoco.floor_cell_m", self.floor_cell_m, 0.001, 0.05),
             ("mujoco.fall_tilt_deg", self.fall_tilt_deg, 5.0, 90.0),
             ("mujoco.fall_pelvis_height_m", self.fall_pelvis_height_m, 0.1, 1.5),
         ];
-        for (name, value, min, max) in checks {
-            if !(min..=max).contains(&value) {
-                return Err(SimError::OutOfRange { name, value, min, max });
-            }
-        }
-        Ok(())
+        crate::error::check_ranges(&checks)
     }
 }
 
@@ -124,15 +115,12 @@ pub fn parse_urdf(text: &str, name: &str) -> Result<urdf_rs::Robot, SimError> {
 }
 
 /// The MJCF of the robot standing with its root at `w_from_root` (joints at zero) on `floor`.
-/// `x_range_m`: the stretch of floor along x the height field covers (a flat floor is an
-/// infinite plane).
 pub fn mjcf(
     urdf: &urdf_rs::Robot,
     model: &RobotModel,
     floor: &Floor,
     config: &MujocoConfig,
     w_from_root: &Isometry3<f64>,
-    x_range_m: (f64, f64),
 ) -> Result<String, SimError> {
     config.validate()?;
     let root = root_link(urdf)?;
@@ -158,7 +146,7 @@ pub fn mjcf(
         config.friction
     );
     let _ = writeln!(x, "  </default>");
-    let floor_geom = floor_xml(floor, config, x_range_m, &mut x)?;
+    let floor_geom = floor_xml(floor, config, &mut x)?;
     let _ = writeln!(x, "  <worldbody>");
     x.push_str(&floor_geom);
     body_xml(urdf, model, config, &root, &feet, Some(w_from_root), 2, &mut x)?;
@@ -181,12 +169,7 @@ pub fn mjcf(
 /// plane `z = 0` (named [`FLOOR_GEOM`]) and, for a floor other than flat, boxes whose top faces
 /// are its raised parts ([`FLOOR_PART`] and a number): exact edges and faces, on which a sole
 /// sphere rests as on a plane. A height map becomes a height field.
-fn floor_xml(
-    floor: &Floor,
-    config: &MujocoConfig,
-    (x0, x1): (f64, f64),
-    x: &mut String,
-) -> Result<String, SimError> {
+fn floor_xml(floor: &Floor, config: &MujocoConfig, x: &mut String) -> Result<String, SimError> {
     let contact = format!("contype=\"1\" conaffinity=\"2\" friction=\"{} 0.005 0.0001\"", config.friction);
     let mut geoms = format!("    <geom name=\"{FLOOR_GEOM}\" type=\"plane\" size=\"0 0 0.05\" {contact}/>\n");
     let mut part = 0;
@@ -238,61 +221,56 @@ fn floor_xml(
             block(top, half, rot, &mut geoms);
         }
         Floor::HeightMap { .. } => {
-            let geom = height_field(floor, config, (x0, x1), &contact, x)?;
+            let geom = height_field(floor, &contact, x)?;
             geoms.push_str(&geom);
         }
     }
     Ok(geoms)
 }
 
-/// A height field sampled from the floor over the walk, 1 m to either side (an asset written
-/// to `x`; the geom returned). MuJoCo scales elevations of [0, 1] by the field's height above
-/// its base, which sits at the lowest point.
-fn height_field(
-    floor: &Floor,
-    config: &MujocoConfig,
-    (x0, x1): (f64, f64),
-    contact: &str,
-    x: &mut String,
-) -> Result<String, SimError> {
-    let cell = config.floor_cell_m;
-    let (y0, y1) = (-1.0, 1.0);
-    let nrow = (((y1 - y0) / cell).round() as usize).max(2) + 1;
-    let ncol = (((x1 - x0) / cell).round() as usize).max(2) + 1;
-    let mut heights = Vec::with_capacity(nrow * ncol);
-    for r in 0..nrow {
-        for c in 0..ncol {
-            let px = x0 + c as f64 * (x1 - x0) / (ncol - 1) as f64;
-            let py = y0 + r as f64 * (y1 - y0) / (nrow - 1) as f64;
-            let h = floor.height_m(px, py);
-            if !h.is_finite() {
-                return Err(SimError::Setup(format!("floor `{}`: height {h} at ({px}, {py})", floor.name())));
-            }
-            heights.push(h);
-        }
+/// A height map as a height field on the map's own grid (an asset written to `x`; the geom
+/// returned). MuJoCo scales elevations of [0, 1] by the field's height above its base, which
+/// sits at the lowest point; its rows run along y, its columns along x.
+fn height_field(floor: &Floor, contact: &str, x: &mut String) -> Result<String, SimError> {
+    let Floor::HeightMap { x0_m, y0_m, cell_m, heights_m } = floor else {
+        return Err(SimError::Setup(format!("floor `{}` is not a height map", floor.name())));
+    };
+    let (along_x, along_y) = (heights_m.len(), heights_m.first().map_or(0, Vec::len));
+    if along_x < 2 || along_y < 2 || heights_m.iter().any(|r| r.len() != along_y) {
+        return Err(SimError::Setup(format!(
+            "height map of {along_x} rows by {along_y}: at least 2 by 2, all rows alike"
+        )));
     }
-    let lo = heights.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = heights.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let flat: Vec<f64> = heights_m.iter().flatten().copied().collect();
+    if let Some(h) = flat.iter().find(|h| !h.is_finite()) {
+        return Err(SimError::Setup(format!("floor `{}`: height {h}", floor.name())));
+    }
+    let lo = flat.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = flat.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let span = (hi - lo).max(1e-6);
+    let (size_x, size_y) = ((along_x - 1) as f64 * cell_m, (along_y - 1) as f64 * cell_m);
     let _ = writeln!(x, "  <asset>");
     let _ = write!(
         x,
-        "    <hfield name=\"{FLOOR_PART}map\" nrow=\"{nrow}\" ncol=\"{ncol}\" size=\"{} {} {span} 0.05\" elevation=\"",
-        (x1 - x0) / 2.0,
-        (y1 - y0) / 2.0
+        "    <hfield name=\"{FLOOR_PART}map\" nrow=\"{along_y}\" ncol=\"{along_x}\" size=\"{} {} {span} 0.05\" elevation=\"",
+        size_x / 2.0,
+        size_y / 2.0
     );
-    for (k, h) in heights.iter().enumerate() {
-        if k > 0 {
-            x.push(' ');
+    // Row r of the field (along y) is column r of every row of the map (along x).
+    for r in 0..along_y {
+        for (c, row) in heights_m.iter().enumerate() {
+            if r + c > 0 {
+                x.push(' ');
+            }
+            let _ = write!(x, "{}", (row[r] - lo) / span);
         }
-        let _ = write!(x, "{}", (h - lo) / span);
     }
     let _ = writeln!(x, "\"/>");
     let _ = writeln!(x, "  </asset>");
     Ok(format!(
         "    <geom name=\"{FLOOR_PART}map\" type=\"hfield\" hfield=\"{FLOOR_PART}map\" pos=\"{} {} {lo}\" {contact}/>\n",
-        (x0 + x1) / 2.0,
-        (y0 + y1) / 2.0
+        x0_m + size_x / 2.0,
+        y0_m + size_y / 2.0
     ))
 }
 
@@ -443,9 +421,8 @@ mod tests {
     #[test]
     fn every_link_joint_servo_and_sole_sensor_is_in_the_model() {
         let (urdf, model) = nominal();
-        let text =
-            mjcf(&urdf, &model, &Floor::Flat, &MujocoConfig::default(), &Isometry3::identity(), (-1.0, 3.0))
-                .expect("mjcf");
+        let text = mjcf(&urdf, &model, &Floor::Flat, &MujocoConfig::default(), &Isometry3::identity())
+            .expect("mjcf");
         for l in &urdf.links {
             assert!(text.contains(&format!("<body name=\"{}\"", l.name)), "{}", l.name);
         }
@@ -477,29 +454,34 @@ mod tests {
     #[test]
     fn an_uneven_floor_is_boxes_on_the_plane_a_height_map_a_height_field() {
         let (urdf, model) = nominal();
-        let config = MujocoConfig { floor_cell_m: 0.01, ..MujocoConfig::default() };
+        let config = MujocoConfig::default();
         for (name, parts) in [("hump", 1), ("steps", 2), ("slope", 1)] {
             let floor = Floor::by_name(name, 0.15, 0.18).expect("floor");
-            let text =
-                mjcf(&urdf, &model, &floor, &config, &Isometry3::identity(), (-1.0, 2.0)).expect("mjcf");
+            let text = mjcf(&urdf, &model, &floor, &config, &Isometry3::identity()).expect("mjcf");
             assert_eq!(text.matches("name=\"floor_part_").count(), parts, "{name}");
             assert!(text.contains("type=\"plane\""));
         }
         let map =
             Floor::HeightMap { x0_m: 0.0, y0_m: -0.5, cell_m: 0.1, heights_m: vec![vec![0.01; 10]; 10] };
-        let text = mjcf(&urdf, &model, &map, &config, &Isometry3::identity(), (-1.0, 2.0)).expect("mjcf");
-        assert!(text.contains("<hfield name=\"floor_part_map\" nrow=\"201\" ncol=\"301\""));
+        let text = mjcf(&urdf, &model, &map, &config, &Isometry3::identity()).expect("mjcf");
+        assert!(text.contains("<hfield name=\"floor_part_map\" nrow=\"10\" ncol=\"10\""), "{text}");
         let bad =
             Floor::HeightMap { x0_m: 0.0, y0_m: -0.5, cell_m: 0.1, heights_m: vec![vec![f64::NAN; 10]; 10] };
-        let err = mjcf(&urdf, &model, &bad, &config, &Isometry3::identity(), (-1.0, 2.0)).expect_err("NaN");
+        let err = mjcf(&urdf, &model, &bad, &config, &Isometry3::identity()).expect_err("NaN");
         assert!(err.to_string().contains("height NaN"), "{err}");
+        let ragged = Floor::HeightMap {
+            x0_m: 0.0,
+            y0_m: -0.5,
+            cell_m: 0.1,
+            heights_m: vec![vec![0.0; 3], vec![0.0; 2]],
+        };
+        assert!(mjcf(&urdf, &model, &ragged, &config, &Isometry3::identity()).is_err());
         let err = mjcf(
             &urdf,
             &model,
             &Floor::Flat,
             &MujocoConfig { timestep_s: 0.1, ..config },
             &Isometry3::identity(),
-            (-1.0, 2.0),
         )
         .expect_err("range");
         assert!(err.to_string().contains("mujoco.timestep_s = 0.1"), "{err}");

@@ -16,7 +16,7 @@ use loch_gait::support::SupportPolygon;
 use loch_model::{JOINT_COUNT, JOINT_NAMES, JointVector, RobotModel, Side, leg_angles, rpy_from_rot};
 use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector2, Vector3, Vector6};
-use std::sync::{Arc, Once};
+use std::sync::{Arc, Mutex, Once};
 
 /// Routes MuJoCo's messages to the `log` crate (and so to the daemons' log) instead of a
 /// MUJOCO_LOG.TXT in the working directory, once, before the first model is loaded.
@@ -25,6 +25,19 @@ fn route_mujoco_log() {
     // SAFETY: every use of MuJoCo in this crate goes through `MujocoRobot::new`, which calls
     // this first; the `Once` holds any other caller until the hook is in place.
     HOOK.call_once(|| unsafe { mujoco_rs::logging::install_logging_hook() });
+}
+
+/// A link's name as `'static` (the name in a [`Fall`] is, like the others): each name is kept
+/// once per process, however many robots are made.
+fn intern(name: &str) -> &'static str {
+    static NAMES: Mutex<Vec<&'static str>> = Mutex::new(Vec::new());
+    let mut names = NAMES.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    if let Some(n) = names.iter().find(|n| **n == name) {
+        return n;
+    }
+    let n: &'static str = Box::leak(name.to_string().into_boxed_str());
+    names.push(n);
+    n
 }
 
 /// What a geom is to the robot.
@@ -48,13 +61,11 @@ pub struct MujocoRobot {
     roles: Vec<GeomRole>,
     pelvis_body: usize,
     foot_body: [usize; 2],
-    substeps: u32,
     target: JointVector,
     q: JointVector,
     noise: Noise,
     fall: Option<Fall>,
     max_penetration_m: f64,
-    max_tilt_rad: f64,
     fault_code: [u16; JOINT_COUNT],
 }
 
@@ -69,8 +80,7 @@ impl std::fmt::Debug for MujocoRobot {
 
 impl MujocoRobot {
     /// The robot of `urdf` (whose validated model is `model`) standing at `q` with the right
-    /// foot at `(0, -step_width/2)` on `floor`, {W} midway between the feet; `x_range_m`: the
-    /// stretch of floor the walk may cover.
+    /// foot at `(0, -step_width/2)` on `floor`, {W} midway between the feet.
     pub fn new(
         urdf_text: &str,
         model: RobotModel,
@@ -78,7 +88,6 @@ impl MujocoRobot {
         config: SimConfig,
         q: JointVector,
         step_width_m: f64,
-        x_range_m: (f64, f64),
     ) -> Result<Self, SimError> {
         config.validate()?;
         let urdf = parse_urdf(urdf_text, &model.source.display().to_string())?;
@@ -87,7 +96,7 @@ impl MujocoRobot {
         let floor_z = floor.height_m(0.0, -step_width_m / 2.0);
         let w_from_base = Isometry3::translation(0.0, -step_width_m / 2.0, ankle + floor_z);
         let w_from_pv = w_from_base * model.leg_fk(Side::Right, &leg_angles(&q, Side::Right)).inverse();
-        let text = mjcf(&urdf, &model, &floor, &config.mujoco, &w_from_pv, x_range_m)?;
+        let text = mjcf(&urdf, &model, &floor, &config.mujoco, &w_from_pv)?;
         route_mujoco_log();
         let mj = MjModel::from_xml_string(&text)
             .map_err(|e| SimError::Setup(format!("MuJoCo refused the robot's model: {e}")))?;
@@ -126,12 +135,9 @@ impl MujocoRobot {
                 GeomRole::Sole(*side, *k)
             } else {
                 let b = usize::try_from(*body).unwrap_or(0);
-                let link = mj.id_to_name(MjtObjBase::mjOBJ_BODY, b).unwrap_or("a body").to_string();
-                // Leaked once per model: the name in a fall is `'static` like the others.
-                GeomRole::Body(Box::leak(link.into_boxed_str()))
+                GeomRole::Body(intern(mj.id_to_name(MjtObjBase::mjOBJ_BODY, b).unwrap_or("a body")))
             });
         }
-        let substeps = 1;
         let mut data = MjData::new(mj.clone());
         // The robot's pose: the free joint (position, then the quaternion w x y z), the joints.
         let t = w_from_pv.translation.vector;
@@ -152,12 +158,10 @@ impl MujocoRobot {
             roles,
             pelvis_body,
             foot_body,
-            substeps,
             target: q,
             q,
             fall: None,
             max_penetration_m: 0.0,
-            max_tilt_rad: 0.0,
             fault_code: [0; JOINT_COUNT],
         })
     }
@@ -169,12 +173,6 @@ impl MujocoRobot {
             Translation3::new(p[0], p[1], p[2]),
             UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3])),
         )
-    }
-
-    /// The largest trunk tilt from vertical so far (rad).
-    #[must_use]
-    pub fn max_tilt_rad(&self) -> f64 {
-        self.max_tilt_rad
     }
 }
 
@@ -260,7 +258,7 @@ impl Plant for MujocoRobot {
             self.data.ctrl_mut()[k] = self.target[k];
         }
         let h = self.config.mujoco.timestep_s;
-        let n = ((dt_s / h).round() as u32).max(self.substeps);
+        let n = ((dt_s / h).round() as u32).max(1);
         for _ in 0..n {
             self.data.step();
         }
@@ -292,7 +290,6 @@ impl Plant for MujocoRobot {
         // Falls: the trunk tilted, the pelvis low, a body other than a sole on the floor.
         let rot = w_from_pv.rotation.to_rotation_matrix();
         let tilt = rot[(2, 2)].clamp(-1.0, 1.0).acos();
-        self.max_tilt_rad = self.max_tilt_rad.max(tilt);
         let m = &self.config.mujoco;
         let pv = w_from_pv.translation.vector;
         let pelvis_height_m = pv.z - self.floor.height_m(pv.x, pv.y);

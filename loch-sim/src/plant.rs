@@ -118,8 +118,6 @@ pub struct PlantSpec<'a> {
     pub q: JointVector,
     /// Lateral distance of the feet (m).
     pub step_width_m: f64,
-    /// The stretch of floor along x the walk may cover (m).
-    pub x_range_m: (f64, f64),
 }
 
 /// The robot of `spec` in `engine`.
@@ -140,7 +138,6 @@ pub fn make_plant(engine: Engine, spec: &PlantSpec<'_>) -> Result<Box<dyn Plant>
             spec.config,
             spec.q,
             spec.step_width_m,
-            spec.x_range_m,
         )?)),
         #[cfg(not(feature = "mujoco"))]
         Engine::Mujoco => Err(SimError::EngineUnavailable { engine: engine.name() }),

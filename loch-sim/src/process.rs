@@ -1,6 +1,6 @@
 //! The simulated robot as a process of its own (`loch-sim run`): emulated CiA 402 drives on the
-//! simulator's CAN buses and the kinematic robot whose joints they move, with the sensors
-//! synthesised from it. [`SimCore`] is a plain struct stepped with injected time; the binary
+//! simulator's CAN buses and the robot whose joints they move (in either engine), with its
+//! sensors. [`SimCore`] is a plain struct stepped with injected time; the binary
 //! moves the frames and keeps the clock.
 //!
 //! The drives answer the master at every [`SimCore::poll`] (call it often: at the sensor
@@ -10,11 +10,11 @@
 //! are now, so a late wake-up is not an acceleration spike in the synthesised forces.
 
 use crate::SimError;
-use crate::floor::Floor;
-use crate::robot::{SimConfig, SimRobot, Truth};
+use crate::plant::{ControllerView, Engine, Plant, PlantSpec, make_plant};
+use crate::robot::{SimConfig, Truth};
 use loch_can::{CanBus, CanSetup, DriveBank, DriveParams, JOINTS};
 use loch_control::SensorSample;
-use loch_model::{JointVector, RobotModel, Side};
+use loch_model::{JointVector, Side};
 use loch_msg::{SensorFrame, SensorSource, SimCommand, SimCommandKind, SimState, nanos, sensor_flags};
 
 /// Most robot steps taken in one [`SimCore::step`] after a stall; past that the clock starts
@@ -31,20 +31,9 @@ pub struct SimOutput {
     pub state: SimState,
 }
 
-/// Where and how the simulated robot starts.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SimStart {
-    /// The standing posture (rad).
-    pub q: JointVector,
-    /// The distance between the feet (m).
-    pub step_width_m: f64,
-    /// The robot's step period (s), [1e-4, 0.1].
-    pub period_s: f64,
-}
-
 /// The simulated robot: drives on buses of type `B`, the robot, the sensors.
 pub struct SimCore<B: CanBus> {
-    robot: SimRobot,
+    robot: Box<dyn Plant>,
     setup: CanSetup,
     banks: Vec<(DriveBank, B)>,
     period_s: f64,
@@ -55,21 +44,20 @@ pub struct SimCore<B: CanBus> {
 }
 
 impl<B: CanBus> SimCore<B> {
-    /// The robot standing at `start.q` on `floor`, its drives (one [`DriveBank`] per bus of
-    /// `setup`, answering on `buses` in config order) tracking with `sim.drive_lag_s`; the
-    /// robot is stepped every `start.period_s`.
+    /// The robot of `robot` in `engine`, its drives (one [`DriveBank`] per bus of `setup`,
+    /// answering on `buses` in config order) tracking with the robot's `drive_lag_s`; the robot
+    /// is stepped every `period_s` ([1e-4, 0.1] s).
     ///
     /// # Errors
     /// A `[sim]` value out of range, a bus missing, or a start position no transmission encodes.
     pub fn new(
-        model: RobotModel,
-        floor: Floor,
-        sim: SimConfig,
+        engine: Engine,
+        robot: &PlantSpec<'_>,
         setup: CanSetup,
         buses: Vec<B>,
-        start: SimStart,
+        period_s: f64,
     ) -> Result<Self, SimError> {
-        let SimStart { q: start_q, step_width_m, period_s } = start;
+        let (sim, start_q) = (robot.config, robot.q);
         sim.validate()?;
         if buses.len() != setup.bus_count {
             return Err(SimError::Setup(format!(
@@ -95,9 +83,9 @@ impl<B: CanBus> SimCore<B> {
             .map(|(b, bus)| (DriveBank::for_bus(&setup, b, params, |j| counts[j]), bus))
             .collect();
         // The drives lag; the robot follows their positions at once.
-        let robot_sim = SimConfig { drive_lag_s: 0.0, ..sim };
+        let spec = PlantSpec { config: SimConfig { drive_lag_s: 0.0, ..sim }, ..robot.clone() };
         Ok(Self {
-            robot: SimRobot::new(model, floor, robot_sim, start_q, step_width_m)?,
+            robot: make_plant(engine, &spec)?,
             setup,
             banks,
             period_s,
@@ -110,8 +98,8 @@ impl<B: CanBus> SimCore<B> {
 
     /// The simulated robot.
     #[must_use]
-    pub fn robot(&self) -> &SimRobot {
-        &self.robot
+    pub fn robot(&self) -> &dyn Plant {
+        self.robot.as_ref()
     }
 
     /// The drives answer every frame on their buses and advance to `now_s`.
@@ -187,9 +175,10 @@ impl<B: CanBus> SimCore<B> {
         for k in 1..=n {
             last += dt;
             let target = from + (to - from) * (f64::from(k) / f64::from(n));
-            self.robot.step(&target, support, dt);
+            let view = ControllerView { support, both_loaded: both, contact_allowed: true };
+            self.robot.step(&target, &view, dt);
             self.latest = Some({
-                let (s, _, t) = self.robot.sense(last, dt, both, true);
+                let (s, _, t) = self.robot.sense(last, dt, &view);
                 (s, t)
             });
         }

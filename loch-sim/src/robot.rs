@@ -126,11 +126,7 @@ impl SimConfig {
             ("max_penetration_m", self.max_penetration_m, 0.001, 0.05),
             ("force_bandwidth_hz", self.force_bandwidth_hz, 0.0, 100.0),
         ];
-        for (name, value, min, max) in checks {
-            if !(min..=max).contains(&value) {
-                return Err(crate::SimError::OutOfRange { name, value, min, max });
-            }
-        }
+        crate::error::check_ranges(&checks)?;
         self.mujoco.validate()
     }
 }

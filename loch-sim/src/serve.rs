@@ -35,6 +35,10 @@ pub struct RunArgs {
     /// The simulated robot's `[sim]` settings (default: the built-in configs/sim-robot.toml).
     #[arg(long)]
     pub sim_config: Option<PathBuf>,
+    /// The engine that moves the robot: kinematic, or mujoco (rigid-body physics; a build
+    /// with the `mujoco` feature).
+    #[arg(long, value_enum, default_value_t = crate::plant::Engine::Kinematic)]
+    pub engine: crate::plant::Engine,
     /// iceoryx2 prefix (default: LOCH_IPC_PREFIX, else the configured one).
     #[arg(long)]
     pub ipc_prefix: Option<String>,
@@ -91,24 +95,23 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             IpcCanBus::open(&node, &bus.name, bus.fd).with_context(|| format!("joining {}", bus.name))?,
         );
     }
-    let mut core = SimCore::new(
-        loaded.model.clone(),
-        floor,
-        sim,
-        setup,
-        buses,
-        crate::process::SimStart {
-            q: standing,
-            step_width_m: params.step_width_m,
-            period_s: 1.0 / loaded.config.timing.sensor_rate_hz,
-        },
-    )?;
+    let robot = crate::plant::PlantSpec {
+        urdf: &loaded.urdf,
+        model: &loaded.model,
+        floor: &floor,
+        config: sim,
+        q: standing,
+        step_width_m: params.step_width_m,
+    };
+    let mut core =
+        SimCore::new(args.engine, &robot, setup, buses, 1.0 / loaded.config.timing.sensor_rate_hz)?;
     let mut sensors = node.publisher::<SensorFrame>(SIM_SENSOR_SERVICE)?;
     let mut states = node.publisher::<SimState>(SIM_STATE_SERVICE)?;
     let mut status = node.subscriber::<PlannerStatus>(STATUS_SERVICE)?;
     let mut control = node.subscriber::<SimCommand>(SIM_CONTROL_SERVICE)?;
     info!(
-        "simulated robot on the {} floor, {} drive(s) on {} bus(es) (ipc prefix `{}`)",
+        "simulated robot ({} engine) on the {} floor, {} drive(s) on {} bus(es) (ipc prefix `{}`)",
+        args.engine.name(),
         args.floor,
         setup.joints.len(),
         setup.bus_count,
@@ -174,9 +177,12 @@ mod tests {
             }
         );
         // Every field is written out in the file, with its documentation.
+        fn leaves(t: &toml::Table) -> usize {
+            t.values().map(|v| v.as_table().map_or(1, leaves)).sum()
+        }
         let table = toml::from_str::<toml::Table>(DEFAULT_SIM_TOML).unwrap();
-        let written = table["sim"].as_table().unwrap().len();
-        let all = toml::to_string(&SimConfig::default()).unwrap().lines().count();
+        let written = leaves(table["sim"].as_table().unwrap());
+        let all = leaves(&toml::Table::try_from(SimConfig::default()).unwrap());
         assert_eq!(written, all);
     }
 

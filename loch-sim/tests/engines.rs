@@ -24,7 +24,6 @@ fn plant(engine: Engine, floor: &Floor, config: SimConfig) -> Box<dyn Plant> {
         config,
         q: standing_q(&model),
         step_width_m: WalkParams::default().step_width_m,
-        x_range_m: (-1.0, 2.0),
     };
     make_plant(engine, &spec).expect("plant")
 }

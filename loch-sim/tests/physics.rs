@@ -197,3 +197,41 @@ fn sweep_servo_gains_on_the_long_walk() {
         }
     }
 }
+
+/// A change to the controllers' configuration.
+type Variant = fn(&mut ControlConfig);
+
+#[test]
+#[ignore = "a sweep, run by hand: the landing's special cases in physics"]
+fn sweep_the_landing_special_cases() {
+    let params = WalkParams { step_length_m: 0.15, ..WalkParams::default() };
+    let approach =
+        PlannerConfig { landing_approach_m: 0.02, landing_descent_m_s: 0.04, ..PlannerConfig::default() };
+    for in_flight in [0u32, 12] {
+        for (name, planner) in [("no approach", PlannerConfig::default()), ("approach", approach)] {
+            let variants: [(&str, Variant); 5] = [
+                ("all", |_| {}),
+                ("no touch hold", |c| c.landing_touch_hold = false),
+                ("gains unscaled", |c| c.landing_latency_ref_s = 1.0),
+                ("lead unbounded", |c| c.landing_lead_m = 0.05),
+                ("press 0.1", |c| c.landing_press_m_s = 0.1),
+            ];
+            for (what, f) in variants {
+                let mut o = options(Engine::Mujoco, Floor::paper_hump(0.15, 0.18), params, 6, true);
+                o.planner = planner;
+                o.control.landing_fraction = 0.55;
+                f(&mut o.control);
+                o.actuation_delay_periods = in_flight;
+                let s = go(&o);
+                println!(
+                    "in flight {in_flight}, {name}, {what}: fell {} steps {} tilt {:.1} pen {:.1} mm fault {:?}",
+                    s.fell,
+                    s.steps_completed,
+                    s.max_trunk_tilt_deg,
+                    s.max_penetration_m * 1e3,
+                    s.fault
+                );
+            }
+        }
+    }
+}

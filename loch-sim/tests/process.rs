@@ -5,7 +5,7 @@
 use loch_can::{CanConfig, JointLimit, Loopback, Master};
 use loch_model::{JointVector, Side};
 use loch_msg::{SimCommand, SimCommandKind};
-use loch_sim::{Floor, SimConfig, SimCore, SimStart};
+use loch_sim::{Floor, SimConfig, SimCore};
 
 const SIM_PERIOD_S: f64 = 0.001;
 
@@ -29,19 +29,16 @@ impl Rig {
         )
         .expect("a standing posture");
         let (m, d) = Loopback::pair_classic(512);
-        let core = SimCore::new(
-            loaded.model.clone(),
-            Floor::Flat,
-            SimConfig::default(),
-            setup,
-            vec![d],
-            SimStart {
-                q: standing,
-                step_width_m: loaded.config.walk.params.step_width_m,
-                period_s: SIM_PERIOD_S,
-            },
-        )
-        .expect("the simulated robot");
+        let robot = loch_sim::PlantSpec {
+            urdf: &loaded.urdf,
+            model: &loaded.model,
+            floor: &Floor::Flat,
+            config: SimConfig::default(),
+            q: standing,
+            step_width_m: loaded.config.walk.params.step_width_m,
+        };
+        let core = SimCore::new(loch_sim::Engine::Kinematic, &robot, setup, vec![d], SIM_PERIOD_S)
+            .expect("the simulated robot");
         let mut master = Master::new(setup, limits).expect("the master");
         master.request_enable();
         Self { master, master_bus: vec![m], core, t_s: 0.0, standing }

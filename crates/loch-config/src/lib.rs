@@ -256,6 +256,9 @@ pub struct Loaded {
     pub file: PathBuf,
     /// The robot model.
     pub model: RobotModel,
+    /// The URDF text the model was loaded from (the physics engine builds its robot from it,
+    /// traces carry it).
+    pub urdf: String,
 }
 
 impl LochConfig {
@@ -356,19 +359,21 @@ fn one_line(message: &str) -> String {
 /// Loads a configuration file, or the built-in defaults (the shipped file) when `path` is
 /// `None`, with its robot model, and validates everything.
 pub fn load(path: Option<&Path>) -> Result<Loaded, ConfigError> {
-    let (config, file, model) = match path {
+    let (config, file, model, urdf) = match path {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .map_err(|source| ConfigError::Read { file: path.to_path_buf(), source })?;
             let config = LochConfig::from_toml(&text, path)?;
-            let urdf = path.parent().unwrap_or(Path::new(".")).join(&config.robot.urdf);
-            let model = RobotModel::from_urdf_file(&urdf)?;
-            (config, path.to_path_buf(), model)
+            let urdf_file = path.parent().unwrap_or(Path::new(".")).join(&config.robot.urdf);
+            let urdf = std::fs::read_to_string(&urdf_file)
+                .map_err(|source| loch_model::ModelError::Read { file: urdf_file.clone(), source })?;
+            let model = RobotModel::from_urdf_str(&urdf, &urdf_file)?;
+            (config, path.to_path_buf(), model, urdf)
         }
         None => return load_built_in(DEFAULT_TOML, "configs/loch.toml"),
     };
     config.validate_with_model(&model, &file)?;
-    Ok(Loaded { config, file, model })
+    Ok(Loaded { config, file, model, urdf })
 }
 
 /// Loads configuration text built into a binary (`name`: the shipped file it comes from, for
@@ -378,7 +383,7 @@ pub fn load_built_in(text: &str, name: &str) -> Result<Loaded, ConfigError> {
     let config = LochConfig::from_toml(text, &file)?;
     let model = loch_model::nominal()?;
     config.validate_with_model(&model, &file)?;
-    Ok(Loaded { config, file, model })
+    Ok(Loaded { config, file, model, urdf: loch_model::NOMINAL_URDF.to_string() })
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@
 use crate::error::SimError;
 use crate::floor::Floor;
 use crate::mjcf::{FLOOR_GEOM, FLOOR_PART, ROOT_JOINT, mjcf, parse_urdf, sole_geom_name};
-use crate::plant::{ControllerView, Engine, Plant};
+use crate::plant::{ControllerView, Engine, Plant, PlantSpec};
 use crate::robot::{Fall, Noise, SimConfig, Truth};
 use loch_control::{JointFeedback, SensorSample};
 use loch_gait::support::SupportPolygon;
@@ -79,16 +79,11 @@ impl std::fmt::Debug for MujocoRobot {
 }
 
 impl MujocoRobot {
-    /// The robot of `urdf` (whose validated model is `model`) standing at `q` with the right
-    /// foot at `(0, -step_width/2)` on `floor`, {W} midway between the feet.
-    pub fn new(
-        urdf_text: &str,
-        model: RobotModel,
-        floor: Floor,
-        config: SimConfig,
-        q: JointVector,
-        step_width_m: f64,
-    ) -> Result<Self, SimError> {
+    /// The robot of `spec.urdf` (whose validated model is `spec.model`) standing at `spec.q`
+    /// with the right foot at `(0, -step_width/2)` on the floor, {W} midway between the feet.
+    pub fn new(spec: &PlantSpec<'_>) -> Result<Self, SimError> {
+        let PlantSpec { urdf: urdf_text, model, floor, config, q, step_width_m } = spec.clone();
+        let (model, floor) = (model.clone(), floor.clone());
         config.validate()?;
         let urdf = parse_urdf(urdf_text, &model.source.display().to_string())?;
         // The right sole on the floor under its ankle, the robot posed by its joints.
@@ -191,8 +186,8 @@ struct Contacts {
 }
 
 impl MujocoRobot {
-    fn contacts(&self) -> Contacts {
-        let feet = [self.body_pose(self.foot_body[0]), self.body_pose(self.foot_body[1])];
+    /// The floor's contacts with the robot, the feet at `feet` (left, right).
+    fn contacts(&self, feet: &[Isometry3<f64>; 2]) -> Contacts {
         let mut c = Contacts::default();
         for (i, contact) in self.data.contact().iter().enumerate() {
             let (g1, g2) = (contact.geom[0], contact.geom[1]);
@@ -273,9 +268,9 @@ impl Plant for MujocoRobot {
         for k in 0..JOINT_COUNT {
             self.q[k] = self.data.qpos()[self.qpos_adr[k]];
         }
-        let c = self.contacts();
         let w_from_pv = self.body_pose(self.pelvis_body);
         let feet = [self.body_pose(self.foot_body[0]), self.body_pose(self.foot_body[1])];
+        let c = self.contacts(&feet);
         let com = self.data.subtree_com()[self.pelvis_body];
         let com_w_m = Vector3::new(com[0], com[1], com[2]);
         let (zmp_w_m, zmp_margin_m) = if c.fz_n > 1.0 {

@@ -131,14 +131,7 @@ pub fn make_plant(engine: Engine, spec: &PlantSpec<'_>) -> Result<Box<dyn Plant>
             spec.step_width_m,
         )?)),
         #[cfg(feature = "mujoco")]
-        Engine::Mujoco => Ok(Box::new(crate::physics::MujocoRobot::new(
-            spec.urdf,
-            spec.model.clone(),
-            spec.floor.clone(),
-            spec.config,
-            spec.q,
-            spec.step_width_m,
-        )?)),
+        Engine::Mujoco => Ok(Box::new(crate::physics::MujocoRobot::new(spec)?)),
         #[cfg(not(feature = "mujoco"))]
         Engine::Mujoco => Err(SimError::EngineUnavailable { engine: engine.name() }),
     }

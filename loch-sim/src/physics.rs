@@ -13,7 +13,7 @@ use crate::plant::{ControllerView, Engine, Plant, PlantSpec};
 use crate::robot::{Fall, Noise, SimConfig, Truth};
 use loch_control::{JointFeedback, SensorSample};
 use loch_gait::support::SupportPolygon;
-use loch_model::{JOINT_COUNT, JOINT_NAMES, JointVector, RobotModel, Side, leg_angles, rpy_from_rot};
+use loch_model::{JOINT_COUNT, JOINT_NAMES, JointVector, RobotModel, Side, leg_angles};
 use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector2, Vector3, Vector6};
 use std::sync::{Arc, Mutex, Once};
@@ -301,15 +301,8 @@ impl Plant for MujocoRobot {
             self.max_penetration_m = self.max_penetration_m.max(c.penetration_m[side.index()]);
         }
         let mut ft = c.ft;
-        for w in &mut ft {
-            for k in 0..6 {
-                let s = if k < 3 { self.config.force_noise_n } else { self.config.torque_noise_nm };
-                w[k] += self.noise.gauss(s);
-            }
-        }
-        let rpy = rpy_from_rot(&rot);
-        let g = self.config.gyro_noise_rad;
-        let gyro = [rpy.roll_rad + self.noise.gauss(g), rpy.pitch_rad + self.noise.gauss(g), rpy.yaw_rad];
+        self.noise.on_wrenches(&self.config, &mut ft);
+        let gyro = self.noise.on_attitude(&self.config, &rot);
         // The free joint's angular velocity is in the pelvis frame, as a gyro measures it.
         let w = &self.data.qvel()[3..6];
         (

@@ -206,7 +206,24 @@ impl Noise {
         z ^ (z >> 31)
     }
 
-    pub(crate) fn gauss(&mut self, sigma: f64) -> f64 {
+    /// `[sim]`'s force and torque noise on the ankle wrenches.
+    pub(crate) fn on_wrenches(&mut self, config: &SimConfig, ft: &mut [Vector6<f64>; 2]) {
+        for w in ft {
+            for k in 0..6 {
+                let s = if k < 3 { config.force_noise_n } else { config.torque_noise_nm };
+                w[k] += self.gauss(s);
+            }
+        }
+    }
+
+    /// The gyro's roll, pitch and yaw of an attitude, `[sim]`'s noise on roll and pitch.
+    pub(crate) fn on_attitude(&mut self, config: &SimConfig, rot: &nalgebra::Rotation3<f64>) -> [f64; 3] {
+        let rpy = rpy_from_rot(rot);
+        let g = config.gyro_noise_rad;
+        [rpy.roll_rad + self.gauss(g), rpy.pitch_rad + self.gauss(g), rpy.yaw_rad]
+    }
+
+    fn gauss(&mut self, sigma: f64) -> f64 {
         if sigma <= 0.0 {
             return 0.0;
         }
@@ -537,12 +554,7 @@ impl SimRobot {
             }
         }
         // Noise on what the sensors report.
-        for w in &mut ft {
-            for k in 0..6 {
-                let s = if k < 3 { self.config.force_noise_n } else { self.config.torque_noise_nm };
-                w[k] += self.noise.gauss(s);
-            }
-        }
+        self.noise.on_wrenches(&self.config, &mut ft);
         let margin = self.support_margin(&feet, in_contact, zmp);
         if margin < 0.0 {
             self.zmp_outside_s += dt_s;
@@ -552,9 +564,7 @@ impl SimRobot {
         } else {
             self.zmp_outside_s = 0.0;
         }
-        let rpy = rpy_from_rot(&w_from_pv.rotation.to_rotation_matrix());
-        let g = self.config.gyro_noise_rad;
-        let gyro = [rpy.roll_rad + self.noise.gauss(g), rpy.pitch_rad + self.noise.gauss(g), rpy.yaw_rad];
+        let gyro = self.noise.on_attitude(&self.config, &w_from_pv.rotation.to_rotation_matrix());
         (
             SensorSample { t_s, ft, sole_n: sole, gyro_rpy_rad: gyro, gyro_rate_rad_s: [0.0; 3] },
             JointFeedback { t_s, q: self.q, fault_code: self.swing_fault_code, command_latency_s: 0.0 },

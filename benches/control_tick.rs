@@ -10,7 +10,7 @@
 #[path = "../crates/loch-control/tests/common/mod.rs"]
 mod plant;
 
-use loch_control::{ControlConfig, Controller};
+use loch_control::{ControlConfig, Controller, LandingConfig};
 use loch_gait::{PhaseKind, PlannerConfig, WalkParams};
 use std::hint::black_box;
 use std::time::Instant;
@@ -28,9 +28,16 @@ fn walk(change_every: u64) -> Walk {
     let dt = 0.005;
     let model = loch_model::nominal().expect("model");
     let params = WalkParams { step_length_m: 0.2, ..WalkParams::default() };
-    let mut c =
-        Controller::new(model.clone(), ControlConfig::default(), PlannerConfig::default(), params, dt, 0.0)
-            .expect("controller");
+    let mut c = Controller::new(
+        model.clone(),
+        ControlConfig::default(),
+        LandingConfig::default(),
+        PlannerConfig::default(),
+        params,
+        dt,
+        0.0,
+    )
+    .expect("controller");
     let mut plant = plant::Plant::new(model, *c.last_command(), params.step_width_m);
     let mut start_checks_ns = Vec::new();
     for _ in 0..50 {

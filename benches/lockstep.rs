@@ -4,7 +4,7 @@
 //! with the `mujoco` feature, rigid-body physics (target at least 25x). Run with
 //! `cargo bench --features mujoco --bench lockstep`.
 
-use loch_control::ControlConfig;
+use loch_control::{ControlConfig, LandingConfig};
 use loch_gait::{PlannerConfig, WalkParams};
 use loch_sim::{Engine, Floor, RunOptions, SimConfig, run};
 use std::time::Instant;
@@ -21,6 +21,7 @@ fn main() {
             steps: 6,
             params,
             control: ControlConfig::default(),
+            landing: LandingConfig::default(),
             planner: PlannerConfig::default(),
             sim: SimConfig::default(),
             period_s: 0.005,

@@ -187,12 +187,12 @@ pub fn check(args: &CheckArgs) -> Report {
     );
     let stale_s = f64::from(config.control.stale_periods) / t.control_rate_hz;
     report.push_result(
-        "[control]",
+        "[control] [landing]",
         config.validate_control(&file).map(|()| {
             format!(
                 "balance {}, landing {}, data stale after {} periods ({stale_s} s)",
                 if config.control.balance { "on" } else { "off" },
-                if config.control.landing { "on" } else { "off" },
+                if config.landing.enabled { "on" } else { "off" },
                 config.control.stale_periods
             )
         }),

@@ -70,7 +70,8 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
     params.validate(&loch_gait::GaitLimits::from_model(&loaded.model))?;
     let mut control = loaded.config.control;
     control.balance &= !args.no_balance;
-    control.landing &= !args.no_landing;
+    let mut landing = loaded.config.landing;
+    landing.enabled &= !args.no_landing;
     let mut planner = loaded.config.planner;
     planner.imaginary_foot &= !args.no_imaginary_foot;
     let floor = Floor::by_name(&args.floor, params.step_length_m, params.step_width_m)?;
@@ -78,6 +79,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
         steps: args.steps,
         params,
         control,
+        landing,
         planner,
         sim: SimConfig::default(),
         period_s: loaded.config.timing.control_period_s(),
@@ -94,11 +96,11 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
         return Err(loch_sim::SimError::EngineUnavailable { engine: args.engine.name() }.into());
     }
     if !args.lockstep {
-        return processes(args, &loaded, params, control, planner);
+        return processes(args, &loaded, &opts);
     }
     // The trace carries the robot and the configuration as they ran, for replay.
     let walk = loch_config::WalkSection { params, ..loaded.config.walk };
-    let effective = loch_config::LochConfig { walk, control, planner, ..loaded.config.clone() };
+    let effective = loch_config::LochConfig { walk, control, landing, planner, ..loaded.config.clone() };
     let mut recorder = loch_sim::trace::Recorder::create(
         &args.out.join("trace.mcap"),
         &loaded.urdf,
@@ -179,20 +181,16 @@ fn fell_verdict(json: String, fall: Option<&str>) -> anyhow::Result<String> {
 /// emulated drives), loch-can on the simulator's bus, loch-sensor, loch-planner, over iceoryx2
 /// on a prefix and root of their own; this process asks for the walk, records every topic and
 /// reports.
-fn processes(
-    args: &DemoArgs,
-    loaded: &loch_config::Loaded,
-    params: loch_gait::WalkParams,
-    control: loch_control::ControlConfig,
-    planner: loch_gait::PlannerConfig,
-) -> anyhow::Result<String> {
+fn processes(args: &DemoArgs, loaded: &loch_config::Loaded, opts: &RunOptions) -> anyhow::Result<String> {
+    let params = opts.params;
     // The daemons read the effective configuration, tolerant of late timers (configs/sim.toml).
     let config_file = crate::sim::write_config(args.config.as_deref(), &args.out)?;
     let mut effective = loch_config::load(Some(&config_file))?.config;
     effective.walk.params = params;
     effective.control =
-        loch_control::ControlConfig { stale_periods: effective.control.stale_periods, ..control };
-    effective.planner = planner;
+        loch_control::ControlConfig { stale_periods: effective.control.stale_periods, ..opts.control };
+    effective.landing = opts.landing;
+    effective.planner = opts.planner;
     let toml_text = toml::to_string(&effective)?;
     std::fs::write(&config_file, &toml_text).context("writing loch.toml")?;
     let urdf = loaded.urdf.clone();
@@ -302,7 +300,8 @@ fn processes(
     // The plot shows the planned walk: the planner's pelvis and cart-table ZMP paths.
     let eval = loch_gait::evaluate_walk(
         &loaded.model,
-        planner,
+        opts.planner,
+        opts.landing.swing(),
         params,
         args.steps,
         loaded.config.timing.control_period_s(),

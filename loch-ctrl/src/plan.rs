@@ -85,7 +85,14 @@ pub fn run(args: &PlanArgs) -> anyhow::Result<String> {
         p = loch_config::load_param_sets(path)?.choose(&p);
     }
     let dt = loaded.config.timing.control_period_s();
-    let eval = evaluate_walk(&loaded.model, loaded.config.planner, p, args.steps, dt)?;
+    let eval = evaluate_walk(
+        &loaded.model,
+        loaded.config.planner,
+        loaded.config.landing.swing(),
+        p,
+        args.steps,
+        dt,
+    )?;
     let sole = loaded.model.sole(Side::Left);
     if let Some(path) = &args.csv {
         std::fs::write(path, csv(&eval)).with_context(|| format!("writing {}", path.display()))?;
@@ -124,8 +131,15 @@ pub fn run(args: &PlanArgs) -> anyhow::Result<String> {
     let hint = match &args.from_sets {
         Some(_) => None,
         None => loch_config::built_in_param_sets()?.suggest(&p, |tried| {
-            evaluate_walk(&loaded.model, loaded.config.planner, *tried, args.steps, dt)
-                .is_ok_and(|e| e.judge(min_margin_m).is_ok())
+            evaluate_walk(
+                &loaded.model,
+                loaded.config.planner,
+                loaded.config.landing.swing(),
+                *tried,
+                args.steps,
+                dt,
+            )
+            .is_ok_and(|e| e.judge(min_margin_m).is_ok())
         }),
     };
     let hint = hint.map(|h| format!("; {h}")).unwrap_or_default();

@@ -425,8 +425,9 @@ mod tests {
         // too, which the built-in loch.toml leaves off.
         assert_eq!(written.config.planner, tolerant.planner);
         assert_eq!(written.config.control, tolerant.control);
-        assert!(tolerant.planner.landing_approach_m > 0.0);
-        assert_eq!(loch_config::load(None).expect("built in").config.planner.landing_approach_m, 0.0);
+        assert_eq!(written.config.landing, tolerant.landing);
+        assert!(tolerant.landing.approach_m > 0.0);
+        assert_eq!(loch_config::load(None).expect("built in").config.landing.approach_m, 0.0);
         assert!(dir.join("can.toml").is_file() && dir.join("loch.urdf").is_file());
         std::fs::remove_dir_all(&dir).expect("removed");
     }

@@ -7,7 +7,7 @@
 use anyhow::{Context, bail};
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::neldermead::NelderMead;
-use loch_gait::{GaitLimits, ParamSet, ParamSets, PlannerConfig, WalkParams, evaluate_walk};
+use loch_gait::{GaitLimits, ParamSet, ParamSets, PlannerConfig, SwingLanding, WalkParams, evaluate_walk};
 use loch_model::RobotModel;
 use std::cell::Cell;
 use std::io::Write as _;
@@ -52,6 +52,7 @@ struct Problem<'a> {
     model: &'a RobotModel,
     limits: GaitLimits,
     planner: PlannerConfig,
+    landing: SwingLanding,
     base: WalkParams,
     search_times: bool,
     min_margin_m: f64,
@@ -79,7 +80,7 @@ impl Problem<'_> {
             return None;
         }
         p.validate(&self.limits).ok()?;
-        let e = evaluate_walk(self.model, self.planner, *p, 4, self.dt_s).ok()?;
+        let e = evaluate_walk(self.model, self.planner, self.landing, *p, 4, self.dt_s).ok()?;
         // Four swings: start, 2, 3, 4, 1, 2, 3, 4 (closing), stop: phases 2..=5 are steady.
         let cycle: f64 = e.phases.get(2..6)?.iter().map(|r| r.cost_m2_s).sum();
         Some((cycle, e.min_margin_m))
@@ -141,6 +142,7 @@ pub fn run(args: &TuneArgs) -> anyhow::Result<String> {
                 model: &loaded.model,
                 limits,
                 planner: loaded.config.planner,
+                landing: loaded.config.landing.swing(),
                 base,
                 search_times: args.search_times,
                 min_margin_m: args.min_margin,

@@ -103,8 +103,8 @@ fn out_of_range_values_are_named_with_their_range() {
         (
             "contact_sensors = 3",
             "contact_sensors = 7",
-            "[control]",
-            "[control] contact_sensors = 7 is outside [1, 4]",
+            "[control] [landing]",
+            "[landing] contact_sensors = 7 is outside [1, 4]",
         ),
         (
             "control_rate_hz = 200.0",

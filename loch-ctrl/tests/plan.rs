@@ -148,8 +148,15 @@ fn shipped_parameter_sets_are_allowed() {
     assert!(!sets.sets.is_empty());
     let model = loch_model::nominal().expect("model");
     for s in &sets.sets {
-        let e = loch_gait::evaluate_walk(&model, loch_gait::PlannerConfig::default(), s.params, 4, 0.005)
-            .expect("plans");
+        let e = loch_gait::evaluate_walk(
+            &model,
+            loch_gait::PlannerConfig::default(),
+            loch_gait::SwingLanding::default(),
+            s.params,
+            4,
+            0.005,
+        )
+        .expect("plans");
         assert!(e.stable && e.min_margin_m >= 0.02, "{s:?}: {}", e.min_margin_m);
     }
 }

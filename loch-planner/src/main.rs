@@ -70,6 +70,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let controller = Controller::new(
         loaded.model.clone(),
         loaded.config.control,
+        loaded.config.landing,
         loaded.config.planner,
         loaded.config.walk.params,
         period_s,

@@ -10,6 +10,7 @@ fn core() -> PlannerCore {
     let c = Controller::new(
         model,
         loch_control::ControlConfig::default(),
+        loch_control::LandingConfig::default(),
         PlannerConfig::default(),
         WalkParams::default(),
         0.005,
@@ -143,6 +144,7 @@ fn unstable_walks_are_refused_with_the_nearest_allowed_set() {
         let c = Controller::new(
             loaded.model.clone(),
             loaded.config.control,
+            loaded.config.landing,
             loaded.config.planner,
             loaded.config.walk.params,
             0.005,

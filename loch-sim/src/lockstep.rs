@@ -5,7 +5,7 @@ use crate::error::SimError;
 use crate::floor::Floor;
 use crate::plant::{ControllerView, Engine, PlantSpec, make_plant};
 use crate::robot::{SimConfig, Truth};
-use loch_control::{ControlConfig, ControlOutput, ControlState, Controller};
+use loch_control::{ControlConfig, ControlOutput, ControlState, Controller, LandingConfig};
 use loch_gait::{PhaseKind, PlannerConfig, WalkParams};
 use loch_model::RobotModel;
 use serde::Serialize;
@@ -20,8 +20,10 @@ pub struct RunOptions {
     pub steps: u32,
     /// Walking parameters.
     pub params: WalkParams,
-    /// Controllers and supervisor.
+    /// The balance controller and the supervisor.
     pub control: ControlConfig,
+    /// The landing.
+    pub landing: LandingConfig,
     /// Planner settings.
     pub planner: PlannerConfig,
     /// The simulated robot.
@@ -121,8 +123,9 @@ pub fn run(
     // the controller the very same f64 values again on replay.
     let period_ns = (opts.period_s * 1e9).round() as u64;
     let dt = period_ns as f64 * 1e-9;
-    let mut controller = Controller::new(model.clone(), opts.control, opts.planner, opts.params, dt, 0.0)?
-        .with_min_zmp_margin(opts.min_zmp_margin_m)?;
+    let mut controller =
+        Controller::new(model.clone(), opts.control, opts.landing, opts.planner, opts.params, dt, 0.0)?
+            .with_min_zmp_margin(opts.min_zmp_margin_m)?;
     let mut robot = make_plant(
         opts.engine,
         &PlantSpec {
@@ -157,7 +160,7 @@ pub fn run(
         let window = both
             || status.landing_active
             || status.phase_progress < 0.2
-            || status.phase_progress >= 1.0 - opts.control.landing_fraction;
+            || status.phase_progress >= 1.0 - opts.landing.fraction;
         let view =
             ControllerView { support: status.phase.base(), both_loaded: both, contact_allowed: window };
         let (sensor, mut joints, truth) = robot.sense(t, dt, &view);
@@ -222,7 +225,8 @@ pub fn run(
         }
     }
     let status = controller.status();
-    let plan = loch_gait::evaluate_walk(model, opts.planner, opts.params, opts.steps, dt)?;
+    let plan =
+        loch_gait::evaluate_walk(model, opts.planner, opts.landing.swing(), opts.params, opts.steps, dt)?;
     let planned = |r: &loch_gait::TickRecord| r.w_from_pv.translation.vector.xy();
     let planned_travel_m = match (plan.ticks.first(), plan.ticks.last()) {
         (Some(a), Some(b)) => (planned(b) - planned(a)).norm(),

@@ -13,8 +13,8 @@
 //! which marks it fallen with the summary's reason when the run ended in a fall.
 
 use crate::lockstep::TickLog;
-use loch_control::{ControlConfig, ControlState, Controller, JointFeedback, SensorSample};
-use loch_gait::{PlannerConfig, WalkParams};
+use loch_control::{ControlState, Controller, JointFeedback, SensorSample};
+use loch_gait::WalkParams;
 use loch_model::{JointVector, RobotModel};
 use loch_trace::{
     CommandRecord, JointStateRecord, Record, SensorRecord, SensorSource, SimStateRecord, StatusRecord, Topic,
@@ -232,24 +232,26 @@ pub fn replay(path: &Path, control_period_s: Option<f64>) -> Result<ReplayReport
     let toml = attachment(&reader, &file, "loch.toml")?;
     let model = RobotModel::from_urdf_str(urdf, format!("{file}#loch.urdf"))
         .map_err(|e| ReplayError::Content { file: file.clone(), what: e.to_string() })?;
+    // A trace recorded before the `[landing]` section carries the old layout.
+    let upgraded = loch_config::upgrade_landing_layout(toml);
+    let toml = upgraded.as_deref().unwrap_or(toml);
     let config = loch_config::LochConfig::from_toml(toml, Path::new(&format!("{file}#loch.toml")))
         .map_err(|e| ReplayError::Content { file: file.clone(), what: e.to_string() })?;
     let period = control_period_s.unwrap_or_else(|| config.timing.control_period_s());
     let period = ((period * 1e9).round() as u64) as f64 * 1e-9;
-    replay_with(&reader, model, config.control, config.planner, config.walk, period)
+    replay_with(&reader, model, &config, period)
 }
 
 fn replay_with(
     reader: &TraceReader,
     model: RobotModel,
-    control: ControlConfig,
-    planner: PlannerConfig,
-    walk: loch_config::WalkSection,
+    config: &loch_config::LochConfig,
     period_s: f64,
 ) -> Result<ReplayReport, ReplayError> {
-    let params = walk.params;
-    let mut controller = Controller::new(model, control, planner, params, period_s, 0.0)?
-        .with_min_zmp_margin(walk.min_zmp_margin_m)?;
+    let params = config.walk.params;
+    let mut controller =
+        Controller::new(model, config.control, config.landing, config.planner, params, period_s, 0.0)?
+            .with_min_zmp_margin(config.walk.min_zmp_margin_m)?;
     let mut sensor: Option<SensorSample> = None;
     let mut joints: Option<JointFeedback> = None;
     let mut report =
@@ -301,6 +303,8 @@ fn replay_with(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use loch_control::{ControlConfig, LandingConfig};
+    use loch_gait::PlannerConfig;
 
     #[test]
     fn parameters_left_out_keep_the_configured_ones() {
@@ -321,7 +325,8 @@ mod tests {
         let opts = crate::RunOptions {
             steps,
             params,
-            control: ControlConfig { balance: on, landing: on, ..ControlConfig::default() },
+            control: ControlConfig { balance: on, ..ControlConfig::default() },
+            landing: LandingConfig { enabled: on, ..LandingConfig::default() },
             planner: PlannerConfig { imaginary_foot: on, ..PlannerConfig::default() },
             sim: crate::SimConfig::default(),
             period_s: 0.005,
@@ -372,11 +377,11 @@ mod tests {
         let params = WalkParams { step_length_m: 0.15, ..WalkParams::default() };
         let config = loch_config::LochConfig {
             walk: loch_config::WalkSection { params, ..Default::default() },
-            control: ControlConfig { landing_fraction: 0.55, ..ControlConfig::default() },
-            planner: PlannerConfig {
-                landing_approach_m: 0.02,
-                landing_descent_m_s: 0.04,
-                ..PlannerConfig::default()
+            landing: LandingConfig {
+                fraction: 0.55,
+                approach_m: 0.02,
+                descent_m_s: 0.04,
+                ..LandingConfig::default()
             },
             ..loch_config::LochConfig::default()
         };
@@ -384,6 +389,7 @@ mod tests {
             steps: 3,
             params,
             control: config.control,
+            landing: config.landing,
             planner: config.planner,
             sim: crate::SimConfig {
                 contact: crate::ContactModel::Settled,

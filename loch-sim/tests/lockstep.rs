@@ -1,15 +1,16 @@
 //! Lockstep runs: flat floor, the paper's hump with and without the controllers.
 
-use loch_control::ControlConfig;
+use loch_control::{ControlConfig, LandingConfig};
 use loch_gait::{PlannerConfig, WalkParams};
 use loch_sim::{ContactModel, Floor, RunOptions, SimConfig, Summary, run};
 
-fn options(floor: &str, control: ControlConfig, imaginary: bool) -> RunOptions {
+fn options(floor: &str, control: ControlConfig, landing: LandingConfig, imaginary: bool) -> RunOptions {
     let params = WalkParams { step_length_m: 0.15, ..WalkParams::default() };
     RunOptions {
         steps: 6,
         params,
         control,
+        landing,
         planner: PlannerConfig { imaginary_foot: imaginary, ..PlannerConfig::default() },
         sim: SimConfig::default(),
         period_s: 0.005,
@@ -32,7 +33,7 @@ fn go(opts: &RunOptions) -> Summary {
 
 #[test]
 fn flat_floor_walk() {
-    let s = go(&options("flat", ControlConfig::default(), true));
+    let s = go(&options("flat", ControlConfig::default(), LandingConfig::default(), true));
     assert!(!s.fell && s.fault.is_none(), "{s:?}");
     assert_eq!(s.steps_completed, 6);
     assert!(s.min_zmp_margin_m > 0.0);
@@ -40,12 +41,13 @@ fn flat_floor_walk() {
 
 #[test]
 fn hump_with_and_without_controllers() {
-    let on = go(&options("hump", ControlConfig::default(), true));
+    let on = go(&options("hump", ControlConfig::default(), LandingConfig::default(), true));
     assert!(!on.fell && on.fault.is_none(), "controllers on: {on:?}");
     assert_eq!(on.steps_completed, 6);
     let off = go(&options(
         "hump",
-        ControlConfig { balance: false, landing: false, ..ControlConfig::default() },
+        ControlConfig { balance: false, ..ControlConfig::default() },
+        LandingConfig { enabled: false, ..LandingConfig::default() },
         false,
     ));
     assert!(off.fell, "controllers off: {off:?}");
@@ -59,11 +61,10 @@ fn hump_with_and_without_controllers() {
 /// The simulated robot process's set-up in lockstep: the settled contact model and the force
 /// sensing of configs/sim-robot.toml, the landing of configs/sim.toml, and `in_flight`
 /// commands between the controller and the drives (configs/can/sim.toml keeps about 12).
-fn behind_the_buffer(in_flight: u32, control: ControlConfig) -> Summary {
-    let mut opts = options("hump", ControlConfig { landing_fraction: 0.55, ..control }, true);
+fn behind_the_buffer(in_flight: u32, landing: LandingConfig) -> Summary {
+    let landing = LandingConfig { fraction: 0.55, approach_m: 0.02, descent_m_s: 0.04, ..landing };
+    let mut opts = options("hump", ControlConfig::default(), landing, true);
     opts.sim = SimConfig { contact: ContactModel::Settled, force_bandwidth_hz: 3.0, ..SimConfig::default() };
-    opts.planner =
-        PlannerConfig { landing_approach_m: 0.02, landing_descent_m_s: 0.04, ..PlannerConfig::default() };
     opts.actuation_delay_periods = in_flight;
     go(&opts)
 }
@@ -71,17 +72,17 @@ fn behind_the_buffer(in_flight: u32, control: ControlConfig) -> Summary {
 #[test]
 fn settled_robot_crosses_the_hump_behind_the_actuation_buffer() {
     for in_flight in [0, 12, 16] {
-        let s = behind_the_buffer(in_flight, ControlConfig::default());
+        let s = behind_the_buffer(in_flight, LandingConfig::default());
         assert!(!s.fell && s.fault.is_none(), "{in_flight} commands in flight: {s:?}");
         assert_eq!(s.steps_completed, 6);
     }
     // Behind 60 ms, what each part of the landing is for: without the touch hold, or with the
     // landing gains as set for a direct path, the foot goes on into the tilted top.
-    for control in [
-        ControlConfig { landing_touch_hold: false, ..ControlConfig::default() },
-        ControlConfig { landing_latency_ref_s: 1.0, ..ControlConfig::default() },
+    for landing in [
+        LandingConfig { touch_hold: false, ..LandingConfig::default() },
+        LandingConfig { latency_ref_s: 1.0, ..LandingConfig::default() },
     ] {
-        let s = behind_the_buffer(12, control);
-        assert!(s.fell && s.steps_completed < 6, "{control:?}: {s:?}");
+        let s = behind_the_buffer(12, landing);
+        assert!(s.fell && s.steps_completed < 6, "{landing:?}: {s:?}");
     }
 }

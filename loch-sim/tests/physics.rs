@@ -1,7 +1,7 @@
 //! The whole walk closed loop in rigid-body physics (MuJoCo), in lockstep: deterministic.
 #![cfg(feature = "mujoco")]
 
-use loch_control::ControlConfig;
+use loch_control::{ControlConfig, LandingConfig};
 use loch_gait::{PlannerConfig, WalkParams};
 use loch_sim::{Engine, Floor, RunOptions, SimConfig, Summary, run};
 
@@ -9,7 +9,8 @@ fn options(engine: Engine, floor: Floor, params: WalkParams, steps: u32, on: boo
     RunOptions {
         steps,
         params,
-        control: ControlConfig { balance: on, landing: on, ..ControlConfig::default() },
+        control: ControlConfig { balance: on, ..ControlConfig::default() },
+        landing: LandingConfig { enabled: on, ..LandingConfig::default() },
         planner: PlannerConfig { imaginary_foot: on, ..PlannerConfig::default() },
         sim: SimConfig::default(),
         period_s: 0.005,
@@ -166,7 +167,7 @@ fn the_hump_needs_the_controllers() {
         f(&mut o);
         go(&o)
     };
-    assert!(paper(&|o| o.control.landing = false).fell, "without the landing controller");
+    assert!(paper(&|o| o.landing.enabled = false).fell, "without the landing controller");
     assert!(paper(&|o| o.planner.imaginary_foot = false).fell, "without the imaginary foot");
     let s = paper(&|o| o.control.balance = false);
     assert!(!s.fell && s.steps_completed == 6, "without balance: {s:?}");
@@ -198,29 +199,27 @@ fn sweep_servo_gains_on_the_long_walk() {
     }
 }
 
-/// A change to the controllers' configuration.
-type Variant = fn(&mut ControlConfig);
+/// A change to the landing's configuration.
+type Variant = fn(&mut LandingConfig);
 
 #[test]
 #[ignore = "a sweep, run by hand: the landing's special cases in physics"]
 fn sweep_the_landing_special_cases() {
     let params = WalkParams { step_length_m: 0.15, ..WalkParams::default() };
-    let approach =
-        PlannerConfig { landing_approach_m: 0.02, landing_descent_m_s: 0.04, ..PlannerConfig::default() };
+    let approach = LandingConfig { approach_m: 0.02, descent_m_s: 0.04, ..LandingConfig::default() };
     for in_flight in [0u32, 12] {
-        for (name, planner) in [("no approach", PlannerConfig::default()), ("approach", approach)] {
+        for (name, landing) in [("no approach", LandingConfig::default()), ("approach", approach)] {
             let variants: [(&str, Variant); 5] = [
                 ("all", |_| {}),
-                ("no touch hold", |c| c.landing_touch_hold = false),
-                ("gains unscaled", |c| c.landing_latency_ref_s = 1.0),
-                ("lead unbounded", |c| c.landing_lead_m = 0.05),
-                ("press 0.1", |c| c.landing_press_m_s = 0.1),
+                ("no touch hold", |c| c.touch_hold = false),
+                ("gains unscaled", |c| c.latency_ref_s = 1.0),
+                ("lead unbounded", |c| c.lead_m = 0.05),
+                ("press 0.1", |c| c.press_m_s = 0.1),
             ];
             for (what, f) in variants {
                 let mut o = options(Engine::Mujoco, Floor::paper_hump(0.15, 0.18), params, 6, true);
-                o.planner = planner;
-                o.control.landing_fraction = 0.55;
-                f(&mut o.control);
+                o.landing = LandingConfig { fraction: 0.55, ..landing };
+                f(&mut o.landing);
                 o.actuation_delay_periods = in_flight;
                 let s = go(&o);
                 println!(

@@ -1,6 +1,6 @@
 #![doc = include_str!("../README.md")]
 
-use loch_control::ControlConfig;
+use loch_control::{ControlConfig, LandingConfig};
 use loch_gait::{GaitLimits, ParamSets, PlannerConfig, WalkParams};
 use loch_model::RobotModel;
 use serde::{Deserialize, Serialize};
@@ -225,8 +225,10 @@ pub struct LochConfig {
     pub walk: WalkSection,
     /// `[planner]`.
     pub planner: PlannerConfig,
-    /// `[control]`: the controllers and the supervisor.
+    /// `[control]`: the balance controller and the supervisor.
     pub control: ControlConfig,
+    /// `[landing]`: how a swing foot comes down and is landed.
+    pub landing: LandingConfig,
     /// `[realtime]`: scheduling, CPU affinity and locked memory of each daemon.
     pub realtime: RealtimeSection,
 }
@@ -275,21 +277,33 @@ impl LochConfig {
     /// the wrong type is an error naming the key. [`from_toml`](Self::from_toml) parses and
     /// checks; this is for tools that report each check on its own (`loch-ctrl check-config`).
     pub fn parse(text: &str, file: &Path) -> Result<Self, ConfigError> {
-        toml::from_str(text)
-            .map_err(|e| ConfigError::Syntax { file: file.to_path_buf(), message: one_line(&e.to_string()) })
+        toml::from_str(text).map_err(|e| {
+            let mut message = one_line(&e.to_string());
+            if upgrade_landing_layout(text).is_some() {
+                message.push_str(
+                    " (the landing's keys of [control] and [planner] are now in [landing]: `landing` as \
+                     `enabled`, the others without the `landing_` prefix; see configs/loch.toml)",
+                );
+            }
+            ConfigError::Syntax { file: file.to_path_buf(), message }
+        })
     }
 
-    /// Checks `[control]`: gains, filters and limits in their ranges.
+    /// Checks `[control]` and `[landing]`: gains, filters and limits in their ranges.
     pub fn validate_control(&self, file: &Path) -> Result<(), ConfigError> {
-        self.control.validate().map_err(|(key, value, min, max)| ConfigError::OutOfRange {
-            file: file.to_path_buf(),
-            section: "control",
-            key,
-            value,
-            min,
-            max,
-            unit: "",
-        })
+        let out_of_range = |section| {
+            move |(key, value, min, max)| ConfigError::OutOfRange {
+                file: file.to_path_buf(),
+                section,
+                key,
+                value,
+                min,
+                max,
+                unit: "",
+            }
+        };
+        self.control.validate().map_err(out_of_range("control"))?;
+        self.landing.validate().map_err(out_of_range("landing"))
     }
 
     /// Checks `[timing]`: the control and sensor rates.
@@ -352,6 +366,52 @@ impl LochConfig {
     }
 }
 
+/// A configuration in the layout of before `[landing]` (traces recorded then carry one), moved
+/// to today's: the landing's keys of `[control]` (`landing`, `landing_*`, `contact_*`) and of
+/// `[planner]` (`landing_*`) go to `[landing]`, `landing` as `enabled` and the others without
+/// their `landing_` prefix. `None` when the text is not TOML or has none of those keys: it is
+/// then read as it is.
+#[must_use]
+pub fn upgrade_landing_layout(text: &str) -> Option<String> {
+    let mut table: toml::Table = toml::from_str(text).ok()?;
+    let mut landing = match table.remove("landing") {
+        Some(toml::Value::Table(t)) => t,
+        Some(other) => {
+            table.insert("landing".into(), other);
+            return None;
+        }
+        None => toml::Table::new(),
+    };
+    let mut moved = false;
+    for section in ["control", "planner"] {
+        let Some(toml::Value::Table(t)) = table.get_mut(section) else { continue };
+        let keys: Vec<String> = t
+            .keys()
+            .filter(|k| {
+                k.as_str() == "landing"
+                    || k.starts_with("landing_")
+                    || (section == "control" && k.starts_with("contact_"))
+            })
+            .cloned()
+            .collect();
+        for key in keys {
+            if let Some(value) = t.remove(&key) {
+                let new = match key.as_str() {
+                    "landing" => "enabled",
+                    k => k.strip_prefix("landing_").unwrap_or(k),
+                };
+                landing.insert(new.to_string(), value);
+                moved = true;
+            }
+        }
+    }
+    if !moved {
+        return None;
+    }
+    table.insert("landing".into(), toml::Value::Table(landing));
+    toml::to_string(&table).ok()
+}
+
 fn one_line(message: &str) -> String {
     message.lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ")
 }
@@ -395,6 +455,30 @@ mod tests {
         let parsed = LochConfig::from_toml(DEFAULT_TOML, Path::new("loch.toml")).expect("parses");
         assert_eq!(parsed, LochConfig::default(), "configs/loch.toml and the Default impls disagree");
         load(None).expect("built-in loads");
+    }
+
+    #[test]
+    fn a_configuration_of_before_the_landing_section_is_moved_into_it() {
+        let old = "[planner]\nstart_s = 1.5\nlanding_approach_m = 0.02\nlanding_descent_m_s = 0.04\n\n\
+                   [control]\nbalance = false\nlanding = false\nlanding_fraction = 0.55\n\
+                   landing_touch_hold = false\ncontact_sensors = 2\n";
+        let err = LochConfig::from_toml(old, Path::new("old.toml")).expect_err("the old layout").to_string();
+        assert!(err.contains("unknown field") && err.contains("now in [landing]"), "{err}");
+        let new = upgrade_landing_layout(old).expect("moved");
+        let c = LochConfig::from_toml(&new, Path::new("old.toml")).expect("today's layout");
+        let want = LandingConfig {
+            enabled: false,
+            fraction: 0.55,
+            approach_m: 0.02,
+            descent_m_s: 0.04,
+            touch_hold: false,
+            contact_sensors: 2,
+            ..LandingConfig::default()
+        };
+        assert_eq!(c.landing, want);
+        assert_eq!((c.planner.start_s, c.control.balance), (1.5, false));
+        assert_eq!(upgrade_landing_layout(DEFAULT_TOML), None, "today's layout is left as it is");
+        assert_eq!(upgrade_landing_layout("not = [toml"), None);
     }
 
     #[test]

@@ -5,9 +5,11 @@ use loch_model::{IkError, joint_name};
 /// Why the controller could not be set up, or a request was refused.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum ControlError {
-    /// A `[control]` value out of its range.
-    #[error("[control] {name} = {value} is outside [{min}, {max}]")]
+    /// A `[control]` or `[landing]` value out of its range.
+    #[error("[{section}] {name} = {value} is outside [{min}, {max}]")]
     OutOfRange {
+        /// The section.
+        section: &'static str,
         /// The field.
         name: &'static str,
         /// Its value.

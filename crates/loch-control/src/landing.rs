@@ -15,7 +15,16 @@
 //! [`latency_gain_scale`] keeps the loop stable behind a command latency: the loop through the
 //! floor's stiffness stays stable while its gain times its delay is small, so beyond a
 //! reference latency both gains shrink in proportion.
+//!
+//! [`LandingControl`] is the whole landing as one state machine ([`LandingState`]), stepped
+//! once a tick: idle outside the rear of single support; descending (complying) until a sole
+//! sensor touches; touched (the foot held near where it touched, pressed down slowly) until
+//! the contact is firm, which ends the landing; or, no floor within the continued descent, a
+//! safe stop. Every setting is in `[landing]` ([`LandingConfig`]).
 
+use crate::config::LandingConfig;
+use crate::error::Fault;
+use loch_gait::{GaitSample, PhaseKind};
 use loch_model::{Rpy, rot_from_rpy};
 use nalgebra::{Isometry3, UnitQuaternion};
 
@@ -149,9 +158,256 @@ impl ContactDetector {
     }
 }
 
+/// Where the landing of the swing foot is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LandingState {
+    /// No landing under way: standing, double support, the front of single support, a fault,
+    /// or the landing controller off.
+    Idle,
+    /// The rear of single support, no sole sensor touching yet: the ankle complies with the
+    /// floor's torques (Eqs 16-18) while the foot comes down.
+    Descending,
+    /// A sole sensor has touched ([`LandingConfig::touch_hold`]): the foot is commanded no
+    /// lower than `hold_z_m` (plan frame), which sinks at `press_m_s` while the sole touches
+    /// and at `descent_m_s` while it does not, until the contact is firm.
+    Touched {
+        /// The lowest height the swing foot is commanded to now (m, plan frame).
+        hold_z_m: f64,
+    },
+}
+
+/// What the swing foot is doing this tick, as [`LandingControl::update`] found it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LandingStep {
+    /// No landing: the swing foot follows the plan.
+    Idle,
+    /// Landing: command the swing foot at this pose (plan frame) instead of the plan's; the
+    /// correction (Δγ, Δβ) is in it.
+    Comply {
+        /// The commanded swing foot (plan frame).
+        plan_from_other: Isometry3<f64>,
+        /// The landing correction (Δγ, Δβ) (rad).
+        correction_rad: [f64; 2],
+    },
+    /// Firm contact: the landing has ended; report the landed pose to the planner.
+    Landed,
+}
+
+/// What the landing reads each tick, of the swing foot.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwingReading<'a> {
+    /// Ankle torques (τ_x, τ_y) in the foot's own frame (N m).
+    pub torque_nm: [f64; 2],
+    /// The four sole pressure sensors (N).
+    pub sole_n: &'a [f64; 4],
+    /// Height of the foot in the plan frame from the measured joints, the base foot where the
+    /// plan has it (m).
+    pub measured_z_m: f64,
+    /// How long a command takes to reach the drives (s), from the joint feedback.
+    pub command_latency_s: f64,
+}
+
+/// The landing of each swing foot (Section V): one state machine, its settings from
+/// `[landing]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LandingControl {
+    config: LandingConfig,
+    pd: LandingPd,
+    contact: ContactDetector,
+    state: LandingState,
+}
+
+impl LandingControl {
+    /// Idle, with these settings (validated by the caller).
+    #[must_use]
+    pub fn new(config: LandingConfig) -> Self {
+        Self {
+            pd: LandingPd::new(
+                config.kp_rad_per_nm_s,
+                config.kd_rad_per_nm,
+                config.derivative_filter_s,
+                config.max_rad,
+            ),
+            contact: ContactDetector::new(
+                config.contact_threshold_n,
+                config.contact_sensors,
+                config.contact_ticks,
+            ),
+            config,
+            state: LandingState::Idle,
+        }
+    }
+
+    /// The settings.
+    #[must_use]
+    pub fn config(&self) -> &LandingConfig {
+        &self.config
+    }
+
+    /// Where the landing is.
+    #[must_use]
+    pub fn state(&self) -> LandingState {
+        self.state
+    }
+
+    /// Back to idle, forgetting the landing under way (a fault, a new plan).
+    pub fn reset(&mut self) {
+        self.state = LandingState::Idle;
+        self.pd.reset();
+        self.contact.reset();
+    }
+
+    /// One tick of the landing on the plan sample `s`, with what the swing foot reads. A
+    /// landing overdue past its continued descent (and ten periods more) is the fault
+    /// [`Fault::NoContact`].
+    pub fn update(
+        &mut self,
+        s: &GaitSample,
+        swing: &SwingReading<'_>,
+        dt_s: f64,
+    ) -> Result<LandingStep, Fault> {
+        let rear = s.phase.kind() == PhaseKind::Ssp
+            && s.phase_time_s >= (1.0 - self.config.fraction) * s.phase_duration_s;
+        if !(self.config.enabled && rear) {
+            self.state = LandingState::Idle;
+            return Ok(LandingStep::Idle);
+        }
+        if self.state == LandingState::Idle {
+            // A landing begins: the gains for it, from the latency its corrections will meet.
+            self.pd.reset();
+            let k = latency_gain_scale(swing.command_latency_s, self.config.latency_ref_s);
+            self.pd.kp_rad_per_nm_s = self.config.kp_rad_per_nm_s * k;
+            self.pd.kd_rad_per_nm = self.config.kd_rad_per_nm * k;
+            self.contact.reset();
+            self.state = LandingState::Descending;
+        }
+        let correction_rad = self.pd.update(swing.torque_nm, dt_s);
+        if self.contact.update(swing.sole_n) {
+            self.state = LandingState::Idle;
+            return Ok(LandingStep::Landed);
+        }
+        let overdue_s = s.phase_time_s - s.phase_duration_s;
+        if s.landing_overdue && overdue_s > self.config.swing().max_overdue_s() + 10.0 * dt_s {
+            return Err(Fault::NoContact { overdue_s });
+        }
+        let touched = self.contact.pressed(swing.sole_n) > 0;
+        let lowest_z_m = swing.measured_z_m - self.config.lead_m;
+        if self.config.touch_hold {
+            // Touched: on down only at the press speed while the sole touches, so the ankle
+            // turns the foot onto the floor before it goes much further and the commands in
+            // flight do not drive the touching edge on into it. Touching no more: on down at
+            // the descent speed (not at once to where the plan has got to meanwhile).
+            self.state = match (self.state, touched) {
+                (LandingState::Touched { hold_z_m }, true) => {
+                    LandingState::Touched { hold_z_m: hold_z_m - self.config.press_m_s * dt_s }
+                }
+                (LandingState::Touched { hold_z_m }, false) => {
+                    LandingState::Touched { hold_z_m: hold_z_m - self.config.descent_m_s * dt_s }
+                }
+                (_, true) => LandingState::Touched { hold_z_m: lowest_z_m },
+                (state, false) => state,
+            };
+        }
+        let mut plan = s.plan_from_other;
+        if let LandingState::Touched { hold_z_m } = self.state {
+            plan.translation.vector.z = plan.translation.vector.z.max(hold_z_m);
+        }
+        let mut plan_from_other = amend(&plan, correction_rad);
+        if s.landing_overdue {
+            // Waiting for contact: never far below where the drives have the foot.
+            let z = &mut plan_from_other.translation.vector.z;
+            *z = z.max(lowest_z_m);
+        }
+        Ok(LandingStep::Comply { plan_from_other, correction_rad })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use loch_gait::{GaitLimits, GaitPlanner, GaitSample, Phase, PlannerConfig, WalkParams};
+
+    const DT: f64 = 0.005;
+
+    /// A sample of single support `progress` of the way through its 0.9 s, the swing foot
+    /// planned 1 cm up.
+    fn ssp(progress: f64) -> GaitSample {
+        let model = loch_model::nominal().expect("model");
+        let limits = GaitLimits::from_model(&model);
+        let mut planner =
+            GaitPlanner::new(limits, PlannerConfig::default(), WalkParams::default(), 0.0).expect("planner");
+        let mut s = planner.sample(0.0);
+        s.phase = Phase::Two;
+        s.phase_duration_s = 0.9;
+        s.phase_time_s = progress * 0.9;
+        s.landing_overdue = progress > 1.0;
+        s.plan_from_other.translation.vector.z = 0.01;
+        s
+    }
+
+    fn reading(sole_n: &[f64; 4], measured_z_m: f64) -> SwingReading<'_> {
+        SwingReading { torque_nm: [0.0; 2], sole_n, measured_z_m, command_latency_s: 0.0 }
+    }
+
+    fn commanded_z(step: LandingStep) -> f64 {
+        match step {
+            LandingStep::Comply { plan_from_other, .. } => plan_from_other.translation.z,
+            other => panic!("not landing: {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_landing_goes_idle_descending_touched_landed_idle() {
+        let config = LandingConfig::default();
+        let mut l = LandingControl::new(config);
+        let free = [0.0; 4];
+        let one = [30.0, 0.0, 0.0, 0.0];
+        let three = [30.0, 30.0, 30.0, 0.0];
+        assert_eq!(l.update(&ssp(0.3), &reading(&free, 0.05), DT), Ok(LandingStep::Idle));
+        assert_eq!(l.state(), LandingState::Idle);
+        // The rear of single support: descending, the foot where the plan has it.
+        let z = commanded_z(l.update(&ssp(0.7), &reading(&free, 0.012), DT).expect("no fault"));
+        assert_eq!(l.state(), LandingState::Descending);
+        assert!((z - 0.01).abs() < 1e-12, "{z}");
+        // One sensor touches at 8 mm (measured): held there, less the lead, above the plan.
+        let z = commanded_z(l.update(&ssp(0.8), &reading(&one, 0.008), DT).expect("no fault"));
+        let hold = 0.008 - config.lead_m;
+        assert_eq!(l.state(), LandingState::Touched { hold_z_m: hold });
+        let mut plan = ssp(0.8);
+        plan.plan_from_other.translation.vector.z = 0.0;
+        let z_low = commanded_z(l.update(&plan, &reading(&one, 0.008), DT).expect("no fault"));
+        let pressed = hold - config.press_m_s * DT;
+        assert!((z - 0.01).abs() < 1e-12 && (z_low - pressed).abs() < 1e-12, "{z} {z_low}");
+        // Touching no more: on down at the descent speed.
+        let z = commanded_z(l.update(&plan, &reading(&free, 0.008), DT).expect("no fault"));
+        assert!((z - (pressed - config.descent_m_s * DT)).abs() < 1e-12, "{z}");
+        // Firm contact for contact_ticks ticks ends the landing.
+        assert!(matches!(l.update(&plan, &reading(&three, 0.0), DT), Ok(LandingStep::Comply { .. })));
+        assert_eq!(l.update(&plan, &reading(&three, 0.0), DT), Ok(LandingStep::Landed));
+        assert_eq!(l.state(), LandingState::Idle);
+    }
+
+    #[test]
+    fn no_floor_within_the_descent_is_a_safe_stop_and_off_is_always_idle() {
+        let config = LandingConfig::default();
+        let mut l = LandingControl::new(config);
+        let free = [0.0; 4];
+        // Overdue, waiting: never more than the lead below the measured foot.
+        let z = commanded_z(l.update(&ssp(1.01), &reading(&free, 0.02), DT).expect("waits"));
+        assert!((z - (0.02 - config.lead_m)).abs() < 1e-12, "{z}");
+        let limit_s = config.max_extra_m / config.descent_m_s + 10.0 * DT;
+        let late = ssp(1.0 + (limit_s + DT) / 0.9);
+        assert!(matches!(l.update(&late, &reading(&free, 0.0), DT), Err(Fault::NoContact { .. })));
+        let mut off = LandingControl::new(LandingConfig { enabled: false, ..config });
+        for progress in [0.7, 1.01] {
+            assert_eq!(off.update(&ssp(progress), &reading(&[30.0; 4], 0.0), DT), Ok(LandingStep::Idle));
+            assert_eq!(off.state(), LandingState::Idle);
+        }
+        // Without the touch hold a touch leaves the landing descending.
+        let mut no_hold = LandingControl::new(LandingConfig { touch_hold: false, ..config });
+        no_hold.update(&ssp(0.8), &reading(&[30.0, 0.0, 0.0, 0.0], 0.0), DT).expect("no fault");
+        assert_eq!(no_hold.state(), LandingState::Descending);
+    }
 
     #[test]
     fn latency_scales_the_gains_beyond_the_reference_only() {

@@ -9,8 +9,10 @@ pub mod tick;
 pub mod zmp;
 
 pub use balance::BalancePi;
-pub use config::ControlConfig;
+pub use config::{ControlConfig, LandingConfig};
 pub use error::{ControlError, Fault};
-pub use landing::{ContactDetector, LandingPd, latency_gain_scale};
+pub use landing::{
+    ContactDetector, LandingControl, LandingPd, LandingState, LandingStep, SwingReading, latency_gain_scale,
+};
 pub use supervisor::{JointFeedback, SensorSample};
 pub use tick::{ControlOutput, ControlState, ControlStatus, Controller};

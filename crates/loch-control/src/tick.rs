@@ -7,16 +7,16 @@
 //! calls the system; every buffer is part of the struct, built at start-up.
 
 use crate::balance::BalancePi;
-use crate::config::ControlConfig;
+use crate::config::{ControlConfig, LandingConfig};
 use crate::error::{ControlError, Fault};
-use crate::landing::{ContactDetector, LandingPd, amend, latency_gain_scale};
+use crate::landing::{LandingControl, LandingState, LandingStep, SwingReading};
 use crate::supervisor::{JointFeedback, SensorSample, check_joints, check_sensor, limit_command};
 use crate::zmp::measured_zmp;
 use loch_gait::evaluate::{joint_angles, support_polygon};
 use loch_gait::zmp::STANDARD_GRAVITY_M_S2;
 use loch_gait::{
-    CheckReport, GaitLimits, GaitPlanner, GaitSample, Landing, Phase, PhaseKind, PlannerConfig, WalkCheck,
-    WalkParams, WalkState,
+    CheckReport, GaitLimits, GaitPlanner, GaitSample, Landing, Phase, PlannerConfig, WalkCheck, WalkParams,
+    WalkState,
 };
 use loch_model::{JointVector, RobotModel, Rpy, Side, rot_from_rpy, rpy_from_rot};
 use nalgebra::{Isometry3, Point3, Vector2, Vector3};
@@ -99,17 +99,11 @@ pub struct Controller {
     period_s: f64,
     planner: GaitPlanner,
     balance: BalancePi,
-    landing: LandingPd,
-    /// After the swing sole's first touch in a landing: the lowest plan height of the foot,
-    /// lowered each tick at the press or the descent speed, until the landing ends (m, plan
-    /// frame).
-    touch_z_m: Option<f64>,
-    contact: ContactDetector,
+    landing: LandingControl,
     last_q: JointVector,
     fault: Option<Fault>,
     last_w_from_plan: Isometry3<f64>,
     last_state: WalkState,
-    landing_active: bool,
     status: ControlStatus,
     /// The check of every walk and parameter change before the planner takes it.
     walk_check: WalkCheck,
@@ -120,12 +114,21 @@ impl Controller {
     pub fn new(
         model: RobotModel,
         config: ControlConfig,
+        landing: LandingConfig,
         planner_config: PlannerConfig,
         params: WalkParams,
         period_s: f64,
         now_s: f64,
     ) -> Result<Self, ControlError> {
         config.validate().map_err(|(name, value, min, max)| ControlError::OutOfRange {
+            section: "control",
+            name,
+            value,
+            min,
+            max,
+        })?;
+        landing.validate().map_err(|(name, value, min, max)| ControlError::OutOfRange {
+            section: "landing",
             name,
             value,
             min,
@@ -141,7 +144,7 @@ impl Controller {
             &planner_config,
             &params,
         )?;
-        planner.set_contact_landing(config.landing);
+        planner.set_landing(landing.swing())?;
         planner.set_landing_step_limit(period_s);
         let sample = planner.sample(now_s);
         let last_q = joint_angles(&model, &sample)?;
@@ -168,18 +171,7 @@ impl Controller {
                 config.zmp_filter_s,
                 config.balance_max_offset_m,
             ),
-            landing: LandingPd::new(
-                config.landing_kp_rad_per_nm_s,
-                config.landing_kd_rad_per_nm,
-                config.landing_derivative_filter_s,
-                config.landing_max_rad,
-            ),
-            touch_z_m: None,
-            contact: ContactDetector::new(
-                config.contact_threshold_n,
-                config.contact_sensors,
-                config.contact_ticks,
-            ),
+            landing: LandingControl::new(landing),
             model,
             config,
             planner_config,
@@ -189,7 +181,6 @@ impl Controller {
             fault: None,
             last_w_from_plan: sample.w_from_plan,
             last_state: WalkState::Standing,
-            landing_active: false,
             status,
             walk_check,
         })
@@ -314,14 +305,12 @@ impl Controller {
         let params = *self.planner.params();
         let mut planner =
             GaitPlanner::new(GaitLimits::from_model(&self.model), self.planner_config, params, now_s)?;
-        planner.set_contact_landing(self.config.landing);
+        planner.set_landing(self.landing.config().swing())?;
         planner.set_landing_step_limit(self.period_s);
         self.last_w_from_plan = planner.sample(now_s).w_from_plan;
         self.planner = planner;
         self.balance.reset();
         self.landing.reset();
-        self.contact.reset();
-        self.landing_active = false;
         self.fault = None;
         Ok(())
     }
@@ -332,7 +321,7 @@ impl Controller {
             // On a fault the integrator resets: the held posture has no balance correction
             // to keep up.
             self.balance.reset();
-            self.landing_active = false;
+            self.landing.reset();
         }
     }
 
@@ -373,40 +362,24 @@ impl Controller {
         self.on_frame_change(&s);
 
         // Landing (Section V): in the rear part of single support, comply and watch the sole.
-        let mut correction = [0.0; 2];
-        let rear = s.phase.kind() == PhaseKind::Ssp
-            && s.phase_time_s >= (1.0 - self.config.landing_fraction) * s.phase_duration_s;
-        if self.config.landing && rear {
-            if !self.landing_active {
-                self.landing.reset();
-                // Gains for this landing, from the latency its corrections will meet.
-                let k = latency_gain_scale(joints.command_latency_s, self.config.landing_latency_ref_s);
-                self.landing.kp_rad_per_nm_s = self.config.landing_kp_rad_per_nm_s * k;
-                self.landing.kd_rad_per_nm = self.config.landing_kd_rad_per_nm * k;
-                self.touch_z_m = None;
-                self.contact.reset();
-                self.landing_active = true;
-            }
-            let swing = s.base().other().index();
-            correction = self.landing.update([sensor.ft[swing][3], sensor.ft[swing][4]], dt);
-            if self.contact.update(&sensor.sole_n[swing]) {
-                // The landed pose is where the foot is, from the measured joints.
-                let plan_from_foot = self.measured_plan_from_foot(&s, joints, s.base().other());
-                let w_rot_foot = self.w_rot_foot(sensor, joints, s.base().other());
-                self.planner.land(now_s, Landing { plan_from_foot, w_rot_foot: Some(w_rot_foot) });
-                self.landing_active = false;
-                correction = [0.0; 2];
-                s = self.planner.sample(now_s);
-                self.on_frame_change(&s);
-            } else if s.landing_overdue {
-                let overdue = s.phase_time_s - s.phase_duration_s;
-                let limit = self.planner_config.landing_max_extra_m / self.planner_config.landing_descent_m_s;
-                if overdue > limit + 10.0 * dt {
-                    return Err(Fault::NoContact { overdue_s: overdue });
-                }
-            }
-        } else {
-            self.landing_active = false;
+        let body = self.model.body_fk(&joints.q);
+        let mut feet = measured_feet(&s, &body.feet);
+        let swing = s.base().other();
+        let reading = SwingReading {
+            torque_nm: [sensor.ft[swing.index()][3], sensor.ft[swing.index()][4]],
+            sole_n: &sensor.sole_n[swing.index()],
+            measured_z_m: feet[swing.index()].translation.z,
+            command_latency_s: joints.command_latency_s,
+        };
+        let step = self.landing.update(&s, &reading, dt)?;
+        if step == LandingStep::Landed {
+            // The landed pose is where the foot is, from the measured joints.
+            let plan_from_foot = self.measured_plan_from_foot(&s, joints, swing);
+            let w_rot_foot = self.w_rot_foot(sensor, joints, swing);
+            self.planner.land(now_s, Landing { plan_from_foot, w_rot_foot: Some(w_rot_foot) });
+            s = self.planner.sample(now_s);
+            self.on_frame_change(&s);
+            feet = measured_feet(&s, &body.feet);
         }
 
         // The plan as such: joint angles, centre of mass, desired (cart-table) ZMP.
@@ -422,10 +395,6 @@ impl Controller {
             Vector2::new(com.x, com.y) - Vector2::new(acc[0], acc[1]) * (z_h / STANDARD_GRAVITY_M_S2);
 
         // Measured ZMP from the ankle sensors, with the feet placed by the measured joints.
-        let body = self.model.body_fk(&joints.q);
-        let base = s.base();
-        let plan_from_pv_meas = s.plan_from_base * body.feet.pv_from_foot(base).inverse();
-        let feet = [plan_from_pv_meas * body.feet.pv_from_lf, plan_from_pv_meas * body.feet.pv_from_rf];
         let meas = measured_zmp(
             [&sensor.ft[0], &sensor.ft[1]],
             [&feet[0], &feet[1]],
@@ -443,33 +412,10 @@ impl Controller {
         }
         let mut commanded: GaitSample = s;
         commanded.plan_from_pv.translation.vector += Vector3::new(offset.x, offset.y, 0.0);
-        if self.landing_active {
-            let swing = s.base().other();
-            let touched = self.contact.pressed(&sensor.sole_n[swing.index()]) > 0;
-            let measured_z = feet[swing.index()].translation.z;
-            let mut plan = s.plan_from_other;
-            if self.config.landing_touch_hold {
-                // Touched: on down only at the press speed while the sole touches, so the
-                // ankle turns the foot onto the floor before it goes much further and the
-                // commands in flight do not drive the touching edge on into it. Touching no
-                // more: on down at the landing's descent speed (not at once to where the plan
-                // has got to meanwhile).
-                match (&mut self.touch_z_m, touched) {
-                    (None, true) => self.touch_z_m = Some(measured_z - self.config.landing_lead_m),
-                    (Some(z), false) => *z -= self.planner_config.landing_descent_m_s * dt,
-                    (Some(z), true) => *z -= self.config.landing_press_m_s * dt,
-                    _ => {}
-                }
-                if let Some(z) = self.touch_z_m {
-                    plan.translation.vector.z = plan.translation.vector.z.max(z);
-                }
-            }
-            commanded.plan_from_other = amend(&plan, correction);
-            if s.landing_overdue {
-                // Waiting for contact: never far below where the drives have the foot.
-                let z = &mut commanded.plan_from_other.translation.vector.z;
-                *z = z.max(measured_z - self.config.landing_lead_m);
-            }
+        let mut correction = [0.0; 2];
+        if let LandingStep::Comply { plan_from_other, correction_rad } = step {
+            commanded.plan_from_other = plan_from_other;
+            correction = correction_rad;
         }
         let mut q = joint_angles(&self.model, &commanded).map_err(|e| match e {
             loch_gait::GaitError::Unreachable { ik, .. } => Fault::Ik(ik),
@@ -515,7 +461,7 @@ impl Controller {
             zmp_margin_m: margin,
             balance_offset_m: offset,
             landing_rad: correction,
-            landing_active: self.landing_active,
+            landing_active: self.landing.state() != LandingState::Idle,
             clamped_joints: clamped,
             fault: None,
         };
@@ -553,4 +499,11 @@ impl Controller {
         let pv_from_foot = self.model.leg_fk(side, &loch_model::leg_angles(&joints.q, side));
         loch_gait::imaginary::w_rot_foot(&w_rot_pv, &pv_from_foot.rotation.to_rotation_matrix())
     }
+}
+
+/// Both feet in the plan frame, placed by the measured joints from the base foot where the
+/// plan has it.
+fn measured_feet(s: &GaitSample, pv: &loch_model::FeetPoses) -> [Isometry3<f64>; 2] {
+    let plan_from_pv = s.plan_from_base * pv.pv_from_foot(s.base()).inverse();
+    [plan_from_pv * pv.pv_from_lf, plan_from_pv * pv.pv_from_rf]
 }

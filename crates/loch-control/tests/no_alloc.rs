@@ -6,7 +6,7 @@
 mod common;
 
 use common::Plant;
-use loch_control::{ControlConfig, ControlState, Controller};
+use loch_control::{ControlConfig, ControlState, Controller, LandingConfig};
 use loch_gait::{PhaseKind, PlannerConfig, WalkParams};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -54,9 +54,16 @@ fn ten_thousand_ticks_of_walking_allocate_nothing() {
     let dt = 0.005;
     let model = loch_model::nominal().expect("model");
     let params = WalkParams { step_length_m: 0.2, ..WalkParams::default() };
-    let mut c =
-        Controller::new(model.clone(), ControlConfig::default(), PlannerConfig::default(), params, dt, 0.0)
-            .expect("controller");
+    let mut c = Controller::new(
+        model.clone(),
+        ControlConfig::default(),
+        LandingConfig::default(),
+        PlannerConfig::default(),
+        params,
+        dt,
+        0.0,
+    )
+    .expect("controller");
     let mut plant = Plant::new(model, *c.last_command(), params.step_width_m);
     c.walk(0.0, None, None).expect("walk");
     COUNTED.with(|c| c.set(true));
@@ -89,9 +96,16 @@ fn checking_walks_and_changes_allocates_nothing() {
     let dt = 0.005;
     let model = loch_model::nominal().expect("model");
     let params = WalkParams::default();
-    let mut c =
-        Controller::new(model.clone(), ControlConfig::default(), PlannerConfig::default(), params, dt, 0.0)
-            .expect("controller");
+    let mut c = Controller::new(
+        model.clone(),
+        ControlConfig::default(),
+        LandingConfig::default(),
+        PlannerConfig::default(),
+        params,
+        dt,
+        0.0,
+    )
+    .expect("controller");
     let mut plant = Plant::new(model, *c.last_command(), params.step_width_m);
     let hurried = WalkParams { step_length_m: 0.29, ssp_s: 0.5, dsp_s: 0.1, ..params };
     COUNTED.with(|c| c.set(true));

@@ -4,7 +4,7 @@
 mod common;
 
 use common::{Floor, Plant};
-use loch_control::{ControlConfig, ControlOutput, ControlState, Controller, Fault};
+use loch_control::{ControlConfig, ControlOutput, ControlState, Controller, Fault, LandingConfig};
 use loch_gait::{PhaseKind, PlannerConfig, WalkParams};
 use loch_model::Side;
 use nalgebra::Vector3;
@@ -12,9 +12,13 @@ use nalgebra::Vector3;
 const DT: f64 = 0.005;
 
 fn setup(config: ControlConfig) -> (Controller, Plant) {
+    setup_with(config, LandingConfig::default())
+}
+
+fn setup_with(config: ControlConfig, landing: LandingConfig) -> (Controller, Plant) {
     let model = loch_model::nominal().expect("model");
     let params = WalkParams::default();
-    let c = Controller::new(model.clone(), config, PlannerConfig::default(), params, DT, 0.0)
+    let c = Controller::new(model.clone(), config, landing, PlannerConfig::default(), params, DT, 0.0)
         .expect("controller");
     let plant = Plant::new(model, *c.last_command(), params.step_width_m);
     (c, plant)
@@ -272,8 +276,16 @@ fn ik_failure_is_refused_at_the_edge_or_a_safe_stop_in_the_tick() {
     );
     let model = loch_model::RobotModel::from_urdf_str(&urdf, "stiff-knees.urdf").expect("loads");
     let params = WalkParams { pelvis_height_m: 0.76, step_height_m: 0.08, ..WalkParams::default() };
-    let mut c = Controller::new(model, ControlConfig::default(), PlannerConfig::default(), params, DT, 0.0)
-        .expect("stands");
+    let mut c = Controller::new(
+        model,
+        ControlConfig::default(),
+        LandingConfig::default(),
+        PlannerConfig::default(),
+        params,
+        DT,
+        0.0,
+    )
+    .expect("stands");
     let err = c.walk(0.0, Some(2), None).expect_err("unreachable");
     assert!(
         matches!(
@@ -292,9 +304,17 @@ fn ik_failure_is_refused_at_the_edge_or_a_safe_stop_in_the_tick() {
     // under a high pelvis, no longer reaches.
     let model = loch_model::nominal().expect("model");
     let params = WalkParams { pelvis_height_m: 0.80, ..WalkParams::default() };
-    let planner = PlannerConfig { landing_max_extra_m: 0.1, ..PlannerConfig::default() };
-    let mut c =
-        Controller::new(model.clone(), ControlConfig::default(), planner, params, DT, 0.0).expect("stands");
+    let landing = LandingConfig { max_extra_m: 0.1, ..LandingConfig::default() };
+    let mut c = Controller::new(
+        model.clone(),
+        ControlConfig::default(),
+        landing,
+        PlannerConfig::default(),
+        params,
+        DT,
+        0.0,
+    )
+    .expect("stands");
     let mut plant = Plant::new(model, *c.last_command(), params.step_width_m);
     let land = nalgebra::Vector2::new(params.step_length_m, params.step_width_m / 2.0);
     plant.floor = Floor {
@@ -335,8 +355,8 @@ fn same_inputs_give_bit_identical_outputs() {
 
 #[test]
 fn controllers_can_be_switched_off() {
-    let config = ControlConfig { balance: false, landing: false, ..ControlConfig::default() };
-    let (mut c, mut plant) = setup(config);
+    let config = ControlConfig { balance: false, ..ControlConfig::default() };
+    let (mut c, mut plant) = setup_with(config, LandingConfig { enabled: false, ..LandingConfig::default() });
     c.walk(0.0, Some(2), None).expect("walk");
     let mut k = 0;
     loop {
@@ -351,13 +371,14 @@ fn controllers_can_be_switched_off() {
 }
 
 /// Behind an actuation path that holds 80 ms of commands, a landing that waits for contact
-/// past its planned end is never commanded more than `landing_lead_m` below where the plant's
+/// past its planned end is never commanded more than `[landing] lead_m` below where the plant's
 /// foot is; unbounded, the commands run 0.08 s x 0.05 m/s = 4 mm ahead of it.
 #[test]
 fn behind_a_slow_actuation_path_a_late_landing_is_not_driven_far_below_the_foot() {
     const IN_FLIGHT: usize = 16;
-    let run = |landing_lead_m: f64| -> (f64, u32) {
-        let (mut c, mut plant) = setup(ControlConfig { landing_lead_m, ..ControlConfig::default() });
+    let run = |lead_m: f64| -> (f64, u32) {
+        let (mut c, mut plant) =
+            setup_with(ControlConfig::default(), LandingConfig { lead_m, ..LandingConfig::default() });
         let model = c.model().clone();
         c.walk(0.0, Some(2), None).expect("walk");
         let relative_z = |q: &loch_model::JointVector, base: Side| {
@@ -389,9 +410,9 @@ fn behind_a_slow_actuation_path_a_late_landing_is_not_driven_far_below_the_foot(
         }
         (deepest_lead_m, steps)
     };
-    let (bounded_m, steps) = run(ControlConfig::default().landing_lead_m);
+    let (bounded_m, steps) = run(LandingConfig::default().lead_m);
     assert!(steps >= 1, "no landing");
-    assert!(bounded_m <= ControlConfig::default().landing_lead_m + 1e-6, "{bounded_m} m ahead");
+    assert!(bounded_m <= LandingConfig::default().lead_m + 1e-6, "{bounded_m} m ahead");
     let (unbounded_m, _) = run(0.05);
     assert!(unbounded_m > 0.003, "{unbounded_m} m ahead without the bound");
 }
@@ -401,12 +422,21 @@ fn behind_a_slow_actuation_path_a_late_landing_is_not_driven_far_below_the_foot(
 /// hump-like top: 1 cm above the plan at the foot's centre and tilted 3 degrees across it, so
 /// the outer edge meets it first, 14 mm early. Returns the deepest any sole point went into
 /// the floor and whether the landing ended on contact without a fault.
-fn land_early_behind(in_flight: usize, config: ControlConfig, planner: PlannerConfig) -> (f64, bool) {
+fn land_early_behind(in_flight: usize, landing: LandingConfig) -> (f64, bool) {
     let model = loch_model::nominal().expect("model");
     // 0.27 m steps: with the 2 cm landing approach, the planner refuses 0.30 m steps as not
     // stable (the approach leaves less time for the swing forward).
     let params = WalkParams { step_length_m: 0.27, ..WalkParams::default() };
-    let mut c = Controller::new(model.clone(), config, planner, params, DT, 0.0).expect("controller");
+    let mut c = Controller::new(
+        model.clone(),
+        ControlConfig::default(),
+        landing,
+        PlannerConfig::default(),
+        params,
+        DT,
+        0.0,
+    )
+    .expect("controller");
     let mut plant = Plant::new(model, *c.last_command(), params.step_width_m);
     let roll = 3.0f64.to_radians().tan();
     let land = nalgebra::Vector2::new(params.step_length_m, params.step_width_m / 2.0);
@@ -454,21 +484,20 @@ fn land_early_behind(in_flight: usize, config: ControlConfig, planner: PlannerCo
 /// either.
 #[test]
 fn behind_the_buffer_an_early_touch_holds_the_foot_and_the_landing_gains_shrink() {
-    let approach =
-        PlannerConfig { landing_approach_m: 0.02, landing_descent_m_s: 0.04, ..PlannerConfig::default() };
-    let config = ControlConfig { landing_fraction: 0.55, ..ControlConfig::default() };
-    let no_hold = ControlConfig { landing_touch_hold: false, ..config };
-    let unscaled = ControlConfig { landing_latency_ref_s: 1.0, ..config };
+    let config =
+        LandingConfig { fraction: 0.55, approach_m: 0.02, descent_m_s: 0.04, ..LandingConfig::default() };
+    let no_hold = LandingConfig { touch_hold: false, ..config };
+    let unscaled = LandingConfig { latency_ref_s: 1.0, ..config };
     for variant in [config, no_hold, unscaled] {
-        let direct = land_early_behind(0, variant, approach);
+        let direct = land_early_behind(0, variant);
         assert!(direct.1 && direct.0 < 0.002, "nothing in flight: {direct:?}");
     }
     for in_flight in [12, 16] {
-        let (deepest_m, landed) = land_early_behind(in_flight, config, approach);
+        let (deepest_m, landed) = land_early_behind(in_flight, config);
         assert!(landed && deepest_m < 0.005, "{in_flight} in flight: {deepest_m} m deep");
-        let (without_hold_m, _) = land_early_behind(in_flight, no_hold, approach);
+        let (without_hold_m, _) = land_early_behind(in_flight, no_hold);
         assert!(without_hold_m > 0.005, "{in_flight} in flight, no hold: {without_hold_m} m");
-        let (unscaled_m, _) = land_early_behind(in_flight, unscaled, approach);
+        let (unscaled_m, _) = land_early_behind(in_flight, unscaled);
         assert!(unscaled_m > 0.005, "{in_flight} in flight, gains as set: {unscaled_m} m");
     }
 }

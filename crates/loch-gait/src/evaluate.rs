@@ -3,7 +3,7 @@
 //! ZMP's margin to the edge of the support polygon.
 
 use crate::error::GaitError;
-use crate::params::{GaitLimits, PlannerConfig, WalkParams};
+use crate::params::{GaitLimits, PlannerConfig, SwingLanding, WalkParams};
 use crate::phase::{Phase, PhaseKind};
 use crate::planner::{GaitPlanner, GaitSample, WalkState, planar};
 use crate::support::{PlanarPose, Sole, SupportPolygon};
@@ -105,11 +105,13 @@ pub fn standing_posture(
     joint_angles(model, &planner.sample(0.0))
 }
 
-/// Plans a walk of `steps` swings from standing at period `dt_s` and evaluates it. Errors when
-/// a parameter is out of range or a planned pose cannot be reached.
+/// Plans a walk of `steps` swings from standing at period `dt_s`, the swing foot coming down
+/// as `landing` says (its phases end on time: no sole reports a contact here), and evaluates
+/// it. Errors when a parameter is out of range or a planned pose cannot be reached.
 pub fn evaluate_walk(
     model: &RobotModel,
     config: PlannerConfig,
+    landing: SwingLanding,
     params: WalkParams,
     steps: u32,
     dt_s: f64,
@@ -117,6 +119,7 @@ pub fn evaluate_walk(
     check_period(dt_s)?;
     let limits = GaitLimits::from_model(model);
     let mut planner = GaitPlanner::new(limits, config, params, 0.0)?;
+    planner.set_landing(SwingLanding { on_contact: false, ..landing })?;
     planner.start_walk(0.0, Some(steps), None)?;
     let mut ticks = Vec::new();
     plan_ticks(model, &mut planner, 0.0, dt_s, None, &mut ticks)?;
@@ -449,7 +452,7 @@ impl WalkCheck {
         skip: usize,
     ) -> Result<CheckReport, GaitError> {
         // Phases end at their planned times here: no sole will report a contact.
-        planner.set_contact_landing(false);
+        planner.set_landing(SwingLanding { on_contact: false, ..*planner.landing() })?;
         self.ticks.clear();
         plan_ticks(model, &mut planner, now_s, self.dt_s, Some(CHECK_SWINGS), &mut self.ticks)?;
         score_into(model, &mut self.ticks, self.dt_s, &mut self.com_sole, &mut self.phases)?;

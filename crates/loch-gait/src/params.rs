@@ -243,30 +243,11 @@ pub struct PlannerConfig {
     pub stop_s: f64,
     /// Plan relative to the imaginary foot (Section III.D) after each landing.
     pub imaginary_foot: bool,
-    /// Speed at which a swing foot keeps descending past its planned landing while waiting
-    /// for firm contact (m/s).
-    pub landing_descent_m_s: f64,
-    /// How far below its planned landing a swing foot may descend (m).
-    pub landing_max_extra_m: f64,
-    /// Height above its planned landing from which the swing foot comes down at
-    /// `landing_descent_m_s` (m); 0: the swing spline lands the foot at rest. A foot that
-    /// meets the floor early (a hump) then meets it slowly: what the actuation path still
-    /// drives it down by after the contact is sensed is this speed times the path's latency.
-    /// The approach takes at most half of single support (it is steeper when it would take
-    /// longer).
-    pub landing_approach_m: f64,
 }
 
 impl Default for PlannerConfig {
     fn default() -> Self {
-        Self {
-            start_s: 1.2,
-            stop_s: 1.2,
-            imaginary_foot: true,
-            landing_descent_m_s: 0.05,
-            landing_max_extra_m: 0.03,
-            landing_approach_m: 0.0,
-        }
+        Self { start_s: 1.2, stop_s: 1.2, imaginary_foot: true }
     }
 }
 
@@ -278,17 +259,63 @@ impl PlannerConfig {
                 return Err(GaitError::ParamOutOfRange { name, value, min: 0.2, max: 10.0, unit: "s" });
             }
         }
-        let checks = [
-            ("landing_descent_m_s", self.landing_descent_m_s, 0.01, 0.5, "m/s"),
-            ("landing_max_extra_m", self.landing_max_extra_m, 0.0, 0.1, "m"),
-            ("landing_approach_m", self.landing_approach_m, 0.0, 0.05, "m"),
-        ];
-        for (name, value, min, max, unit) in checks {
+        Ok(())
+    }
+}
+
+/// How a swing foot comes down: the part of `[landing]` that shapes the plan (the whole
+/// section is `loch_control::LandingConfig`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwingLanding {
+    /// Height above its planned landing from which the swing foot comes straight down at
+    /// `descent_m_s` (m); 0: the swing spline lands the foot at rest. A foot that meets the
+    /// floor early (a hump) then meets it slowly: what the actuation path still drives it down
+    /// by after the contact is sensed is this speed times the path's latency. The approach
+    /// takes at most half of single support (it is steeper when it would take longer).
+    pub approach_m: f64,
+    /// Speed of the approach, and of the descent past the planned landing while a landing
+    /// waits for firm contact (m/s).
+    pub descent_m_s: f64,
+    /// How far below its planned landing a swing foot may descend (m).
+    pub max_extra_m: f64,
+    /// Single support ends on firm sole contact ([`crate::GaitPlanner::land`]), the foot
+    /// descending past its planned landing until then; false: it ends on time at the planned
+    /// landing.
+    pub on_contact: bool,
+}
+
+impl Default for SwingLanding {
+    fn default() -> Self {
+        Self { approach_m: 0.0, descent_m_s: 0.05, max_extra_m: 0.03, on_contact: false }
+    }
+}
+
+impl SwingLanding {
+    /// Each number with its range and unit: (key, value, min, max, unit).
+    #[must_use]
+    pub fn ranges(&self) -> [(&'static str, f64, f64, f64, &'static str); 3] {
+        [
+            ("approach_m", self.approach_m, 0.0, 0.05, "m"),
+            ("descent_m_s", self.descent_m_s, 0.01, 0.5, "m/s"),
+            ("max_extra_m", self.max_extra_m, 0.0, 0.1, "m"),
+        ]
+    }
+
+    /// Refuses a value outside its range (or not a number), naming it.
+    pub fn validate(&self) -> Result<(), GaitError> {
+        for (name, value, min, max, unit) in self.ranges() {
             if !(value >= min && value <= max) {
                 return Err(GaitError::ParamOutOfRange { name, value, min, max, unit });
             }
         }
         Ok(())
+    }
+
+    /// The longest a landing may wait for contact past its planned end: the continued
+    /// descent's depth over its speed (s).
+    #[must_use]
+    pub fn max_overdue_s(&self) -> f64 {
+        self.max_extra_m / self.descent_m_s
     }
 }
 

@@ -13,7 +13,7 @@
 
 use crate::error::GaitError;
 use crate::imaginary::foot_rot_imaginary;
-use crate::params::{GaitLimits, PlannerConfig, WalkParams};
+use crate::params::{GaitLimits, PlannerConfig, SwingLanding, WalkParams};
 use crate::phase::{Phase, PhaseKind};
 use crate::spline::{CubicSpline, SplineSample};
 use loch_model::{FeetPoses, Rpy, Side, iso_from_vec6, rot_from_rpy, rpy_from_rot, vec6_from_iso};
@@ -162,7 +162,8 @@ pub struct GaitPlanner {
     plan_from_other: Isometry3<f64>,
     plan_from_base: Isometry3<f64>,
     w_from_plan: Isometry3<f64>,
-    contact_landing: bool,
+    /// How the swing foot comes down ([`GaitPlanner::set_landing`]).
+    landing: SwingLanding,
     /// See [`GaitPlanner::set_landing_step_limit`].
     landing_step_limit_s: Option<f64>,
     last_sample_s: Option<f64>,
@@ -217,7 +218,7 @@ impl GaitPlanner {
             plan_from_other: Isometry3::translation(0.0, w, 0.0),
             plan_from_base: Isometry3::identity(),
             w_from_plan: Isometry3::translation(0.0, -w / 2.0, limits.ankle_height_m),
-            contact_landing: false,
+            landing: SwingLanding::default(),
             landing_step_limit_s: None,
             last_sample_s: None,
         };
@@ -261,11 +262,20 @@ impl GaitPlanner {
         self.steps_done
     }
 
-    /// With contact landing on, a single support phase does not end at its planned time: the
-    /// swing foot keeps descending (`PlannerConfig::landing_descent_m_s`) until [`Self::land`]
-    /// reports firm contact. Off (the default), phases end on time at the planned landing.
-    pub fn set_contact_landing(&mut self, on: bool) {
-        self.contact_landing = on;
+    /// How the swing foot comes down from now on: the landing approach, and whether single
+    /// support ends on firm contact ([`SwingLanding::on_contact`]: the swing foot keeps
+    /// descending past its planned landing until [`Self::land`] reports it) or on time at the
+    /// planned landing (the default). The approach applies from the next swing planned.
+    pub fn set_landing(&mut self, landing: SwingLanding) -> Result<(), GaitError> {
+        landing.validate()?;
+        self.landing = landing;
+        Ok(())
+    }
+
+    /// How the swing foot comes down.
+    #[must_use]
+    pub fn landing(&self) -> &SwingLanding {
+        &self.landing
     }
 
     /// While a landing waits for contact past its planned end, a sample more than 1.5 `step_s`
@@ -282,7 +292,7 @@ impl GaitPlanner {
     fn hold_back_blind_landing(&mut self, now_s: f64) {
         let last = self.last_sample_s.replace(now_s);
         let (Some(last_s), Some(step_s)) = (last, self.landing_step_limit_s) else { return };
-        if !self.contact_landing || self.phase.kind() != PhaseKind::Ssp {
+        if !self.landing.on_contact || self.phase.kind() != PhaseKind::Ssp {
             return;
         }
         // The part of the gap past the planned landing.
@@ -356,7 +366,7 @@ impl GaitPlanner {
             guard += 1;
             let end_s = self.phase_t0_s + self.phase_duration_s;
             if self.phase.kind() == PhaseKind::Ssp {
-                if self.contact_landing {
+                if self.landing.on_contact {
                     break;
                 }
                 let end = self.pelvis.sample(self.phase_duration_s);
@@ -411,8 +421,8 @@ impl GaitPlanner {
             p[2] -= (tau_s.min(self.phase_duration_s) - approach_t0_s) * approach_m_s;
         }
         if tau_s > self.phase_duration_s {
-            let extra = ((tau_s - self.phase_duration_s) * self.config.landing_descent_m_s)
-                .min(self.config.landing_max_extra_m);
+            let extra =
+                ((tau_s - self.phase_duration_s) * self.landing.descent_m_s).min(self.landing.max_extra_m);
             p[2] -= extra;
         }
         iso_from_vec6(&p)
@@ -575,9 +585,9 @@ impl GaitPlanner {
         via[3] = start[3];
         via[4] = start[4];
         let t = p.ssp_s;
-        let approach_m = self.config.landing_approach_m;
+        let approach_m = self.landing.approach_m;
         let (t_end, speed) = if approach_m > 0.0 {
-            let approach_s = (approach_m / self.config.landing_descent_m_s).min(t / 2.0);
+            let approach_s = (approach_m / self.landing.descent_m_s).min(t / 2.0);
             (t - approach_s, approach_m / approach_s)
         } else {
             (t, 0.0)

@@ -4,7 +4,8 @@
 
 use loch_gait::evaluate::{CHECK_SWINGS, DEFAULT_MIN_ZMP_MARGIN_M};
 use loch_gait::{
-    GaitError, GaitLimits, GaitPlanner, Phase, PlannerConfig, WalkCheck, WalkParams, WalkState, evaluate_walk,
+    GaitError, GaitLimits, GaitPlanner, Phase, PlannerConfig, SwingLanding, WalkCheck, WalkParams, WalkState,
+    evaluate_walk,
 };
 use loch_model::RobotModel;
 
@@ -49,7 +50,9 @@ fn a_walk_from_standing_is_judged_as_plan_judges_it() {
         for (params, stable) in
             [(paper(0.10), true), (paper(0.30), true), (hurried(), false), (slow_short_dsp(), false)]
         {
-            let eval = evaluate_walk(&model, PlannerConfig::default(), params, 4, DT).expect("plans");
+            let eval =
+                evaluate_walk(&model, PlannerConfig::default(), SwingLanding::default(), params, 4, DT)
+                    .expect("plans");
             let worst = *eval.worst_phase().expect("phases");
             let got = check.check_start(&model, &standing, now_s, Some(4), Some(params));
             assert_eq!(got.is_ok(), stable, "{params:?}: {got:?}");
@@ -109,7 +112,7 @@ fn a_change_while_walking_is_judged_from_the_next_boundary() {
     let model = model();
     let mut check = check();
     let mut p = planner(&model, 0.0);
-    p.set_contact_landing(true);
+    p.set_landing(SwingLanding { on_contact: true, ..SwingLanding::default() }).expect("in range");
     p.start_walk(0.0, None, Some(paper(0.10))).expect("walk");
     // Into the first single support.
     let mut t = 0.0;

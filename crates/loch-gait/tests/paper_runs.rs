@@ -1,12 +1,13 @@
 //! The paper's runs (Section VI, Figs 8-9): step length 0.10 m and 0.30 m, SSP 0.9 s, DSP
 //! 0.7 s. The cart-table ZMP stays inside the support polygon throughout, margin reported.
 
-use loch_gait::{PlannerConfig, WalkParams, evaluate_walk};
+use loch_gait::{PlannerConfig, SwingLanding, WalkParams, evaluate_walk};
 
 fn run(step_length_m: f64) -> loch_gait::WalkEvaluation {
     let model = loch_model::nominal().expect("nominal model");
     let params = WalkParams { step_length_m, ssp_s: 0.9, dsp_s: 0.7, ..WalkParams::default() };
-    evaluate_walk(&model, PlannerConfig::default(), params, 6, 0.001).expect("the walk plans")
+    evaluate_walk(&model, PlannerConfig::default(), SwingLanding::default(), params, 6, 0.001)
+        .expect("the walk plans")
 }
 
 fn check(step_length_m: f64) {

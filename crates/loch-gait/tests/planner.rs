@@ -1,7 +1,9 @@
 //! The on-line planner: continuity, phase order and base switching, start and stop, parameter
 //! changes at the next boundary, turning, landings on contact and the imaginary foot.
 
-use loch_gait::{GaitLimits, GaitPlanner, GaitSample, Landing, Phase, PlannerConfig, WalkParams, WalkState};
+use loch_gait::{
+    GaitLimits, GaitPlanner, GaitSample, Landing, Phase, PlannerConfig, SwingLanding, WalkParams, WalkState,
+};
 use loch_model::{Rpy, Side, rot_from_rpy};
 use nalgebra::{Isometry3, Vector3};
 
@@ -187,7 +189,7 @@ fn turning_changes_the_heading_per_step() {
 /// A contact-landing walk of `steps` swings sampled every [`DT`] into its first single support
 /// phase: the time reached and the phase's planned end.
 fn into_first_swing(p: &mut GaitPlanner, steps: u32) -> (f64, f64) {
-    p.set_contact_landing(true);
+    p.set_landing(SwingLanding { on_contact: true, ..*p.landing() }).expect("in range");
     p.start_walk(0.0, Some(steps), None).expect("start");
     let mut t = 0.0;
     while p.phase() != Phase::Two {
@@ -208,7 +210,7 @@ fn landing_on_contact_early_and_late() {
     assert_eq!(later.phase, Phase::Two);
     assert!(later.landing_overdue && !at_end.landing_overdue);
     let dz = at_end.plan_from_other.translation.z - later.plan_from_other.translation.z;
-    assert!((dz - 0.1 * PlannerConfig::default().landing_descent_m_s).abs() < 1e-6, "{dz}");
+    assert!((dz - 0.1 * SwingLanding::default().descent_m_s).abs() < 1e-6, "{dz}");
     // Contact reported: the landed pose is where the next phase starts from.
     let landed = later.plan_from_other;
     p.land(end + 0.1, Landing { plan_from_foot: landed, w_rot_foot: None });
@@ -222,7 +224,7 @@ fn landing_on_contact_early_and_late() {
 
 #[test]
 fn a_late_sample_in_a_landing_does_not_send_the_foot_down_blind() {
-    let descent_m_s = PlannerConfig::default().landing_descent_m_s;
+    let descent_m_s = SwingLanding::default().descent_m_s;
     for limited in [false, true] {
         let mut p = planner(WalkParams::default());
         if limited {
@@ -275,7 +277,7 @@ fn plans_on_the_imaginary_foot_after_a_tilted_landing() {
     // With the imaginary foot switched off the plan frame is the tilted foot itself.
     let config = PlannerConfig { imaginary_foot: false, ..PlannerConfig::default() };
     let mut q = GaitPlanner::new(limits(), config, WalkParams::default(), 0.0).expect("planner");
-    q.set_contact_landing(true);
+    q.set_landing(SwingLanding { on_contact: true, ..SwingLanding::default() }).expect("in range");
     q.start_walk(0.0, Some(4), None).expect("start");
     let mut t = 0.0;
     while q.phase() != Phase::Two {
@@ -289,10 +291,10 @@ fn plans_on_the_imaginary_foot_after_a_tilted_landing() {
 
 #[test]
 fn a_landing_approach_brings_the_foot_down_its_last_centimetres_slowly() {
-    let config =
-        PlannerConfig { landing_approach_m: 0.02, landing_descent_m_s: 0.04, ..PlannerConfig::default() };
     let params = WalkParams::default();
-    let mut p = GaitPlanner::new(limits(), config, params, 0.0).expect("planner");
+    let mut p = GaitPlanner::new(limits(), PlannerConfig::default(), params, 0.0).expect("planner");
+    let landing = SwingLanding { approach_m: 0.02, descent_m_s: 0.04, ..SwingLanding::default() };
+    p.set_landing(landing).expect("in range");
     let (t0, end) = into_first_swing(&mut p, 3);
     let swing_z = |p: &mut GaitPlanner, t: f64| p.sample(t).plan_from_other.translation.z;
     // The approach takes 0.02 / 0.04 = 0.5 s, longer than half of single support: it is
@@ -310,7 +312,7 @@ fn a_landing_approach_brings_the_foot_down_its_last_centimetres_slowly() {
     assert!((before.translation.vector.xy() - after.translation.vector.xy()).norm() < 1e-12);
     assert!(((before.translation.z - after.translation.z) - 0.05 * speed_m_s).abs() < 1e-9);
     // At the planned end the foot is at the landing height, and overdue it goes on descending
-    // at landing_descent_m_s.
+    // at descent_m_s.
     assert!(swing_z(&mut p, end).abs() < 1e-9);
     let late = swing_z(&mut p, end + 0.1);
     assert!((late + 0.1 * 0.04).abs() < 1e-9, "{late}");
@@ -331,8 +333,10 @@ fn a_landing_approach_brings_the_foot_down_its_last_centimetres_slowly() {
 
 #[test]
 fn a_landing_approach_out_of_range_is_refused_by_name() {
-    let config = PlannerConfig { landing_approach_m: 0.06, ..PlannerConfig::default() };
-    let err = GaitPlanner::new(limits(), config, WalkParams::default(), 0.0).expect_err("refused");
+    let mut p = planner(WalkParams::default());
+    let err =
+        p.set_landing(SwingLanding { approach_m: 0.06, ..SwingLanding::default() }).expect_err("refused");
     let text = err.to_string();
-    assert!(text.contains("landing_approach_m") && text.contains("0.06") && text.contains("0.05"), "{text}");
+    assert!(text.contains("approach_m") && text.contains("0.06") && text.contains("0.05"), "{text}");
+    assert_eq!(p.landing(), &SwingLanding::default(), "a refused landing changes nothing");
 }

@@ -459,7 +459,7 @@ fn a_walk_the_plan_calls_unstable_is_refused_and_the_robot_keeps_standing() {
     let mut s = Setup::new("unstable");
     s.start_all();
     let unstable: [&[&str]; 3] = [
-        &["--steps", "4", "--step-length", "0.29", "--ssp", "0.5", "--dsp", "0.1"],
+        &["--steps", "4", "--step-length", "0.29", "--ssp", "0.6", "--dsp", "0.1"],
         &["--steps", "4", "--step-length", "0.25", "--ssp", "1.2", "--dsp", "0.4"],
         &["--steps", "4", "--step-length", "0.30", "--ssp", "0.9", "--dsp", "0.7"],
     ];
@@ -483,6 +483,17 @@ fn a_walk_the_plan_calls_unstable_is_refused_and_the_robot_keeps_standing() {
         assert_eq!(plan.status.code(), Some(1), "plan {args:?}: {plan_err}");
         assert!(plan_err.contains("the planner would refuse this walk: ZMP margin -"), "{plan_err}");
     }
+    // Faster still, the swing would need a joint beyond its speed limit: refused for that,
+    // offline too.
+    let fast: &[&str] = &["--steps", "4", "--step-length", "0.29", "--ssp", "0.5", "--dsp", "0.1"];
+    let out = s.ctrl(&[&["walk"], fast].concat());
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(2), "walk {fast:?}: {err}");
+    assert!(err.contains("walk refused: ") && err.contains("rad/s, its limit is 7 rad/s"), "{err}");
+    let plan = s.ctrl(&[&["plan", "--config", CONFIG], fast].concat());
+    let plan_err = String::from_utf8_lossy(&plan.stderr);
+    assert_eq!(plan.status.code(), Some(1), "plan {fast:?}: {plan_err}");
+    assert!(plan_err.contains("the planner would refuse this walk: at t = "), "{plan_err}");
     // Standing through all of it.
     let status = s.status().expect("status");
     assert_eq!(status["state"], "standing");

@@ -84,7 +84,9 @@ fn main() -> ExitCode {
         }
         Err(e) => match e.downcast_ref::<loch_ctrl::Verdict>() {
             Some(refused) => {
-                println!("{}", refused.output);
+                if !refused.output.is_empty() {
+                    println!("{}", refused.output);
+                }
                 eprintln!("loch-ctrl: {refused}");
                 ExitCode::from(1)
             }

@@ -85,14 +85,28 @@ pub fn run(args: &PlanArgs) -> anyhow::Result<String> {
         p = loch_config::load_param_sets(path)?.choose(&p);
     }
     let dt = loaded.config.timing.control_period_s();
-    let eval = evaluate_walk(
+    let eval = match evaluate_walk(
         &loaded.model,
         loaded.config.planner,
         loaded.config.landing.swing(),
         p,
         args.steps,
         dt,
-    )?;
+    ) {
+        Ok(eval) => eval,
+        // A walk the legs cannot do (reach, joint limits, joint speed) is a verdict on the
+        // walk, as the running planner gives it, not an error of the command.
+        Err(
+            reason @ (loch_gait::GaitError::Unreachable { .. } | loch_gait::GaitError::JointSpeed { .. }),
+        ) => {
+            return Err(crate::Verdict {
+                output: String::new(),
+                message: format!("the planner would refuse this walk: {reason}"),
+            }
+            .into());
+        }
+        Err(e) => return Err(e.into()),
+    };
     let sole = loaded.model.sole(Side::Left);
     if let Some(path) = &args.csv {
         std::fs::write(path, csv(&eval)).with_context(|| format!("writing {}", path.display()))?;

@@ -233,7 +233,7 @@ pub fn replay(path: &Path, control_period_s: Option<f64>) -> Result<ReplayReport
     let model = RobotModel::from_urdf_str(urdf, format!("{file}#loch.urdf"))
         .map_err(|e| ReplayError::Content { file: file.clone(), what: e.to_string() })?;
     // A trace recorded before the `[landing]` section carries the old layout.
-    let upgraded = loch_config::upgrade_landing_layout(toml);
+    let upgraded = loch_config::upgrade_old_layout(toml);
     let toml = upgraded.as_deref().unwrap_or(toml);
     let config = loch_config::LochConfig::from_toml(toml, Path::new(&format!("{file}#loch.toml")))
         .map_err(|e| ReplayError::Content { file: file.clone(), what: e.to_string() })?;

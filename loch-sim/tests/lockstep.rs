@@ -86,3 +86,56 @@ fn settled_robot_crosses_the_hump_behind_the_actuation_buffer() {
         assert!(s.fell && s.steps_completed < 6, "{landing:?}: {s:?}");
     }
 }
+
+/// The swing foot lifts before it moves forward: on the `steps` floor the rear foot's toe
+/// starts 1 cm short of the first riser (0.15 m steps), and a swing that moves forward as it
+/// lifts runs it into the riser's face (4 mm deep); lifting for the first tenth of the swing
+/// first, it clears the riser (about 1 mm deep at most anywhere, as on the flat floor).
+#[test]
+fn on_the_steps_floor_the_toe_clears_the_riser() {
+    let run_with = |lift: f64| {
+        let mut o = options("steps", ControlConfig::default(), LandingConfig::default(), true);
+        o.planner.swing_lift_fraction = lift;
+        go(&o)
+    };
+    let lifted = run_with(PlannerConfig::default().swing_lift_fraction);
+    assert!(!lifted.fell && lifted.steps_completed == 6, "{lifted:?}");
+    assert!(lifted.max_penetration_m < 0.002, "lifting first: {lifted:?}");
+    let dragged = run_with(0.0);
+    assert!(dragged.max_penetration_m > 0.003, "moving forward at once: {dragged:?}");
+}
+
+#[test]
+#[ignore = "a sweep, run by hand: the balance's integral gain and the swing's lift behind the buffer"]
+fn sweep_behind_the_buffer() {
+    for lift in [0.0, 0.1] {
+        for ki in [0.05, 0.1, 0.15, 0.2, 0.3, 0.5] {
+            for in_flight in [0, 12, 16] {
+                let landing = LandingConfig {
+                    fraction: 0.55,
+                    approach_m: 0.02,
+                    descent_m_s: 0.04,
+                    ..LandingConfig::default()
+                };
+                let mut opts = options(
+                    "hump",
+                    ControlConfig { balance_ki_per_s: ki, ..ControlConfig::default() },
+                    landing,
+                    true,
+                );
+                opts.sim = SimConfig {
+                    contact: ContactModel::Settled,
+                    force_bandwidth_hz: 3.0,
+                    ..SimConfig::default()
+                };
+                opts.actuation_delay_periods = in_flight;
+                opts.planner.swing_lift_fraction = lift;
+                let s = go(&opts);
+                println!(
+                    "lift {lift} ki {ki} in flight {in_flight}: fell {} steps {} reason {:?}",
+                    s.fell, s.steps_completed, s.fall_reason
+                );
+            }
+        }
+    }
+}

@@ -81,6 +81,25 @@ fn the_papers_walks_on_the_flat_floor() {
     }
 }
 
+/// Steps of 8 to 30 cm on the flat floor in physics, four each: the balance controller's
+/// integral gain of before (0.5 1/s) rocks the robot heel to toe on its stance foot until it
+/// falls, in the closing step, in several of them; the configured one (0.2 1/s) walks them all.
+#[test]
+fn flat_walks_do_not_rock_the_robot_over() {
+    let mut fell_before = Vec::new();
+    for step_length_m in [0.08, 0.09, 0.10, 0.11, 0.12, 0.14, 0.20, 0.25, 0.30] {
+        let params = WalkParams { step_length_m, ..WalkParams::default() };
+        let s = go(&options(Engine::Mujoco, Floor::Flat, params, 4, true));
+        assert!(!s.fell && s.fault.is_none() && s.steps_completed == 4, "{step_length_m} m: {s:?}");
+        let mut before = options(Engine::Mujoco, Floor::Flat, params, 4, true);
+        before.control.balance_ki_per_s = 0.5;
+        if go(&before).fell {
+            fell_before.push(step_length_m);
+        }
+    }
+    assert!(fell_before.len() >= 2, "with k_i 0.5 only {fell_before:?} fell");
+}
+
 /// A curved walk (0.1 rad a step to the left) in physics.
 #[test]
 fn a_curved_walk() {
@@ -109,21 +128,55 @@ fn starting_on_a_hump() {
     assert!(!s.fell && s.fault.is_none() && s.steps_completed == 4, "{s:?}");
 }
 
-/// The cases that fail today, for the work on the landing: the kinematic engine on both humps
-/// (the first: the ZMP leaves the support polygon after the landing on the edge; the last: the
-/// closing foot goes 7 mm into the hump), and physics on the hump under the closing step (no
-/// firm contact: the landing ends in the safe stop).
+/// Humps under the first left landing and under the closing right landing (either foot), in
+/// both engines: the walk starts and stops on them without a fall or a safe stop. (Before the
+/// balance's integral gain went to 0.2 1/s, the swing lifted first and two opposite corners
+/// counted as firm contact, the kinematic engine's ZMP left the support polygon after the
+/// landing on the first hump's edge, its closing foot went 7 mm into the last, and in physics
+/// the closing landing on the last found no firm contact.)
 #[test]
-#[ignore = "fails today: the landing on a hump in the closing step"]
-fn stopping_on_a_hump() {
+fn starting_and_stopping_on_a_hump() {
+    for (engine, what, s) in stop_on_humps(|_| {}) {
+        assert!(!s.fell && s.fault.is_none() && s.steps_completed == 4, "{engine:?}, {what}: {s:?}");
+    }
+}
+
+/// A change to a run's options.
+type Change = fn(&mut RunOptions);
+
+fn stop_on_humps(f: Change) -> Vec<(Engine, &'static str, Summary)> {
     let (params, first, last) = start_stop_humps();
-    for (engine, floor) in
-        [(Engine::Kinematic, first), (Engine::Kinematic, last.clone()), (Engine::Mujoco, last)]
-    {
+    [
+        (Engine::Kinematic, "first", first),
+        (Engine::Kinematic, "last", last.clone()),
+        (Engine::Mujoco, "last", last),
+    ]
+    .into_iter()
+    .map(|(engine, what, floor)| {
         let mut opts = options(engine, floor, params, 4, true);
         opts.sim.contact = loch_sim::ContactModel::Planned;
-        let s = go(&opts);
-        assert!(!s.fell && s.fault.is_none() && s.steps_completed == 4, "{engine:?}: {s:?}");
+        f(&mut opts);
+        (engine, what, go(&opts))
+    })
+    .collect()
+}
+
+#[test]
+#[ignore = "a sweep, run by hand: what the start and stop on humps needs"]
+fn sweep_the_start_and_stop_on_humps() {
+    let variants: [(&str, Change); 4] = [
+        ("as configured", |_| {}),
+        ("ki 0.5", |o| o.control.balance_ki_per_s = 0.5),
+        ("no lift", |o| o.planner.swing_lift_fraction = 0.0),
+        ("no diagonal contact", |o| o.landing.contact_load_n = 0.0),
+    ];
+    for (name, f) in variants {
+        for (engine, what, s) in stop_on_humps(f) {
+            println!(
+                "{name}, {engine:?}, {what}: fell {} steps {} fault {:?} fall {:?}",
+                s.fell, s.steps_completed, s.fault, s.fall_reason
+            );
+        }
     }
 }
 
@@ -233,4 +286,136 @@ fn sweep_the_landing_special_cases() {
             }
         }
     }
+}
+
+#[test]
+#[ignore = "a sweep, run by hand: how long the swing foot lifts before it moves, in physics"]
+fn sweep_the_swing_lift() {
+    let walks = [
+        ("paper 0.10", Floor::Flat, WalkParams { step_length_m: 0.10, ..WalkParams::default() }, 4),
+        ("paper 0.30", Floor::Flat, WalkParams { step_length_m: 0.30, ..WalkParams::default() }, 4),
+        (
+            "curved",
+            Floor::Flat,
+            WalkParams { step_length_m: 0.10, turn_rad: 0.1, ..WalkParams::default() },
+            6,
+        ),
+        (
+            "hump",
+            Floor::paper_hump(0.15, 0.18),
+            WalkParams { step_length_m: 0.15, ..WalkParams::default() },
+            6,
+        ),
+        (
+            "steps",
+            Floor::by_name("steps", 0.15, 0.18).expect("floor"),
+            WalkParams { step_length_m: 0.15, ..WalkParams::default() },
+            6,
+        ),
+    ];
+    for lift in [0.0, 0.05, 0.1, 0.15, 0.2] {
+        for (name, floor, params, steps) in &walks {
+            for engine in [Engine::Kinematic, Engine::Mujoco] {
+                let mut o = options(engine, floor.clone(), *params, *steps, true);
+                o.planner.swing_lift_fraction = lift;
+                let s = go(&o);
+                println!(
+                    "lift {lift}, {name}, {engine:?}: fell {} steps {} tilt {:.1} pen {:.1} mm travel {:.3}/{:.3} fault {:?}",
+                    s.fell,
+                    s.steps_completed,
+                    s.max_trunk_tilt_deg,
+                    s.max_penetration_m * 1e3,
+                    s.pelvis_travel_m,
+                    s.planned_travel_m,
+                    s.fault
+                );
+            }
+        }
+    }
+}
+
+#[test]
+#[ignore = "a sweep, run by hand: the balance gains against every floor, in both engines"]
+fn sweep_the_balance_gains() {
+    let variants: [(&str, Change); 10] = [
+        ("as configured", |_| {}),
+        ("no diagonal contact", |o| o.landing.contact_load_n = 0.0),
+        ("ki 0.5 (kp 0.005)", |o| o.control.balance_ki_per_s = 0.5),
+        ("balance off", |o| o.control.balance = false),
+        ("ki 0", |o| o.control.balance_ki_per_s = 0.0),
+        ("ki 0.1", |o| o.control.balance_ki_per_s = 0.1),
+        ("ki 0.2", |o| o.control.balance_ki_per_s = 0.2),
+        ("ki 0.3", |o| o.control.balance_ki_per_s = 0.3),
+        ("kp 0.0075 ki 0.5", |o| {
+            o.control.balance_kp = 0.0075;
+            o.control.balance_ki_per_s = 0.5;
+        }),
+        ("kp 0.0075 ki 0", |o| {
+            o.control.balance_kp = 0.0075;
+            o.control.balance_ki_per_s = 0.0;
+        }),
+    ];
+    let mut walks: Vec<(String, Floor, WalkParams, u32)> =
+        [0.08, 0.09, 0.10, 0.11, 0.12, 0.14, 0.20, 0.25, 0.30]
+            .into_iter()
+            .map(|l| {
+                (
+                    format!("flat {l}"),
+                    Floor::Flat,
+                    WalkParams { step_length_m: l, ..WalkParams::default() },
+                    4,
+                )
+            })
+            .collect();
+    let p15 = WalkParams { step_length_m: 0.15, ..WalkParams::default() };
+    for name in ["hump", "steps", "slope"] {
+        walks.push((name.into(), Floor::by_name(name, 0.15, 0.18).expect("floor"), p15, 6));
+    }
+    walks.push(("hump 2 mm".into(), hump(0.002, 3.0, 0.15), p15, 6));
+    walks.push(("curved".into(), Floor::Flat, WalkParams { turn_rad: 0.1, ..WalkParams::default() }, 6));
+    for (name, f) in variants {
+        for engine in [Engine::Kinematic, Engine::Mujoco] {
+            let mut falls = Vec::new();
+            for (walk, floor, params, steps) in &walks {
+                let mut o = options(engine, floor.clone(), *params, *steps, true);
+                f(&mut o);
+                let s = go(&o);
+                if s.fell || s.fault.is_some() || s.steps_completed != *steps {
+                    falls.push(walk.clone());
+                }
+            }
+            println!(
+                "variant {name}, {engine:?}: {} of {} fell or stopped: {falls:?}",
+                falls.len(),
+                walks.len()
+            );
+        }
+    }
+}
+
+#[test]
+#[ignore = "diagnosis"]
+fn diagnose() {
+    let params = WalkParams { step_length_m: 0.15, ..WalkParams::default() };
+    let o = options(Engine::Mujoco, hump(0.002, 3.0, 0.15), params, 6, true);
+    let model = loch_model::nominal().expect("model");
+    let mut k = 0;
+    let s = run(&model, &o, |log| {
+        k += 1;
+        let st = &log.output.status;
+        if k % 4 == 0 && st.landing_active {
+            println!(
+                "t {:.2} {:?} prog {:.2} sole L {:?} R {:?} rpy {:.3?} land {:.3?}",
+                log.t_s,
+                st.phase,
+                st.phase_progress,
+                log.sensor.sole_n[0].map(|v| v.round()),
+                log.sensor.sole_n[1].map(|v| v.round()),
+                log.sensor.gyro_rpy_rad,
+                st.landing_rad,
+            );
+        }
+    })
+    .expect("runs");
+    println!("{s:?}");
 }

@@ -279,7 +279,7 @@ impl LochConfig {
     pub fn parse(text: &str, file: &Path) -> Result<Self, ConfigError> {
         toml::from_str(text).map_err(|e| {
             let mut message = one_line(&e.to_string());
-            if upgrade_landing_layout(text).is_some() {
+            if upgrade_old_layout(text).is_some() {
                 message.push_str(
                     " (the landing's keys of [control] and [planner] are now in [landing]: `landing` as \
                      `enabled`, the others without the `landing_` prefix; see configs/loch.toml)",
@@ -369,10 +369,11 @@ impl LochConfig {
 /// A configuration in the layout of before `[landing]` (traces recorded then carry one), moved
 /// to today's: the landing's keys of `[control]` (`landing`, `landing_*`, `contact_*`) and of
 /// `[planner]` (`landing_*`) go to `[landing]`, `landing` as `enabled` and the others without
-/// their `landing_` prefix. `None` when the text is not TOML or has none of those keys: it is
-/// then read as it is.
+/// their `landing_` prefix; and as the swing foot of that time did not lift before moving,
+/// `[planner] swing_lift_fraction` is 0 unless the file says otherwise. `None` when the text
+/// is not TOML or has none of the moved keys: it is then read as it is.
 #[must_use]
-pub fn upgrade_landing_layout(text: &str) -> Option<String> {
+pub fn upgrade_old_layout(text: &str) -> Option<String> {
     let mut table: toml::Table = toml::from_str(text).ok()?;
     let mut landing = match table.remove("landing") {
         Some(toml::Value::Table(t)) => t,
@@ -409,6 +410,11 @@ pub fn upgrade_landing_layout(text: &str) -> Option<String> {
         return None;
     }
     table.insert("landing".into(), toml::Value::Table(landing));
+    if let toml::Value::Table(planner) =
+        table.entry("planner").or_insert_with(|| toml::Value::Table(toml::Table::new()))
+    {
+        planner.entry("swing_lift_fraction").or_insert(toml::Value::Float(0.0));
+    }
     toml::to_string(&table).ok()
 }
 
@@ -464,7 +470,7 @@ mod tests {
                    landing_touch_hold = false\ncontact_sensors = 2\n";
         let err = LochConfig::from_toml(old, Path::new("old.toml")).expect_err("the old layout").to_string();
         assert!(err.contains("unknown field") && err.contains("now in [landing]"), "{err}");
-        let new = upgrade_landing_layout(old).expect("moved");
+        let new = upgrade_old_layout(old).expect("moved");
         let c = LochConfig::from_toml(&new, Path::new("old.toml")).expect("today's layout");
         let want = LandingConfig {
             enabled: false,
@@ -477,8 +483,9 @@ mod tests {
         };
         assert_eq!(c.landing, want);
         assert_eq!((c.planner.start_s, c.control.balance), (1.5, false));
-        assert_eq!(upgrade_landing_layout(DEFAULT_TOML), None, "today's layout is left as it is");
-        assert_eq!(upgrade_landing_layout("not = [toml"), None);
+        assert_eq!(c.planner.swing_lift_fraction, 0.0, "the swing of then");
+        assert_eq!(upgrade_old_layout(DEFAULT_TOML), None, "today's layout is left as it is");
+        assert_eq!(upgrade_old_layout("not = [toml"), None);
     }
 
     #[test]

@@ -34,7 +34,7 @@ impl Default for ControlConfig {
         Self {
             balance: true,
             balance_kp: 0.005,
-            balance_ki_per_s: 0.5,
+            balance_ki_per_s: 0.2,
             zmp_filter_s: 0.25,
             balance_max_offset_m: 0.04,
             min_foot_load_n: 30.0,
@@ -138,6 +138,10 @@ pub struct LandingConfig {
     pub contact_threshold_n: f64,
     /// Sole sensors of the landing foot that must be in contact for firm contact, [1, 4].
     pub contact_sensors: u8,
+    /// Load that two diagonally opposite sole sensors in contact must carry together to be
+    /// firm contact too (N), [0, 2000]; 0: off. A foot that comes down across the edge of a
+    /// hump rests on two opposite corners and no turn of the ankle lays it flat.
+    pub contact_load_n: f64,
     /// Consecutive ticks of firm contact that end the landing, [1, 50].
     pub contact_ticks: u16,
 }
@@ -161,6 +165,7 @@ impl Default for LandingConfig {
             lead_m: 0.0015,
             contact_threshold_n: 20.0,
             contact_sensors: 3,
+            contact_load_n: 200.0,
             contact_ticks: 2,
         }
     }
@@ -181,7 +186,7 @@ impl LandingConfig {
     /// Checks every numeric field against its range; the error names the field, the value
     /// and the range.
     pub fn validate(&self) -> Result<(), RangeError> {
-        let checks: [(&'static str, f64, f64, f64); 11] = [
+        let checks: [(&'static str, f64, f64, f64); 12] = [
             ("fraction", self.fraction, 0.05, 0.9),
             ("kp_rad_per_nm_s", self.kp_rad_per_nm_s, 0.0, 0.1),
             ("kd_rad_per_nm", self.kd_rad_per_nm, 0.0, 0.01),
@@ -192,6 +197,7 @@ impl LandingConfig {
             ("lead_m", self.lead_m, 0.0005, 0.05),
             ("contact_threshold_n", self.contact_threshold_n, 1.0, 500.0),
             ("contact_sensors", f64::from(self.contact_sensors), 1.0, 4.0),
+            ("contact_load_n", self.contact_load_n, 0.0, 2000.0),
             ("contact_ticks", f64::from(self.contact_ticks), 1.0, 50.0),
         ];
         let swing = self.swing().ranges().map(|(name, value, min, max, _unit)| (name, value, min, max));

@@ -115,14 +115,19 @@ pub fn latency_gain_scale(latency_s: f64, reference_s: f64) -> f64 {
     }
 }
 
-/// Firm foot-floor contact from the sole pressure sensors: at least `sensors` of the four
-/// above `threshold_n` for `ticks` consecutive ticks.
+/// Firm foot-floor contact from the sole pressure sensors (in the order front left, front
+/// right, rear left, rear right): for `ticks` consecutive ticks, at least `sensors` of the four
+/// above `threshold_n`, or two diagonally opposite corners above it carrying `load_n` or more
+/// together (a foot resting across the edge of a hump, which no turn of the ankle lays flat;
+/// 0: off).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactDetector {
     /// Reading that counts as contact (N).
     pub threshold_n: f64,
     /// Sensors needed.
     pub sensors: u8,
+    /// Load on two diagonally opposite sensors in contact that is firm contact too (N); 0: off.
+    pub load_n: f64,
     /// Consecutive ticks needed.
     pub ticks: u16,
     /// Consecutive ticks seen so far.
@@ -132,8 +137,8 @@ pub struct ContactDetector {
 impl ContactDetector {
     /// A detector with nothing seen.
     #[must_use]
-    pub fn new(threshold_n: f64, sensors: u8, ticks: u16) -> Self {
-        Self { threshold_n, sensors, ticks, count: 0 }
+    pub fn new(threshold_n: f64, sensors: u8, load_n: f64, ticks: u16) -> Self {
+        Self { threshold_n, sensors, load_n, ticks, count: 0 }
     }
 
     /// Forgets what it has seen.
@@ -147,9 +152,20 @@ impl ContactDetector {
         sole_n.iter().map(|&p| u8::from(p >= self.threshold_n)).sum()
     }
 
+    /// Whether one tick's readings are firm contact, however long.
+    #[must_use]
+    pub fn firm(&self, sole_n: &[f64; 4]) -> bool {
+        let across = |a: usize, b: usize| {
+            sole_n[a] >= self.threshold_n
+                && sole_n[b] >= self.threshold_n
+                && sole_n[a] + sole_n[b] >= self.load_n
+        };
+        self.pressed(sole_n) >= self.sensors || (self.load_n > 0.0 && (across(0, 3) || across(1, 2)))
+    }
+
     /// One tick's readings; true once contact has been firm long enough.
     pub fn update(&mut self, sole_n: &[f64; 4]) -> bool {
-        if self.pressed(sole_n) >= self.sensors {
+        if self.firm(sole_n) {
             self.count = self.count.saturating_add(1);
         } else {
             self.count = 0;
@@ -231,6 +247,7 @@ impl LandingControl {
             contact: ContactDetector::new(
                 config.contact_threshold_n,
                 config.contact_sensors,
+                config.contact_load_n,
                 config.contact_ticks,
             ),
             config,
@@ -450,11 +467,21 @@ mod tests {
 
     #[test]
     fn contact_needs_sensors_and_ticks() {
-        let mut d = ContactDetector::new(20.0, 3, 2);
+        let mut d = ContactDetector::new(20.0, 3, 200.0, 2);
         assert!(!d.update(&[30.0, 30.0, 0.0, 0.0]));
         assert!(!d.update(&[30.0, 30.0, 25.0, 0.0]));
         assert!(d.update(&[30.0, 30.0, 25.0, 0.0]));
         assert!(!d.update(&[30.0, 0.0, 0.0, 0.0]), "broken contact starts over");
+        // Two opposite corners carrying the load are firm contact; one corner, or both heel
+        // corners (a heel strike), are not.
+        d.reset();
+        assert!(!d.update(&[300.0, 0.0, 0.0, 0.0]) && !d.update(&[300.0, 0.0, 0.0, 0.0]));
+        assert!(!d.update(&[0.0, 0.0, 300.0, 300.0]) && !d.update(&[0.0, 0.0, 300.0, 300.0]));
+        assert!(!d.update(&[150.0, 0.0, 0.0, 60.0]) && d.update(&[150.0, 0.0, 0.0, 60.0]));
+        d.reset();
+        assert!(!d.update(&[0.0, 150.0, 60.0, 0.0]) && d.update(&[0.0, 150.0, 60.0, 0.0]));
+        let mut off = ContactDetector::new(20.0, 3, 0.0, 1);
+        assert!(!off.update(&[400.0, 0.0, 0.0, 400.0]), "off");
     }
 
     #[test]

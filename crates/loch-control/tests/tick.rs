@@ -66,7 +66,9 @@ fn walks_and_stops_with_every_controller_on() {
 #[test]
 fn balance_removes_a_constant_model_offset() {
     for balance in [true, false] {
-        let config = ControlConfig { balance, ..ControlConfig::default() };
+        // A faster integral than the configured 0.2 1/s (5 s a time constant), so that the
+        // offset is gone within the run.
+        let config = ControlConfig { balance, balance_ki_per_s: 0.5, ..ControlConfig::default() };
         let (mut c, mut plant) = setup(config);
         // The real centre of mass sits 2 cm ahead of and 1 cm left of the model's.
         plant.com_offset_m = Vector3::new(0.02, 0.01, 0.0);
@@ -88,7 +90,8 @@ fn balance_removes_a_constant_model_offset() {
 
 #[test]
 fn balance_anti_windup() {
-    let config = ControlConfig { balance_max_offset_m: 0.02, ..ControlConfig::default() };
+    let config =
+        ControlConfig { balance_max_offset_m: 0.02, balance_ki_per_s: 0.5, ..ControlConfig::default() };
     let (mut c, mut plant) = setup(config);
     // An offset larger than the controller may correct: the output saturates, the integral
     // does not wind up beyond the bound.
@@ -425,13 +428,15 @@ fn behind_a_slow_actuation_path_a_late_landing_is_not_driven_far_below_the_foot(
 fn land_early_behind(in_flight: usize, landing: LandingConfig) -> (f64, bool) {
     let model = loch_model::nominal().expect("model");
     // 0.27 m steps: with the 2 cm landing approach, the planner refuses 0.30 m steps as not
-    // stable (the approach leaves less time for the swing forward).
+    // stable (the approach leaves less time for the swing forward); and, as the lift before the
+    // swing moves forward would leave still less, this landing is measured with the swing
+    // moving forward at once (the walks of loch-sim's tests land with the lift).
     let params = WalkParams { step_length_m: 0.27, ..WalkParams::default() };
     let mut c = Controller::new(
         model.clone(),
         ControlConfig::default(),
         landing,
-        PlannerConfig::default(),
+        PlannerConfig { swing_lift_fraction: 0.0, ..PlannerConfig::default() },
         params,
         DT,
         0.0,

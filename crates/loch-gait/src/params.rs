@@ -243,11 +243,15 @@ pub struct PlannerConfig {
     pub stop_s: f64,
     /// Plan relative to the imaginary foot (Section III.D) after each landing.
     pub imaginary_foot: bool,
+    /// Fraction of the swing in which the swing foot only rises, before it moves forward,
+    /// sideways or turns: its toe clears a step's riser before it moves toward it. The
+    /// horizontal motion then follows the swing spline in the rest of the swing.
+    pub swing_lift_fraction: f64,
 }
 
 impl Default for PlannerConfig {
     fn default() -> Self {
-        Self { start_s: 1.2, stop_s: 1.2, imaginary_foot: true }
+        Self { start_s: 1.2, stop_s: 1.2, imaginary_foot: true, swing_lift_fraction: 0.1 }
     }
 }
 
@@ -258,6 +262,16 @@ impl PlannerConfig {
             if !(0.2..=10.0).contains(&value) {
                 return Err(GaitError::ParamOutOfRange { name, value, min: 0.2, max: 10.0, unit: "s" });
             }
+        }
+        let lift = self.swing_lift_fraction;
+        if !(0.0..=0.4).contains(&lift) {
+            return Err(GaitError::ParamOutOfRange {
+                name: "swing_lift_fraction",
+                value: lift,
+                min: 0.0,
+                max: 0.4,
+                unit: "",
+            });
         }
         Ok(())
     }

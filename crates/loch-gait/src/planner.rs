@@ -411,12 +411,26 @@ impl GaitPlanner {
         s
     }
 
-    /// The swing foot at phase time `tau_s`: the swing spline, then the landing approach
-    /// straight down (if any), then the continued descent below its target once overdue.
+    /// The swing foot at phase time `tau_s`: the swing spline, its horizontal part (x, y, yaw)
+    /// held back until the foot has lifted (`PlannerConfig::swing_lift_fraction`), then the
+    /// landing approach straight down (if any), then the continued descent below its target
+    /// once overdue.
     fn swing_pose(&self, tau_s: f64) -> Isometry3<f64> {
         let Some(swing) = &self.swing else { return self.plan_from_other };
         let (approach_t0_s, approach_m_s) = self.approach;
-        let mut p = swing.sample(if approach_m_s > 0.0 { tau_s.min(approach_t0_s) } else { tau_s }).position;
+        let spline_s = if approach_m_s > 0.0 { tau_s.min(approach_t0_s) } else { tau_s };
+        let mut p = swing.sample(spline_s).position;
+        let lift_s = self.config.swing_lift_fraction * approach_t0_s;
+        if lift_s > 0.0 {
+            // The horizontal part runs on a clock that starts after the lift and reaches the
+            // spline's end with it; the spline is at rest at both ends, so the foot's speed
+            // stays continuous.
+            let late_s = ((spline_s - lift_s) / (approach_t0_s - lift_s)).clamp(0.0, 1.0) * approach_t0_s;
+            let horizontal = swing.sample(late_s).position;
+            for k in [0, 1, 5] {
+                p[k] = horizontal[k];
+            }
+        }
         if approach_m_s > 0.0 && tau_s > approach_t0_s {
             p[2] -= (tau_s.min(self.phase_duration_s) - approach_t0_s) * approach_m_s;
         }

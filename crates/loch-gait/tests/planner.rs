@@ -44,7 +44,9 @@ fn world_poses_are_c1_across_phases_and_c2_inside() {
     assert_eq!(samples.last().map(|s| s.state), Some(WalkState::Standing));
     // In {W} the pelvis and both feet move continuously through every base switch: the
     // largest step between ticks is bounded by a speed, and the velocity (by differences)
-    // does not jump more than an acceleration allows.
+    // does not jump more than an acceleration allows (the swing foot, which lifts before it
+    // moves forward, accelerates at up to about 6 m/s^2 with these 0.25 m steps; a jump of
+    // the velocity by 0.01 m/s would read as 10).
     let mut max_jump = 0.0f64;
     let mut max_dv = 0.0f64;
     for w in samples.windows(3) {
@@ -59,7 +61,7 @@ fn world_poses_are_c1_across_phases_and_c2_inside() {
         }
     }
     assert!(max_jump < 1.5 * DT, "position jumps by {max_jump} m in one tick");
-    assert!(max_dv < 5.0 * DT, "velocity jumps by {max_dv} m/s in one tick");
+    assert!(max_dv < 8.0 * DT, "velocity jumps by {max_dv} m/s in one tick");
     // Inside a phase the pelvis acceleration (analytic) is continuous: C2.
     for w in samples.windows(2) {
         if w[0].phase == w[1].phase
@@ -339,4 +341,55 @@ fn a_landing_approach_out_of_range_is_refused_by_name() {
     let text = err.to_string();
     assert!(text.contains("approach_m") && text.contains("0.06") && text.contains("0.05"), "{text}");
     assert_eq!(p.landing(), &SwingLanding::default(), "a refused landing changes nothing");
+}
+
+/// The swing foot lifts before it moves: in the first `swing_lift_fraction` of the swing it
+/// only rises (so its toe clears a 1 cm riser before it moves toward it); then it goes
+/// forward, reaching its landing at the same time as without the lift, its speed continuous.
+#[test]
+fn the_swing_foot_lifts_before_it_moves_forward() {
+    let params = WalkParams { step_length_m: 0.15, turn_rad: 0.2, ..WalkParams::default() };
+    let lift = 0.2;
+    let config = PlannerConfig { swing_lift_fraction: lift, ..PlannerConfig::default() };
+    let mut p = GaitPlanner::new(limits(), config, params, 0.0).expect("planner");
+    p.start_walk(0.0, Some(3), None).expect("start");
+    let mut t = 0.0;
+    while p.phase() != Phase::Two {
+        p.sample(t);
+        t += DT;
+    }
+    let s = p.sample(t);
+    let t0 = s.t_s - s.phase_time_s;
+    let end = t0 + s.phase_duration_s;
+    let start = p.sample(t0).plan_from_other;
+    let mut last = start;
+    let mut largest_step_m = 0.0f64;
+    let mut tau = 0.0;
+    while t0 + tau < end - DT / 2.0 {
+        let foot = p.sample(t0 + tau).plan_from_other;
+        let moved = (foot.translation.vector.xy() - start.translation.vector.xy()).norm();
+        let turned = foot.rotation.angle_to(&start.rotation);
+        if tau <= lift * params.ssp_s {
+            assert!(moved < 1e-9 && turned < 1e-9, "moved {moved} m, turned {turned} rad at {tau} s");
+        }
+        largest_step_m = largest_step_m.max((foot.translation.vector - last.translation.vector).norm());
+        last = foot;
+        tau += DT;
+    }
+    let lifted = p.sample(t0 + lift * params.ssp_s).plan_from_other.translation.z - start.translation.z;
+    assert!(lifted > 0.01, "{lifted} m up when it starts forward");
+    // Continuous: no jump between two samples 1 ms apart larger than a brisk 1 m/s gives.
+    assert!(largest_step_m < 1.0 * DT, "{largest_step_m} m in one sample");
+    // And comes down where and when it does without the lift.
+    let config = PlannerConfig { swing_lift_fraction: 0.0, ..PlannerConfig::default() };
+    let mut q = GaitPlanner::new(limits(), config, params, 0.0).expect("planner");
+    q.start_walk(0.0, Some(3), None).expect("start");
+    let mut k = 0.0;
+    while k < end - DT / 2.0 {
+        q.sample(k);
+        k += DT;
+    }
+    let with = p.sample(end - DT / 2.0).plan_from_other;
+    let without = q.sample(end - DT / 2.0).plan_from_other;
+    assert!((with.translation.vector - without.translation.vector).norm() < 1e-4, "{with} {without}");
 }

@@ -262,8 +262,9 @@ fn sweep_the_landing_special_cases() {
     let approach = LandingConfig { approach_m: 0.02, descent_m_s: 0.04, ..LandingConfig::default() };
     for in_flight in [0u32, 12] {
         for (name, landing) in [("no approach", LandingConfig::default()), ("approach", approach)] {
-            let variants: [(&str, Variant); 5] = [
+            let variants: [(&str, Variant); 6] = [
                 ("all", |_| {}),
+                ("no diagonal contact", |c| c.contact_load_n = 0.0),
                 ("no touch hold", |c| c.touch_hold = false),
                 ("gains unscaled", |c| c.latency_ref_s = 1.0),
                 ("lead unbounded", |c| c.lead_m = 0.05),

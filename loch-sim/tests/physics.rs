@@ -128,6 +128,31 @@ fn starting_on_a_hump() {
     assert!(!s.fell && s.fault.is_none() && s.steps_completed == 4, "{s:?}");
 }
 
+/// A height map (2 cm cells) in both engines: all zeros walks as the flat floor does, and a
+/// smooth 1 cm rise across the path (a Gaussian ridge 8 cm wide at x = 0.45 m, under the
+/// third landing) is crossed.
+#[test]
+fn height_maps() {
+    let map = |ridge_m: f64| {
+        let (x0_m, y0_m, cell_m) = (-0.5, -0.6, 0.02);
+        let heights_m = (0..126)
+            .map(|i| {
+                let x = x0_m + f64::from(i) * cell_m;
+                let h = ridge_m * (-(x - 0.45f64).powi(2) / (2.0 * 0.08f64.powi(2))).exp();
+                vec![if (0.2..0.7).contains(&x) { h } else { 0.0 }; 61]
+            })
+            .collect();
+        Floor::HeightMap { x0_m, y0_m, cell_m, heights_m }
+    };
+    let params = WalkParams { step_length_m: 0.15, ..WalkParams::default() };
+    for engine in [Engine::Kinematic, Engine::Mujoco] {
+        for (name, ridge_m) in [("zeros", 0.0), ("1 cm ridge", 0.01)] {
+            let s = go(&options(engine, map(ridge_m), params, 6, true));
+            assert!(!s.fell && s.fault.is_none() && s.steps_completed == 6, "{engine:?}, {name}: {s:?}");
+        }
+    }
+}
+
 /// Humps under the first left landing and under the closing right landing (either foot), in
 /// both engines: the walk starts and stops on them without a fall or a safe stop. (Before the
 /// balance's integral gain went to 0.2 1/s, the swing lifted first and two opposite corners

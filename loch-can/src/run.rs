@@ -118,11 +118,15 @@ fn serve<B: crate::CanBus>(
     info!("actuation on {bus_count} bus(es), {} (ipc prefix `{}`)", args.bus, ipc.effective_prefix());
     let mut notify = loch_msg::Notifier::from_env();
     notify.ready();
-    // Each period from the buffer. Woken late, one cycle catches up, no burst: the commands of
-    // the periods that passed are dropped once too old (`max_command_age_s`).
-    let mut pacer = loch_msg::Pacer::new(Duration::ZERO, 1);
+    // Each period from the buffer, on a fixed grid: each cycle's SYNC is an interpolation
+    // period to the drives, so a cycle woken late drops the slots it missed and goes out on
+    // the next slot of the grid; two SYNCs are never closer than a period. The commands of the
+    // periods that passed are dropped once too old (`max_command_age_s`).
+    let mut pacer = loch_msg::Pacer::grid(Duration::ZERO);
     let mut discarded_logged = 0;
     let mut discard_log_at = Instant::now();
+    let mut slots_logged = 0;
+    let mut slots_log_at = Instant::now();
     let mut last_command = Instant::now();
     let mut silent_logged = false;
     let mut safe_logged = false;
@@ -153,6 +157,15 @@ fn serve<B: crate::CanBus>(
             );
             discarded_logged = core.discarded();
             discard_log_at = Instant::now();
+        }
+        if pacer.dropped() > slots_logged && slots_log_at.elapsed() > Duration::from_secs(1) {
+            warn!(
+                "woken late: {} SYNC slot(s) dropped to keep the grid ({} in all)",
+                pacer.dropped() - slots_logged,
+                pacer.dropped()
+            );
+            slots_logged = pacer.dropped();
+            slots_log_at = Instant::now();
         }
         states.publish_copy(&js)?;
         if last_command.elapsed() > Duration::from_millis(200) {

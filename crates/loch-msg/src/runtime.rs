@@ -65,12 +65,18 @@ pub fn start_daemon(
 
 /// A loop's own timer: one wake-up per period on the monotonic clock. A loop woken late runs
 /// its missed periods back to back, up to `catch_up` periods; later than that it starts the
-/// clock again from now.
+/// clock again from now. On a grid ([`Pacer::grid`]) a loop woken late instead drops the
+/// periods it missed and waits for the next one on the grid: two wake-ups are never closer
+/// than a period (the CANopen master's SYNC, whose every interval is an interpolation period
+/// to the drives).
 #[derive(Debug, Clone, Copy)]
 pub struct Pacer {
     period: std::time::Duration,
     catch_up: u32,
+    grid: bool,
     next: std::time::Instant,
+    /// Periods dropped on the grid since the start.
+    dropped: u64,
     /// `next` at construction, and the monotonic clock's reading then (ns).
     origin: (std::time::Instant, u64),
 }
@@ -80,7 +86,20 @@ impl Pacer {
     #[must_use]
     pub fn new(period: std::time::Duration, catch_up: u32) -> Self {
         let now = std::time::Instant::now();
-        Self { period, catch_up, next: now, origin: (now, crate::monotonic_ns()) }
+        Self { period, catch_up, grid: false, next: now, dropped: 0, origin: (now, crate::monotonic_ns()) }
+    }
+
+    /// A timer of `period` that keeps its grid: woken late, it drops the missed periods and
+    /// waits for the next one on the grid, never catching up.
+    #[must_use]
+    pub fn grid(period: std::time::Duration) -> Self {
+        Self { grid: true, ..Self::new(period, 0) }
+    }
+
+    /// Periods a grid timer dropped since it started (each a wake-up it was too late for).
+    #[must_use]
+    pub fn dropped(&self) -> u64 {
+        self.dropped
     }
 
     /// The scheduled start of the current period on the monotonic clock of
@@ -109,11 +128,37 @@ impl Pacer {
             std::thread::sleep(self.next - now);
             return true;
         }
+        if self.grid {
+            let (next, dropped) = next_on_grid(self.next, now, period);
+            self.next = next;
+            self.dropped = self.dropped.saturating_add(dropped);
+            std::thread::sleep(self.next.saturating_duration_since(now));
+            return false;
+        }
         if now - self.next > self.period * self.catch_up {
             self.next = now;
         }
         false
     }
+}
+
+/// The first deadline on the grid of `period` through `due` that is after `now`, and how many
+/// deadlines of the grid it skips (those at or before `now`). A zero period has no grid: `now`
+/// itself, nothing skipped.
+#[must_use]
+pub fn next_on_grid(
+    due: std::time::Instant,
+    now: std::time::Instant,
+    period: std::time::Duration,
+) -> (std::time::Instant, u64) {
+    if period.is_zero() || due > now {
+        return (due.max(now), 0);
+    }
+    let late_ns = (now - due).as_nanos();
+    let skipped = late_ns / period.as_nanos() + 1;
+    let skipped = u64::try_from(skipped).unwrap_or(u64::MAX);
+    let ahead = period.saturating_mul(u32::try_from(skipped).unwrap_or(u32::MAX));
+    (due + ahead, skipped)
 }
 
 /// Nanoseconds of a time in seconds, for a message's `t_ns` (negative and non-finite times
@@ -157,6 +202,41 @@ mod tests {
             assert!(!pacer.wait(), "late");
             assert_eq!(pacer.scheduled_ns() - start, k * 10_000_000);
         }
+    }
+
+    #[test]
+    fn on_a_grid_a_late_wake_up_drops_the_missed_periods() {
+        let t0 = std::time::Instant::now();
+        let ms = std::time::Duration::from_millis;
+        let period = ms(5);
+        // Due at 10 ms, woken at 12 ms: the 10 ms slot is dropped, the next is at 15 ms.
+        assert_eq!(next_on_grid(t0 + ms(10), t0 + ms(12), period), (t0 + ms(15), 1));
+        // Woken exactly on the slot: too late for it, the next one.
+        assert_eq!(next_on_grid(t0 + ms(10), t0 + ms(10), period), (t0 + ms(15), 1));
+        // 23 ms late: slots 10, 15, 20, 25, 30 dropped, 35 next; on the grid, not 5 ms after now.
+        let (next, dropped) = next_on_grid(t0 + ms(10), t0 + ms(33), period);
+        assert_eq!((next, dropped), (t0 + ms(35), 5));
+        assert!(next - (t0 + ms(33)) <= period, "never more than a period to wait");
+        // Not late: the slot itself.
+        assert_eq!(next_on_grid(t0 + ms(10), t0 + ms(7), period), (t0 + ms(10), 0));
+        // No period, no grid.
+        assert_eq!(next_on_grid(t0 + ms(10), t0 + ms(12), std::time::Duration::ZERO), (t0 + ms(12), 0));
+    }
+
+    #[test]
+    fn a_grid_pacer_woken_late_stays_on_its_grid() {
+        let period = std::time::Duration::from_millis(10);
+        let mut pacer = Pacer::grid(period);
+        let start = pacer.scheduled_ns();
+        std::thread::sleep(period * 3);
+        assert!(!pacer.wait(), "late");
+        assert!(pacer.dropped() >= 2, "{} dropped", pacer.dropped());
+        // The slot it waited for is on the grid, and so is the next, however late that is.
+        let since = pacer.scheduled_ns() - start;
+        assert_eq!(since % 10_000_000, 0, "{since} ns");
+        pacer.wait();
+        let next = pacer.scheduled_ns() - start;
+        assert!(next > since && next.is_multiple_of(10_000_000), "{next} ns");
     }
 
     #[test]

@@ -123,6 +123,17 @@ impl Setup {
         );
     }
 
+    /// Stops `name` as systemd does (SIGTERM) and waits for it to exit, at most 10 s.
+    fn terminate(&mut self, name: &str) {
+        let (_, child) = self.children.iter_mut().find(|(n, _)| n == name).expect("running");
+        let _ = Command::new("kill").arg("-TERM").arg(child.id().to_string()).status();
+        let start = Instant::now();
+        while matches!(child.try_wait(), Ok(None)) {
+            assert!(start.elapsed() < Duration::from_secs(10), "{name} did not stop on SIGTERM");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
     /// Waits until `name`'s log contains `text`, at most `limit`.
     fn wait_log(&self, name: &str, text: &str, limit: Duration) {
         let start = Instant::now();
@@ -240,6 +251,21 @@ fn walk_two_steps_and_stand_again() {
     for (name, _) in &s.children {
         assert!(!s.log(name).contains("panicked"), "{name} panicked:\n{}", s.log(name));
     }
+}
+
+/// A normal stop of the actuation (SIGTERM, as `systemctl stop` sends it) quick-stops the
+/// drives before it exits, and the log says that all 14 confirmed.
+#[test]
+fn actuation_stopped_normally_quick_stops_the_drives() {
+    let mut s = Setup::new("term");
+    s.start_all();
+    s.terminate("loch-can");
+    let log = s.log("loch-can");
+    assert!(
+        log.contains("shutdown: quick stop asked of the drives: 14 of 14 in quick stop active, 0 still in operation enabled"),
+        "{log}"
+    );
+    s.no_panics();
 }
 
 #[test]

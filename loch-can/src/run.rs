@@ -6,8 +6,8 @@ use crate::{CanConfig, JointLimit};
 use anyhow::{Context, bail};
 use loch_buffer::AdaptiveConfig;
 use loch_msg::{
-    COMMAND_SERVICE, IpcConfig, JOINT_STATE_SERVICE, JointCommand, JointState, WALK_SERVICE, WalkKind,
-    WalkRequest, monotonic_ns,
+    COMMAND_SERVICE, DriveStateCode, IpcConfig, JOINT_STATE_SERVICE, JointCommand, JointState, WALK_SERVICE,
+    WalkKind, WalkRequest, monotonic_ns,
 };
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -205,6 +205,44 @@ fn serve<B: crate::CanBus>(
         pacer.wait_for(Duration::from_secs_f64(period));
     }
     notify.stopping();
-    info!("stopped; the drives hold their last target");
+    shut_down(&mut core, &mut pacer, &mut states);
     Ok(())
+}
+
+/// How long a normal shutdown waits for the drives to confirm their quick stop.
+const SHUTDOWN_QUICK_STOP: Duration = Duration::from_millis(200);
+
+/// A normal shutdown (SIGTERM, SIGINT): every drive is asked for quick stop (it brakes and
+/// holds position, as configured by its quick-stop option code), the cycles go on until none
+/// is in Operation enabled any more or [`SHUTDOWN_QUICK_STOP`] has passed, and the log says
+/// how many confirmed. The joint states of those cycles are still published.
+fn shut_down<B: crate::CanBus>(
+    core: &mut ActuationCore<B>,
+    pacer: &mut loch_msg::Pacer,
+    states: &mut loch_msg::Publisher<JointState>,
+) {
+    core.master_mut().request_quick_stop();
+    let start = Instant::now();
+    loop {
+        let (js, period) = core.cycle(monotonic_ns() as f64 * 1e-9);
+        let _ = states.publish_copy(&js);
+        let count = |code: DriveStateCode| js.state.iter().filter(|&&s| s == code.code()).count();
+        let enabled = count(DriveStateCode::OperationEnabled);
+        if enabled == 0 || start.elapsed() > SHUTDOWN_QUICK_STOP {
+            let stopped = count(DriveStateCode::QuickStopActive);
+            let msg = format!(
+                "shutdown: quick stop asked of the drives: {stopped} of {} in quick stop active, \
+                 {enabled} still in operation enabled after {} ms; stopped",
+                js.state.len(),
+                start.elapsed().as_millis()
+            );
+            if enabled == 0 {
+                info!("{msg}")
+            } else {
+                warn!("{msg}")
+            }
+            return;
+        }
+        pacer.wait_for(Duration::from_secs_f64(period));
+    }
 }

@@ -259,6 +259,7 @@ fn walk_two_steps_and_stand_again() {
 fn actuation_stopped_normally_quick_stops_the_drives() {
     let mut s = Setup::new("term");
     s.start_all();
+    s.wait_log("loch-can", "all 14 drives in operation enabled", Duration::from_secs(10));
     s.terminate("loch-can");
     let log = s.log("loch-can");
     assert!(
@@ -463,6 +464,9 @@ fn sim_up_walk_and_down() {
     });
     let out = s.ctrl_ok(&["sim", "down"]);
     assert!(out.contains("stopped 4 process(es)"), "{out}");
+    // The actuation stopped before the simulated robot: it quick-stopped the running drives.
+    let can_log = std::fs::read_to_string(s.dir.join("ipc/sim-up/loch-can.log")).unwrap_or_default();
+    assert!(can_log.contains("14 of 14 in quick stop active"), "{can_log}");
     for pid in pids {
         let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
         assert!(stat.is_empty() || stat.contains(") Z"), "process {pid} still runs: {stat}");

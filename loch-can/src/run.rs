@@ -127,6 +127,7 @@ fn serve<B: crate::CanBus>(
     let mut discard_log_at = Instant::now();
     let mut slots_logged = 0;
     let mut slots_log_at = Instant::now();
+    let mut all_enabled = false;
     let mut last_command = Instant::now();
     let mut silent_logged = false;
     let mut safe_logged = false;
@@ -158,6 +159,11 @@ fn serve<B: crate::CanBus>(
             discarded_logged = core.discarded();
             discard_log_at = Instant::now();
         }
+        let now_enabled = core.last_report().is_some_and(|r| r.all_enabled);
+        if now_enabled && !all_enabled {
+            info!("all {} drives in operation enabled", js.state.len());
+        }
+        all_enabled = now_enabled;
         if pacer.dropped() > slots_logged && slots_log_at.elapsed() > Duration::from_secs(1) {
             warn!(
                 "woken late: {} SYNC slot(s) dropped to keep the grid ({} in all)",

@@ -92,12 +92,12 @@ impl Daemons {
 
 impl Drop for Daemons {
     fn drop(&mut self) {
-        // The planner first: it brings the robot to its safe stop while the others still run.
+        // One after the other, in the reverse order of their start: the planner first, then
+        // the sensors, then the actuation, which quick-stops the drives while the simulated
+        // robot still runs them, then the robot.
         for (_, c) in self.0.iter_mut().rev() {
             signal(c.id(), "TERM");
-        }
-        let start = Instant::now();
-        for (_, c) in &mut self.0 {
+            let start = Instant::now();
             while start.elapsed() < STOP_TIMEOUT && matches!(c.try_wait(), Ok(None)) {
                 std::thread::sleep(Duration::from_millis(20));
             }
@@ -364,15 +364,15 @@ fn down(ipc_args: &crate::ops::IpcArgs) -> anyhow::Result<String> {
     let state: UpState =
         serde_json::from_str(&text).with_context(|| format!("reading {}", state_file.display()))?;
     let running: Vec<_> = state.pids.iter().filter(|(n, p)| is_ours(*p, n)).collect();
-    for (_, pid) in running.iter().rev() {
-        signal(*pid, "TERM");
-    }
-    let start = Instant::now();
-    while start.elapsed() < STOP_TIMEOUT && running.iter().any(|(n, p)| is_ours(*p, n)) {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    // One after the other, as `Daemons` stops them: the actuation quick-stops the drives while
+    // the simulated robot still runs them.
     let mut killed = Vec::new();
-    for (name, pid) in &running {
+    for (name, pid) in running.iter().rev() {
+        signal(*pid, "TERM");
+        let start = Instant::now();
+        while start.elapsed() < STOP_TIMEOUT && is_ours(*pid, name) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
         if is_ours(*pid, name) {
             signal(*pid, "KILL");
             killed.push(name.as_str());

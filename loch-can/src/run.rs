@@ -123,10 +123,8 @@ fn serve<B: crate::CanBus>(
     // the next slot of the grid; two SYNCs are never closer than a period. The commands of the
     // periods that passed are dropped once too old (`max_command_age_s`).
     let mut pacer = loch_msg::Pacer::grid(Duration::ZERO);
-    let mut discarded_logged = 0;
-    let mut discard_log_at = Instant::now();
-    let mut slots_logged = 0;
-    let mut slots_log_at = Instant::now();
+    let mut discarded = CountLog::default();
+    let mut dropped_slots = CountLog::default();
     let mut all_enabled = false;
     let mut last_command = Instant::now();
     let mut silent_logged = false;
@@ -150,28 +148,17 @@ fn serve<B: crate::CanBus>(
             }
         })?;
         let (js, period) = core.cycle(now_s);
-        if core.discarded() > discarded_logged && discard_log_at.elapsed() > Duration::from_secs(1) {
-            warn!(
-                "{} joint command(s) older than max_command_age_s dropped unsent ({} in all)",
-                core.discarded() - discarded_logged,
-                core.discarded()
-            );
-            discarded_logged = core.discarded();
-            discard_log_at = Instant::now();
+        if let Some(new) = discarded.due(core.discarded()) {
+            let all = core.discarded();
+            warn!("{new} joint command(s) older than max_command_age_s dropped unsent ({all} in all)");
         }
         let now_enabled = core.last_report().is_some_and(|r| r.all_enabled);
         if now_enabled && !all_enabled {
             info!("all {} drives in operation enabled", js.state.len());
         }
         all_enabled = now_enabled;
-        if pacer.dropped() > slots_logged && slots_log_at.elapsed() > Duration::from_secs(1) {
-            warn!(
-                "woken late: {} SYNC slot(s) dropped to keep the grid ({} in all)",
-                pacer.dropped() - slots_logged,
-                pacer.dropped()
-            );
-            slots_logged = pacer.dropped();
-            slots_log_at = Instant::now();
+        if let Some(new) = dropped_slots.due(pacer.dropped()) {
+            warn!("woken late: {new} SYNC slot(s) dropped to keep the grid ({} in all)", pacer.dropped());
         }
         states.publish_copy(&js)?;
         if last_command.elapsed() > Duration::from_millis(200) {
@@ -213,6 +200,32 @@ fn serve<B: crate::CanBus>(
     notify.stopping();
     shut_down(&mut core, &mut pacer, &mut states);
     Ok(())
+}
+
+/// A growing count logged at most once a second: what it grew by since it was last logged.
+#[derive(Debug)]
+struct CountLog {
+    logged: u64,
+    at: Instant,
+}
+
+impl Default for CountLog {
+    fn default() -> Self {
+        Self { logged: 0, at: Instant::now() }
+    }
+}
+
+impl CountLog {
+    /// The growth since the last log, when `total` has grown and a second has passed.
+    fn due(&mut self, total: u64) -> Option<u64> {
+        if total <= self.logged || self.at.elapsed() <= Duration::from_secs(1) {
+            return None;
+        }
+        let new = total - self.logged;
+        self.logged = total;
+        self.at = Instant::now();
+        Some(new)
+    }
 }
 
 /// How long a normal shutdown waits for the drives to confirm their quick stop.

@@ -96,15 +96,25 @@ impl Drop for Daemons {
         // the sensors, then the actuation, which quick-stops the drives while the simulated
         // robot still runs them, then the robot.
         for (_, c) in self.0.iter_mut().rev() {
-            signal(c.id(), "TERM");
-            let start = Instant::now();
-            while start.elapsed() < STOP_TIMEOUT && matches!(c.try_wait(), Ok(None)) {
-                std::thread::sleep(Duration::from_millis(20));
-            }
-            let _ = c.kill();
+            stop_in_turn(c.id(), || matches!(c.try_wait(), Ok(None)));
             let _ = c.wait();
         }
     }
+}
+
+/// Stops one daemon: SIGTERM, then SIGKILL if it still `runs` after [`STOP_TIMEOUT`].
+/// Returns whether it had to be killed.
+fn stop_in_turn(pid: u32, mut runs: impl FnMut() -> bool) -> bool {
+    signal(pid, "TERM");
+    let start = Instant::now();
+    while start.elapsed() < STOP_TIMEOUT && runs() {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let killed = runs();
+    if killed {
+        signal(pid, "KILL");
+    }
+    killed
 }
 
 fn signal(pid: u32, name: &str) {
@@ -368,13 +378,7 @@ fn down(ipc_args: &crate::ops::IpcArgs) -> anyhow::Result<String> {
     // the simulated robot still runs them.
     let mut killed = Vec::new();
     for (name, pid) in running.iter().rev() {
-        signal(*pid, "TERM");
-        let start = Instant::now();
-        while start.elapsed() < STOP_TIMEOUT && is_ours(*pid, name) {
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        if is_ours(*pid, name) {
-            signal(*pid, "KILL");
+        if stop_in_turn(*pid, || is_ours(*pid, name)) {
             killed.push(name.as_str());
         }
     }

@@ -69,12 +69,15 @@ impl ControlConfig {
                 1.0,
             ),
         ];
-        for (name, value, min, max) in checks {
-            if !(min..=max).contains(&value) {
-                return Err((name, value, min, max));
-            }
-        }
-        Ok(())
+        first_out_of_range(checks)
+    }
+}
+
+/// The first (name, value, min, max) whose value is outside [min, max] (or not a number).
+fn first_out_of_range(checks: impl IntoIterator<Item = RangeError>) -> Result<(), RangeError> {
+    match checks.into_iter().find(|&(_, value, min, max)| !(min..=max).contains(&value)) {
+        Some(out) => Err(out),
+        None => Ok(()),
     }
 }
 
@@ -201,11 +204,6 @@ impl LandingConfig {
             ("contact_ticks", f64::from(self.contact_ticks), 1.0, 50.0),
         ];
         let swing = self.swing().ranges().map(|(name, value, min, max, _unit)| (name, value, min, max));
-        for (name, value, min, max) in checks.into_iter().chain(swing) {
-            if !(min..=max).contains(&value) {
-                return Err((name, value, min, max));
-            }
-        }
-        Ok(())
+        first_out_of_range(checks.into_iter().chain(swing))
     }
 }

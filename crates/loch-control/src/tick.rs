@@ -374,8 +374,8 @@ impl Controller {
         let step = self.landing.update(&s, &reading, dt)?;
         if step == LandingStep::Landed {
             // The landed pose is where the foot is, from the measured joints.
-            let plan_from_foot = self.measured_plan_from_foot(&s, joints, swing);
-            let w_rot_foot = self.w_rot_foot(sensor, joints, swing);
+            let plan_from_foot = feet[swing.index()];
+            let w_rot_foot = w_rot_foot(sensor, body.feet.pv_from_foot(swing));
             self.planner.land(now_s, Landing { plan_from_foot, w_rot_foot: Some(w_rot_foot) });
             s = self.planner.sample(now_s);
             self.on_frame_change(&s);
@@ -477,28 +477,6 @@ impl Controller {
             self.last_w_from_plan = s.w_from_plan;
         }
     }
-
-    /// A foot's pose in the plan frame from the measured joints, the base foot held where
-    /// the plan has it.
-    fn measured_plan_from_foot(&self, s: &GaitSample, joints: &JointFeedback, side: Side) -> Isometry3<f64> {
-        let base = s.base();
-        let pv_from_base = self.model.leg_fk(base, &loch_model::leg_angles(&joints.q, base));
-        let pv_from_foot = self.model.leg_fk(side, &loch_model::leg_angles(&joints.q, side));
-        s.plan_from_base * pv_from_base.inverse() * pv_from_foot
-    }
-
-    /// Eq 8: the foot's orientation in {W} from the gyro and the measured leg kinematics.
-    fn w_rot_foot(
-        &self,
-        sensor: &SensorSample,
-        joints: &JointFeedback,
-        side: Side,
-    ) -> nalgebra::Rotation3<f64> {
-        let [r, p, y] = sensor.gyro_rpy_rad;
-        let w_rot_pv = rot_from_rpy(Rpy::new(r, p, y));
-        let pv_from_foot = self.model.leg_fk(side, &loch_model::leg_angles(&joints.q, side));
-        loch_gait::imaginary::w_rot_foot(&w_rot_pv, &pv_from_foot.rotation.to_rotation_matrix())
-    }
 }
 
 /// Both feet in the plan frame, placed by the measured joints from the base foot where the
@@ -506,4 +484,11 @@ impl Controller {
 fn measured_feet(s: &GaitSample, pv: &loch_model::FeetPoses) -> [Isometry3<f64>; 2] {
     let plan_from_pv = s.plan_from_base * pv.pv_from_foot(s.base()).inverse();
     [plan_from_pv * pv.pv_from_lf, plan_from_pv * pv.pv_from_rf]
+}
+
+/// Eq 8: the foot's orientation in {W} from the gyro and the measured leg kinematics.
+fn w_rot_foot(sensor: &SensorSample, pv_from_foot: &Isometry3<f64>) -> nalgebra::Rotation3<f64> {
+    let [r, p, y] = sensor.gyro_rpy_rad;
+    let w_rot_pv = rot_from_rpy(Rpy::new(r, p, y));
+    loch_gait::imaginary::w_rot_foot(&w_rot_pv, &pv_from_foot.rotation.to_rotation_matrix())
 }

@@ -49,21 +49,19 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// A controller of the configured defaults, standing at 0 s.
+fn configured(model: &loch_model::RobotModel, params: WalkParams, dt: f64) -> Controller {
+    let (control, landing, planner) =
+        (ControlConfig::default(), LandingConfig::default(), PlannerConfig::default());
+    Controller::new(model.clone(), control, landing, planner, params, dt, 0.0).expect("controller")
+}
+
 #[test]
 fn ten_thousand_ticks_of_walking_allocate_nothing() {
     let dt = 0.005;
     let model = loch_model::nominal().expect("model");
     let params = WalkParams { step_length_m: 0.2, ..WalkParams::default() };
-    let mut c = Controller::new(
-        model.clone(),
-        ControlConfig::default(),
-        LandingConfig::default(),
-        PlannerConfig::default(),
-        params,
-        dt,
-        0.0,
-    )
-    .expect("controller");
+    let mut c = configured(&model, params, dt);
     let mut plant = Plant::new(model, *c.last_command(), params.step_width_m);
     c.walk(0.0, None, None).expect("walk");
     COUNTED.with(|c| c.set(true));
@@ -96,16 +94,7 @@ fn checking_walks_and_changes_allocates_nothing() {
     let dt = 0.005;
     let model = loch_model::nominal().expect("model");
     let params = WalkParams::default();
-    let mut c = Controller::new(
-        model.clone(),
-        ControlConfig::default(),
-        LandingConfig::default(),
-        PlannerConfig::default(),
-        params,
-        dt,
-        0.0,
-    )
-    .expect("controller");
+    let mut c = configured(&model, params, dt);
     let mut plant = Plant::new(model, *c.last_command(), params.step_width_m);
     let hurried = WalkParams { step_length_m: 0.29, ssp_s: 0.5, dsp_s: 0.1, ..params };
     COUNTED.with(|c| c.set(true));

@@ -10,9 +10,11 @@ use loch_sim::{Engine, Floor, RunOptions, SimConfig, run};
 use std::time::Instant;
 
 fn main() {
+    #[cfg(feature = "mujoco")]
+    loch_sim::physics::install();
     let model = loch_model::nominal().expect("model");
     let params = WalkParams { step_length_m: 0.15, ..WalkParams::default() };
-    for (engine, runs) in [(Engine::Kinematic, 10), (Engine::Mujoco, 3)] {
+    for (engine, runs) in [(Engine::Kinematic, 10), (Engine::Mujoco, 5)] {
         if !engine.available() {
             println!("lockstep, {}: not in this build (the `mujoco` feature)", engine.name());
             continue;
@@ -33,21 +35,26 @@ fn main() {
             engine,
             urdf: loch_model::NOMINAL_URDF.to_string(),
         };
-        let mut best = f64::INFINITY;
+        let mut walls = Vec::with_capacity(runs);
         let mut sim_s = 0.0;
         for _ in 0..runs {
             let start = Instant::now();
             let summary = run(&model, &opts, |_| {}).expect("runs");
-            let wall = start.elapsed().as_secs_f64();
+            walls.push(start.elapsed().as_secs_f64());
             assert!(!summary.fell, "{summary:?}");
             sim_s = summary.duration_s;
-            best = best.min(wall);
         }
+        walls.sort_by(f64::total_cmp);
+        let (best, median) = (walls[0], walls[runs / 2]);
+        // The best run is the code's speed; the median shows what the machine's load made of it.
         println!(
-            "lockstep, {}: {sim_s:.2} s of walking (6 steps, hump) in {:.2} ms at best of {runs}: {:.0}x real time",
+            "lockstep, {}: {sim_s:.2} s of walking (6 steps, hump) in {:.2} ms at best of {runs} \
+             ({:.2} ms median): {:.0}x real time ({:.0}x median)",
             engine.name(),
             best * 1e3,
-            sim_s / best
+            median * 1e3,
+            sim_s / best,
+            sim_s / median
         );
     }
 }

@@ -92,11 +92,12 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
         urdf: loaded.urdf.clone(),
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    if !args.engine.available() {
-        return Err(loch_sim::SimError::EngineUnavailable { engine: args.engine.name() }.into());
-    }
     if !args.lockstep {
         return processes(args, &loaded, &opts);
+    }
+    if !args.engine.available() {
+        // Physics in this process: the twin that links it runs the demo instead.
+        return Err(loch_sim::twin::hand_over().into());
     }
     // The trace carries the robot and the configuration as they ran, for replay.
     let walk = loch_config::WalkSection { params, ..loaded.config.walk };

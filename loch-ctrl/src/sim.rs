@@ -146,8 +146,16 @@ pub fn start(spec: &Spec) -> anyhow::Result<Daemons> {
     std::fs::create_dir_all(&spec.log_dir).with_context(|| format!("creating {}", spec.log_dir.display()))?;
     let config = spec.config_file.display().to_string();
     let can_config = spec.can_config_file.display().to_string();
-    let mut daemons = Daemons(Vec::new());
+    // Every binary found (and the physics twin checked to start) before any process starts.
+    let mut binaries = Vec::with_capacity(PROCESSES.len());
     for name in PROCESSES {
+        binaries.push(match (name, spec.engine) {
+            ("loch-sim", loch_sim::Engine::Mujoco) => loch_sim::twin::physics_twin(&spec.bin_dir.join(name))?,
+            _ => daemon_binary(&spec.bin_dir, name)?,
+        });
+    }
+    let mut daemons = Daemons(Vec::new());
+    for (name, binary) in PROCESSES.into_iter().zip(binaries) {
         let extra: &[&str] = match name {
             "loch-sim" => &[
                 "run",
@@ -165,7 +173,7 @@ pub fn start(spec: &Spec) -> anyhow::Result<Daemons> {
         let log_file = spec.log_dir.join(format!("{name}.log"));
         let log =
             std::fs::File::create(&log_file).with_context(|| format!("creating {}", log_file.display()))?;
-        let mut cmd = Command::new(daemon_binary(&spec.bin_dir, name)?);
+        let mut cmd = Command::new(binary);
         cmd.args(extra)
             .args(["--config", &config])
             .env("LOCH_IPC_PREFIX", spec.ipc.prefix())
@@ -313,9 +321,6 @@ fn up(
     engine: loch_sim::Engine,
     ipc_args: &crate::ops::IpcArgs,
 ) -> anyhow::Result<String> {
-    if !engine.available() {
-        return Err(loch_sim::SimError::EngineUnavailable { engine: engine.name() }.into());
-    }
     let ipc = resolve(ipc_args)?;
     let dir = up_dir(&ipc);
     let state_file = dir.join("state.json");
@@ -356,11 +361,15 @@ fn up(
     ))
 }
 
-/// Whether `pid` is a running process of binary `name` (not a recycled pid).
+/// Whether `pid` is a running process of binary `name` or of its physics twin (not a
+/// recycled pid).
 fn is_ours(pid: u32, name: &str) -> bool {
     std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| {
         let argv0 = c.split(|b| *b == 0).next().unwrap_or_default();
-        Path::new(std::str::from_utf8(argv0).unwrap_or_default()).file_name().is_some_and(|f| f == name)
+        Path::new(std::str::from_utf8(argv0).unwrap_or_default()).file_name().is_some_and(|f| {
+            let f = f.to_string_lossy();
+            f == name || f.strip_suffix(loch_sim::twin::PHYSICS_SUFFIX) == Some(name)
+        })
     }) && !std::fs::read_to_string(format!("/proc/{pid}/stat"))
         .is_ok_and(|s| s.rsplit(')').next().is_some_and(|rest| rest.trim_start().starts_with('Z')))
 }

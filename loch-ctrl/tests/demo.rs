@@ -178,3 +178,93 @@ fn bad_input_exits_2_with_the_reason() {
     assert!(err.contains("loch.urdf"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `binary` copied into `dir` (executable, as built).
+fn copy_binary(binary: &std::path::Path, dir: &std::path::Path) -> std::path::PathBuf {
+    let to = dir.join(binary.file_name().expect("a file"));
+    std::fs::copy(binary, &to).expect("copy");
+    to
+}
+
+/// Runs `binary args` without the library path of the environment; returns the exit code and
+/// stderr.
+fn run_bare(binary: &std::path::Path, args: &[&str]) -> (Option<i32>, String) {
+    let o = Command::new(binary).args(args).env_remove("LD_LIBRARY_PATH").output().expect("runs");
+    (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+/// Without a physics twin beside it (a build without the feature), physics is refused with a
+/// clear error and exit 2, as processes and in lockstep.
+#[test]
+fn physics_without_its_binary_is_a_clear_error() {
+    let dir = std::env::temp_dir().join(format!("loch-demo-twinless-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let ctrl = copy_binary(std::path::Path::new(env!("CARGO_BIN_EXE_loch-ctrl")), &dir);
+    let out = dir.join("out");
+    let out = out.to_str().expect("utf8");
+    for extra in [&["--lockstep"][..], &[]] {
+        let mut args = vec!["demo", "--engine", "mujoco", "--out", out];
+        args.extend_from_slice(extra);
+        let (code, err) = run_bare(&ctrl, &args);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(err.contains("no mujoco engine") && err.contains("--features mujoco"), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A physics twin whose library is missing (its run path points nowhere, as on a machine where
+/// libmujoco is not where the build put it): the loader refuses it (exit 127), and every
+/// command that needs it says so and exits 2; the commands without physics still run.
+#[cfg(feature = "mujoco")]
+#[test]
+fn physics_without_its_library_is_a_clear_error() {
+    let dir = std::env::temp_dir().join(format!("loch-demo-nolib-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let built = std::path::Path::new(env!("CARGO_BIN_EXE_loch-ctrl")).parent().expect("target dir");
+    // The library's directory as the build wrote it into the twins' run path, replaced by a
+    // path of the same length that does not exist.
+    let lib_dir = env!("MUJOCO_DYNAMIC_LINK_DIR").as_bytes();
+    let nowhere: Vec<u8> =
+        std::iter::once(b'/').chain(std::iter::repeat_n(b'x', lib_dir.len() - 1)).collect();
+    let libless = |name: &str| {
+        let to = copy_binary(&built.join(name), &dir);
+        let mut bytes = std::fs::read(&to).expect("read");
+        let mut found = 0;
+        let mut at = 0;
+        while let Some(k) = bytes[at..].windows(lib_dir.len()).position(|w| w == lib_dir) {
+            bytes[at + k..at + k + lib_dir.len()].copy_from_slice(&nowhere);
+            at += k + lib_dir.len();
+            found += 1;
+        }
+        assert!(found > 0, "{name} carries the library's directory");
+        std::fs::write(&to, bytes).expect("write");
+        let (code, err) = run_bare(&to, &["--version"]);
+        assert_eq!(code, Some(127), "the loader refuses {name} without its library: {err}");
+    };
+    libless("loch-ctrl-mujoco");
+    libless("loch-sim-mujoco");
+    let ctrl = copy_binary(&built.join("loch-ctrl"), &dir);
+    let sim = copy_binary(&built.join("loch-sim"), &dir);
+    let out = dir.join("out");
+    let out = out.to_str().expect("utf8");
+    for (binary, args) in [
+        (&ctrl, &["demo", "--lockstep", "--engine", "mujoco", "--out", out][..]),
+        (&ctrl, &["demo", "--engine", "mujoco", "--out", out]),
+        (&sim, &["run", "--engine", "mujoco"]),
+    ] {
+        let (code, err) = run_bare(binary, args);
+        assert_eq!(code, Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("the physics engine cannot start")
+                && err.contains("libmujoco.so")
+                && err.contains("scripts/setup"),
+            "{args:?}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    // The plain binaries do not need the library.
+    let (code, err) = run_bare(&ctrl, &["plan", "--steps", "2"]);
+    assert_eq!(code, Some(0), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

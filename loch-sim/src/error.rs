@@ -33,6 +33,16 @@ pub enum SimError {
         /// The engine's name.
         engine: &'static str,
     },
+    /// The physics engine's binary cannot start (its library missing, most often).
+    #[error(
+        "the physics engine cannot start: {binary}: {detail}; scripts/setup installs libmujoco where the build looks for it"
+    )]
+    PhysicsLibrary {
+        /// The binary that links libmujoco.
+        binary: String,
+        /// What went wrong, as the loader or the binary said it.
+        detail: String,
+    },
     /// The simulated robot's process could not be set up (the message says why).
     #[error("{0}")]
     Setup(String),

@@ -1,5 +1,6 @@
 #![doc = include_str!("../README.md")]
 
+pub mod cli;
 pub mod error;
 pub mod floor;
 pub mod lockstep;
@@ -11,12 +12,13 @@ pub mod process;
 pub mod robot;
 pub mod serve;
 pub mod trace;
+pub mod twin;
 
 pub use error::SimError;
 pub use floor::Floor;
 pub use lockstep::{RunOptions, Summary, TickLog, run};
 pub use mjcf::MujocoConfig;
-pub use plant::{ControllerView, Engine, Plant, PlantSpec, make_plant};
+pub use plant::{ControllerView, Engine, Plant, PlantSpec, install_physics, make_plant};
 pub use process::{SimCore, SimOutput};
 pub use robot::{
     BASE_MIN_POINTS, BASE_SWITCH_FRACTION, ContactModel, FACE_HIT_DEPTH_M, Fall, SUPPORT_GAP_M, SimConfig,

@@ -18,6 +18,12 @@ use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector2, Vector3, Vector6};
 use std::sync::{Arc, Mutex, Once};
 
+/// Installs this engine for [`crate::make_plant`] (the `-mujoco` binaries and the tests call
+/// it first).
+pub fn install() {
+    crate::plant::install_physics(|spec| Ok(Box::new(MujocoRobot::new(spec)?)));
+}
+
 /// Routes MuJoCo's messages to the `log` crate (and so to the daemons' log) instead of a
 /// MUJOCO_LOG.TXT in the working directory, once, before the first model is loaded.
 fn route_mujoco_log() {

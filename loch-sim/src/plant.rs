@@ -33,14 +33,27 @@ impl Engine {
         }
     }
 
-    /// Whether this build has the engine.
+    /// Whether this process has the engine: the kinematic one always; physics once the binary
+    /// that links it has installed it ([`install_physics`]).
     #[must_use]
     pub fn available(self) -> bool {
         match self {
             Engine::Kinematic => true,
-            Engine::Mujoco => cfg!(feature = "mujoco"),
+            Engine::Mujoco => PHYSICS.get().is_some(),
         }
     }
+}
+
+/// Makes the physics engine's robot.
+pub type PhysicsMaker = fn(&PlantSpec<'_>) -> Result<Box<dyn Plant>, SimError>;
+
+/// The physics engine of this process, installed once at start-up by a binary that links it.
+static PHYSICS: std::sync::OnceLock<PhysicsMaker> = std::sync::OnceLock::new();
+
+/// Installs the physics engine for [`make_plant`]: only the binaries that link libmujoco (the
+/// `-mujoco` twins, the tests) call it, so that every other binary runs without the library.
+pub fn install_physics(make: PhysicsMaker) {
+    let _ = PHYSICS.set(make);
 }
 
 /// What the controller believes this period, which the kinematic engine needs to pose its
@@ -130,9 +143,9 @@ pub fn make_plant(engine: Engine, spec: &PlantSpec<'_>) -> Result<Box<dyn Plant>
             spec.q,
             spec.step_width_m,
         )?)),
-        #[cfg(feature = "mujoco")]
-        Engine::Mujoco => Ok(Box::new(crate::physics::MujocoRobot::new(spec)?)),
-        #[cfg(not(feature = "mujoco"))]
-        Engine::Mujoco => Err(SimError::EngineUnavailable { engine: engine.name() }),
+        Engine::Mujoco => match PHYSICS.get() {
+            Some(make) => make(spec),
+            None => Err(SimError::EngineUnavailable { engine: engine.name() }),
+        },
     }
 }

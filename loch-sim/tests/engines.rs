@@ -55,6 +55,8 @@ fn config_for(engine: Engine) -> SimConfig {
 }
 
 fn engines() -> Vec<Engine> {
+    #[cfg(feature = "mujoco")]
+    loch_sim::physics::install();
     [Engine::Kinematic, Engine::Mujoco].into_iter().filter(|e| e.available()).collect()
 }
 

@@ -6,6 +6,7 @@ use loch_gait::{PlannerConfig, WalkParams};
 use loch_sim::{Engine, Floor, RunOptions, SimConfig, Summary, run};
 
 fn options(engine: Engine, floor: Floor, params: WalkParams, steps: u32, on: bool) -> RunOptions {
+    loch_sim::physics::install();
     RunOptions {
         steps,
         params,

@@ -350,7 +350,10 @@ fn sensor_stream_stopping_is_a_safe_stop() {
     s.start_all();
     s.walk_until_single_support();
     s.ctrl_ok(&["sim", "fault", "sensors-stop"]);
+    // Without frames the planner ticks on its fallback timer: the status stays alive and
+    // reports the safe stop.
     s.wait_fault("sensor data stale");
+    s.wait_log("loch-planner", "on the fallback timer", Duration::from_secs(10));
     s.wait_log("loch-sensor", "no sample from the sim source", Duration::from_secs(10));
     s.wait_log("loch-sim", "the sensors stopped sending", Duration::from_secs(5));
     s.ctrl_ok(&["sim", "fault", "sensors-resume"]);

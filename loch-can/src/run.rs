@@ -123,8 +123,8 @@ fn serve<B: crate::CanBus>(
     // the next slot of the grid; two SYNCs are never closer than a period. The commands of the
     // periods that passed are dropped once too old (`max_command_age_s`).
     let mut pacer = loch_msg::Pacer::grid(Duration::ZERO);
-    let mut discarded = CountLog::default();
-    let mut dropped_slots = CountLog::default();
+    let mut discarded = loch_msg::CountLog::default();
+    let mut dropped_slots = loch_msg::CountLog::default();
     let mut all_enabled = false;
     let mut last_command = Instant::now();
     let mut silent_logged = false;
@@ -200,32 +200,6 @@ fn serve<B: crate::CanBus>(
     notify.stopping();
     shut_down(&mut core, &mut pacer, &mut states);
     Ok(())
-}
-
-/// A growing count logged at most once a second: what it grew by since it was last logged.
-#[derive(Debug)]
-struct CountLog {
-    logged: u64,
-    at: Instant,
-}
-
-impl Default for CountLog {
-    fn default() -> Self {
-        Self { logged: 0, at: Instant::now() }
-    }
-}
-
-impl CountLog {
-    /// The growth since the last log, when `total` has grown and a second has passed.
-    fn due(&mut self, total: u64) -> Option<u64> {
-        if total <= self.logged || self.at.elapsed() <= Duration::from_secs(1) {
-            return None;
-        }
-        let new = total - self.logged;
-        self.logged = total;
-        self.at = Instant::now();
-        Some(new)
-    }
 }
 
 /// How long a normal shutdown waits for the drives to confirm their quick stop.

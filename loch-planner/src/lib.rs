@@ -1,5 +1,7 @@
 #![doc = include_str!("../README.md")]
 
+pub mod grid;
+
 use loch_control::{
     ControlError, ControlOutput, ControlState, Controller, Fault, JointFeedback, SensorSample,
 };

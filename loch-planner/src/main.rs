@@ -1,5 +1,6 @@
 //! `loch-planner`: the planning-and-control daemon. Reads the configuration, builds the core,
-//! runs it on its own timer at the control rate; all logic lives in the library.
+//! runs it on every n-th sensor frame (its own timer only while frames stay away); all logic
+//! lives in the library.
 
 use anyhow::Context;
 use clap::Parser;
@@ -8,6 +9,7 @@ use loch_msg::{
     COMMAND_SERVICE, JOINT_STATE_SERVICE, JointCommand, JointState, PlannerStatus, SENSOR_SERVICE,
     STATUS_SERVICE, SensorFrame, WALK_SERVICE, WalkRequest, monotonic_ns,
 };
+use loch_planner::grid::TickGrid;
 use loch_planner::{PlannerCore, seconds};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -36,9 +38,13 @@ struct Args {
 /// sees the safe stop before the stream ends (s).
 const SHUTDOWN_HOLD_S: f64 = 0.2;
 
-/// A loop woken late runs the missed ticks back to back, up to this many periods late (the
-/// actuation's buffer then fills again); later than that it starts the clock again from now.
-const CATCH_UP_PERIODS: u32 = 40;
+/// After a late wake-up the planner runs the missed ticks back to back, each on its own frame,
+/// up to this many (the actuation's buffer then fills again); older ones are left out.
+const CATCH_UP_TICKS: usize = 40;
+
+/// Without a fresh sensor frame for this many control periods the planner ticks on its
+/// fallback timer (and stays on it, a period apart, until frames come again).
+const FALLBACK_PERIODS: f64 = 1.5;
 
 fn main() -> ExitCode {
     loch_msg::init_logging();
@@ -98,7 +104,15 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut notify = loch_msg::Notifier::from_env();
     notify.ready();
     let period = Duration::from_secs_f64(period_s);
-    let mut pacer = loch_msg::Pacer::new(period, CATCH_UP_PERIODS);
+    // Each tick starts on the sensor frame it will use, announced on loch/sensor/arrived. Without frames the fallback timer ticks at the control
+    // period (the supervisor stops safely on the stale samples).
+    let arrivals = loch_msg::Arrivals::open(&node, SENSOR_SERVICE)?;
+    // The ticks on a grid one control period apart in the frames' sensed time (`TickGrid`).
+    let mut grid = TickGrid::new(period_s, loaded.config.timing.sensor_rate_hz, CATCH_UP_TICKS);
+    let period_ns = (period_s * 1e9) as u64;
+    let fallback = period.mul_f64(FALLBACK_PERIODS);
+    let mut due = Instant::now() + fallback;
+    let mut due_frames: Vec<(SensorFrame, u64)> = Vec::with_capacity(CATCH_UP_TICKS);
     let mut last_sensor: Option<SensorFrame> = None;
     let mut last_joints: Option<JointState> = None;
     let mut waiting_logged = Instant::now() - Duration::from_secs(10);
@@ -108,6 +122,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut last_tick: Option<Instant> = None;
     let mut last_state = None;
     let mut refusals = loch_msg::Refusals::default();
+    let mut timer_ticks = 0u64;
+    let mut timer_log = loch_msg::CountLog::default();
     loop {
         if shutdown_at.is_none() && node.wait(Duration::ZERO).is_err() {
             warn!("termination requested: safe stop, then exit");
@@ -123,18 +139,55 @@ fn run(args: &Args) -> anyhow::Result<()> {
             return Ok(());
         }
         notify.watchdog();
-        // The tick's time is its scheduled time: ticks that catch up after a late wake-up
-        // plan their own periods (and stamp their commands so), not all the same moment.
-        let tick_s = seconds(pacer.scheduled_ns());
-        // A bad sample is refused and logged; the tick goes on with the last good one, whose
-        // age the supervisor checks.
-        if let Some(f) = sensors.try_latest_or(|seq, e| refusals.log("sensor frame", seq, e))? {
-            last_sensor = Some(f);
+        // Wait for the frames that start ticks, or the fallback timer.
+        due_frames.clear();
+        let triggered = loop {
+            // Every frame in order: each starts the ticks of the slots it reached (after a
+            // late wake-up, several: the missed ticks are caught up). A bad sample is refused
+            // and logged; a tick goes on with the last good one, whose age the supervisor
+            // checks.
+            let drained = sensors.try_recv_all(|f| {
+                let room = due_frames.capacity() - due_frames.len();
+                grid.on_frame(f.t_ns, room, |slot| due_frames.push((f, slot)));
+                last_sensor = Some(f);
+            })?;
+            if let Some(r) = drained.first_rejected {
+                refusals.log("sensor frame", r.seq, &r.error);
+            }
+            let now = Instant::now();
+            if !due_frames.is_empty() || now >= due {
+                break !due_frames.is_empty();
+            }
+            if shutdown_at.is_some() {
+                // Holding the posture until the exit: the timer is enough.
+                std::thread::sleep(due - now);
+            } else {
+                arrivals.wait(due - now)?;
+                if node.wait(Duration::ZERO).is_err() {
+                    break false;
+                }
+            }
+        };
+        if !triggered && shutdown_at.is_none() {
+            timer_ticks += 1;
         }
+        if let Some(new) = timer_log.due(timer_ticks) {
+            warn!(
+                "{new} tick(s) on the fallback timer ({timer_ticks} in all): no fresh frame on {SENSOR_SERVICE} within {:.1} ms",
+                fallback.as_secs_f64() * 1e3
+            );
+        }
+        let woke = Instant::now();
+        let wake_ns = monotonic_ns();
+        // Each tick's time: now for the newest slot's, and for a tick caught up as many
+        // periods before it as its slot is before the newest.
+        let newest_slot = due_frames.last().map_or(0, |d| d.1);
+        let tick_ns_of = |d: &(SensorFrame, u64)| TickGrid::stamp(wake_ns, newest_slot, d.1);
+        let first_tick_s = seconds(due_frames.first().map_or(wake_ns, tick_ns_of));
         if let Some(j) = joints.try_latest_or(|seq, e| refusals.log("joint state", seq, e))? {
             last_joints = Some(j);
         }
-        let drained = walks.try_recv_all(|req| match core.handle(tick_s, &req) {
+        let drained = walks.try_recv_all(|req| match core.handle(first_tick_s, &req) {
             Ok(()) => info!("walk request {} ({}): accepted", req.seq, req.kind().map_or("?", |k| k.name())),
             Err(e) => warn!("walk request {} refused: {e}", req.seq),
         })?;
@@ -151,31 +204,46 @@ fn run(args: &Args) -> anyhow::Result<()> {
                 waiting_logged = Instant::now();
             }
         } else {
-            let (cmd, mut st) = core.step(tick_s, last_sensor.as_ref(), last_joints.as_ref());
-            st.deadline_misses = deadline_misses;
-            st.period_jitter_s = jitter_s;
-            commands.publish_copy(&cmd)?;
-            status.publish_copy(&st)?;
-            let state = st.state;
-            if last_state != Some(state) {
-                info!("state {}", st.state().map_or("?", |s| s.name()));
-                if let Some(f) = core.fault() {
-                    error!("safe stop: {f}");
+            // On the frames, or on the timer with the last frame.
+            let ticks = if triggered { due_frames.len() } else { 1 };
+            for k in 0..ticks {
+                let (tick_ns, frame) = match (due_frames.get(k), &last_sensor) {
+                    (Some(d), _) => (tick_ns_of(d), &d.0),
+                    (None, Some(f)) => (wake_ns, f),
+                    (None, None) => break,
+                };
+                // Late: the tick started more than a period after its frame was sensed.
+                if triggered && wake_ns.saturating_sub(frame.t_ns) > period_ns {
+                    deadline_misses += 1;
                 }
-                last_state = Some(state);
+                let (cmd, mut st) = core.step(seconds(tick_ns), Some(frame), last_joints.as_ref());
+                st.deadline_misses = deadline_misses;
+                st.period_jitter_s = jitter_s;
+                commands.publish_copy(&cmd)?;
+                status.publish_copy(&st)?;
+                let state = st.state;
+                if last_state != Some(state) {
+                    info!("state {}", st.state().map_or("?", |s| s.name()));
+                    if let Some(f) = core.fault() {
+                        error!("safe stop: {f}");
+                    }
+                    last_state = Some(state);
+                }
             }
         }
-        // Timing: the period's deviation and the missed deadlines.
-        let tick = Instant::now();
+        // Timing: the period's deviation.
         if let Some(prev) = last_tick {
             // A decaying peak of the period's deviation, at most 1 s (a process stopped for
             // longer, e.g. in a debugger, reports 1 s).
-            let dev = ((tick - prev).as_secs_f64() - period_s).abs().min(1.0);
+            let dev = ((woke - prev).as_secs_f64() - period_s).abs().min(1.0);
             jitter_s = dev.max(jitter_s * 0.999);
         }
-        last_tick = Some(tick);
-        if !pacer.wait() {
-            deadline_misses += 1;
+        last_tick = Some(woke);
+        // The next fallback: a little more than a period after a frame's tick (the next frame
+        // normally comes first); a period after a timer's tick, while frames stay away.
+        due = woke + if triggered { fallback } else { period };
+        if !triggered {
+            grid.on_timer();
         }
     }
 }

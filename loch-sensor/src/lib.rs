@@ -28,15 +28,22 @@ pub trait SensorSource {
     fn name(&self) -> &'static str;
     /// The next sample at `now_s`, if there is one.
     fn read(&mut self, now_s: f64) -> Result<Option<SensorFrame>, SourceError>;
+    /// Where the source announces its samples, for a loop that reads each as it arrives;
+    /// `None`: the loop polls on its own timer at the sensor rate.
+    fn arrivals(&self) -> Option<&loch_msg::Arrivals> {
+        None
+    }
 }
 
 /// The simulated robot's sensors: the raw frames `loch-sim run` synthesises and publishes on
 /// `loch/sim/sensor`, read as the hardware source reads the sensor hub. Each frame keeps the
 /// time it was sensed and each is published once (numbered by this source): a simulator that
 /// stops shows up as no new frames (the planner's staleness check), never as fresh copies; a
-/// frame that fails validation is refused.
+/// frame that fails validation is refused. The simulator announces each frame, so the loop reads
+/// it as it arrives ([`SensorSource::arrivals`]).
 pub struct SimLinkSource {
     raw: Subscriber<SensorFrame>,
+    arrivals: loch_msg::Arrivals,
     seq: u64,
 }
 
@@ -49,7 +56,9 @@ impl SimLinkSource {
         let raw = node
             .subscriber::<SensorFrame>(SIM_SENSOR_SERVICE)
             .map_err(|e| SourceError::Sim(e.to_string()))?;
-        Ok(Self { raw, seq: 0 })
+        let arrivals = loch_msg::Arrivals::open(node, SIM_SENSOR_SERVICE)
+            .map_err(|e| SourceError::Sim(e.to_string()))?;
+        Ok(Self { raw, arrivals, seq: 0 })
     }
 }
 
@@ -66,5 +75,9 @@ impl SensorSource for SimLinkSource {
         frame.validate().map_err(SourceError::Invalid)?;
         self.seq += 1;
         Ok(Some(frame))
+    }
+
+    fn arrivals(&self) -> Option<&loch_msg::Arrivals> {
+        Some(&self.arrivals)
     }
 }

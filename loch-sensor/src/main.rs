@@ -42,6 +42,10 @@ struct Args {
     ipc_root: Option<PathBuf>,
 }
 
+/// A source that announces its samples is waited for at most this many sensor periods at a
+/// time (the loop checks for termination and silence in between).
+const SOURCE_WAIT_PERIODS: u32 = 10;
+
 /// A source silent this long is logged (once, until it sends again).
 const SILENT_AFTER: Duration = Duration::from_millis(500);
 
@@ -82,7 +86,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
             )
         }
     };
-    let mut frames = node.publisher::<SensorFrame>(SENSOR_SERVICE)?;
+    // Every frame announced, so the planner ticks on the frame it uses.
+    let mut frames = node.publisher::<SensorFrame>(SENSOR_SERVICE)?.announcing(&node)?;
     let period = Duration::from_secs_f64(1.0 / loaded.config.timing.sensor_rate_hz);
     info!(
         "source {} at {} Hz (ipc prefix `{}`)",
@@ -124,7 +129,16 @@ fn run(args: &Args) -> anyhow::Result<()> {
             );
             silent_logged = true;
         }
-        pacer.wait();
+        match source.arrivals() {
+            // The next sample as soon as it arrives; a source silent for longer than this is
+            // polled again (and logged above).
+            Some(arrivals) => {
+                arrivals.wait(period * SOURCE_WAIT_PERIODS)?;
+            }
+            None => {
+                pacer.wait();
+            }
+        }
     }
     notify.stopping();
     info!("stopped");

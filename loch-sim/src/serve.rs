@@ -105,7 +105,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     };
     let mut core =
         SimCore::new(args.engine, &robot, setup, buses, 1.0 / loaded.config.timing.sensor_rate_hz)?;
-    let mut sensors = node.publisher::<SensorFrame>(SIM_SENSOR_SERVICE)?;
+    // Every frame announced, so loch-sensor reads it as it arrives.
+    let mut sensors = node.publisher::<SensorFrame>(SIM_SENSOR_SERVICE)?.announcing(&node)?;
     let mut states = node.publisher::<SimState>(SIM_STATE_SERVICE)?;
     let mut status = node.subscriber::<PlannerStatus>(STATUS_SERVICE)?;
     let mut control = node.subscriber::<SimCommand>(SIM_CONTROL_SERVICE)?;

@@ -49,6 +49,18 @@ pub enum ConfigError {
         /// The unit.
         unit: &'static str,
     },
+    /// `[timing]`: a sensor rate that is not a whole multiple of the control rate.
+    #[error(
+        "{file}: [timing] sensor_rate_hz = {sensor_rate_hz} is not a whole multiple of control_rate_hz = {control_rate_hz} (the planner ticks on every n-th sensor frame)"
+    )]
+    RatesNotMultiple {
+        /// The file.
+        file: PathBuf,
+        /// The sensor rate (Hz).
+        sensor_rate_hz: f64,
+        /// The control rate (Hz).
+        control_rate_hz: f64,
+    },
     /// The robot model did not load.
     #[error(transparent)]
     Model(#[from] loch_model::ModelError),
@@ -89,6 +101,13 @@ impl TimingSection {
     #[must_use]
     pub fn control_period_s(&self) -> f64 {
         1.0 / self.control_rate_hz
+    }
+
+    /// The sensor frames per control period: the planner ticks on every n-th frame (a whole
+    /// number in a validated configuration).
+    #[must_use]
+    pub fn frames_per_tick(&self) -> u32 {
+        (self.sensor_rate_hz / self.control_rate_hz).round().clamp(1.0, 100.0) as u32
     }
 }
 
@@ -326,6 +345,14 @@ impl LochConfig {
                 });
             }
         }
+        let ratio = t.sensor_rate_hz / t.control_rate_hz;
+        if (ratio - ratio.round()).abs() > 1e-9 * ratio {
+            return Err(ConfigError::RatesNotMultiple {
+                file: file.to_path_buf(),
+                sensor_rate_hz: t.sensor_rate_hz,
+                control_rate_hz: t.control_rate_hz,
+            });
+        }
         Ok(())
     }
 
@@ -502,6 +529,12 @@ mod tests {
         let model = loch_model::nominal().expect("model");
         let err = c.validate_with_model(&model, Path::new("x.toml")).expect_err("too long").to_string();
         assert!(err.contains("x.toml: [walk] step_length_m = 0.75 is outside [0, 0.3"), "{err}");
+        let text = DEFAULT_TOML.replace("sensor_rate_hz = 1000.0", "sensor_rate_hz = 1100.0");
+        let err = LochConfig::from_toml(&text, Path::new("t.toml")).expect_err("not a multiple").to_string();
+        assert!(
+            err.contains("[timing] sensor_rate_hz = 1100 is not a whole multiple of control_rate_hz = 200"),
+            "{err}"
+        );
         let text = DEFAULT_TOML.replace("control_rate_hz = 200.0", "control_rate_hz = 5000.0");
         let err = LochConfig::from_toml(&text, Path::new("x.toml")).expect_err("rate").to_string();
         assert!(err.contains("[timing] control_rate_hz = 5000 is outside [50, 1000] Hz"), "{err}");

@@ -6,9 +6,12 @@ use std::io;
 use std::path::PathBuf;
 
 use iceoryx2::node::{NodeCreationFailure, NodeListFailure};
+use iceoryx2::port::listener::{ListenerCreateError, ListenerWaitError};
+use iceoryx2::port::notifier::{NotifierCreateError, NotifierNotifyError};
 use iceoryx2::port::publisher::PublisherCreateError;
 use iceoryx2::port::subscriber::SubscriberCreateError;
 use iceoryx2::port::{LoanError, ReceiveError, SendError};
+use iceoryx2::service::builder::event::EventOpenOrCreateError;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
 
 /// Why a message failed [`validate`](crate::Message::validate): which message, which field
@@ -122,6 +125,12 @@ pub enum IpcError {
     /// Receiving failed.
     #[error("receive failed: {0}")]
     Receive(ReceiveError),
+    /// Announcing a sent sample failed.
+    #[error("announcing a sample failed: {0}")]
+    Notify(NotifierNotifyError),
+    /// Waiting for samples failed.
+    #[error("waiting for samples failed: {0}")]
+    Wait(ListenerWaitError),
 }
 
 /// A failure while setting up the IPC: resolving the config, securing the root directory,
@@ -250,6 +259,33 @@ pub enum IpcSetupError {
         /// iceoryx2's error.
         #[source]
         source: SubscriberCreateError,
+    },
+    /// The event service that announces a service's samples could not be opened or created.
+    #[error("cannot open or create the event service {service:?}: {source}")]
+    Event {
+        /// The event service's name.
+        service: String,
+        /// iceoryx2's error.
+        #[source]
+        source: EventOpenOrCreateError,
+    },
+    /// The notifier that announces samples could not be created.
+    #[error("cannot create a notifier on {service:?}: {source}")]
+    Notifier {
+        /// The event service's name.
+        service: String,
+        /// iceoryx2's error.
+        #[source]
+        source: NotifierCreateError,
+    },
+    /// The listener for announced samples could not be created.
+    #[error("cannot create a listener on {service:?}: {source}")]
+    Listener {
+        /// The event service's name.
+        service: String,
+        /// iceoryx2's error.
+        #[source]
+        source: ListenerCreateError,
     },
 }
 

@@ -13,6 +13,7 @@ use core::time::Duration;
 use iceoryx2::node::{Node, NodeBuilder, NodeState, NodeWaitFailure};
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::{BackpressureStrategy, CallbackProgression, NodeName, ServiceName, ipc};
+use iceoryx2::service::port_factory::event::PortFactory as EventPortFactory;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 use crate::config::IpcConfig;
@@ -133,6 +134,82 @@ fn open_service<T: Message>(
         })
 }
 
+/// Opens or creates the arrival event of `service`; returns it and its name.
+fn open_event(
+    node: &IpcNode,
+    service: &str,
+) -> Result<(EventPortFactory<ipc::Service>, String), IpcSetupError> {
+    let event = crate::arrival_service(service);
+    let name = ServiceName::new(&event).map_err(|e| IpcSetupError::InvalidName {
+        what: "service",
+        name: event.clone(),
+        reason: e.to_string(),
+    })?;
+    let factory = node
+        .node
+        .service_builder(&name)
+        .event()
+        .open_or_create()
+        .map_err(|source| IpcSetupError::Event { service: event.clone(), source })?;
+    Ok((factory, event))
+}
+
+/// Waits for the samples of a service whose publisher announces them
+/// ([`Publisher::announcing`]): a loop that runs on fresh data wakes when it arrives rather
+/// than on a timer of its own.
+#[derive(Debug)]
+pub struct Arrivals {
+    listener: iceoryx2::port::listener::Listener<ipc::Service>,
+    _service: EventPortFactory<ipc::Service>,
+    service: String,
+}
+
+impl Arrivals {
+    /// Opens (or creates) the arrival event of `service` and a listener on it.
+    ///
+    /// # Errors
+    /// [`IpcSetupError::Event`], [`IpcSetupError::Listener`].
+    pub fn open(node: &IpcNode, service: &str) -> Result<Self, IpcSetupError> {
+        let (factory, name) = open_event(node, service)?;
+        let listener = factory
+            .listener_builder()
+            .create()
+            .map_err(|source| IpcSetupError::Listener { service: name, source })?;
+        Ok(Self { listener, _service: factory, service: service.to_owned() })
+    }
+
+    /// Waits at most `timeout` for announced samples; returns how many were announced since
+    /// the last call (0: none in time, or a termination signal ended the wait: the caller's
+    /// loop condition sees the signal).
+    ///
+    /// # Errors
+    /// [`IpcError::Wait`] from iceoryx2.
+    pub fn wait(&self, timeout: Duration) -> Result<u64, IpcError> {
+        let mut count = 0u64;
+        match self.listener.timed_wait(|a| count += a.count.max(1), timeout) {
+            Ok(_) => Ok(count),
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(count),
+            Err(e) => Err(IpcError::Wait(e)),
+        }
+    }
+
+    /// Takes the announcements waiting, without blocking; returns how many there were.
+    ///
+    /// # Errors
+    /// [`IpcError::Wait`] from iceoryx2.
+    pub fn take(&self) -> Result<u64, IpcError> {
+        let mut count = 0u64;
+        self.listener.try_wait(|a| count += a.count.max(1)).map_err(IpcError::Wait)?;
+        Ok(count)
+    }
+
+    /// The announced service's name.
+    #[must_use]
+    pub fn service(&self) -> &str {
+        &self.service
+    }
+}
+
 /// The identity of a publisher port (as seen by subscribers as a sample's origin).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct PublisherId(pub u128);
@@ -144,6 +221,8 @@ pub struct Publisher<T: Message> {
     _service: PortFactory<ipc::Service, T, ()>,
     service: String,
     sent: u64,
+    /// Announces every sample on the service's arrival event ([`Publisher::announcing`]).
+    announce: Option<(iceoryx2::port::notifier::Notifier<ipc::Service>, EventPortFactory<ipc::Service>)>,
 }
 
 impl<T: Message> Publisher<T> {
@@ -161,7 +240,23 @@ impl<T: Message> Publisher<T> {
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
             .map_err(|source| IpcSetupError::Publisher { service: service.to_owned(), source })?;
-        Ok(Self { port, _service: factory, service: service.to_owned(), sent: 0 })
+        Ok(Self { port, _service: factory, service: service.to_owned(), sent: 0, announce: None })
+    }
+
+    /// From now on announces every sample it sends on the service's arrival event
+    /// ([`crate::arrival_service`]), so that a reader can wait for it ([`Arrivals`]) instead of
+    /// polling on a timer of its own.
+    ///
+    /// # Errors
+    /// [`IpcSetupError::Event`], [`IpcSetupError::Notifier`].
+    pub fn announcing(mut self, node: &IpcNode) -> Result<Self, IpcSetupError> {
+        let (factory, name) = open_event(node, &self.service)?;
+        let notifier = factory
+            .notifier_builder()
+            .create()
+            .map_err(|source| IpcSetupError::Notifier { service: name, source })?;
+        self.announce = Some((notifier, factory));
+        Ok(self)
     }
 
     /// Validates `msg`, loans a shared-memory sample, copies `msg` into it and sends it.
@@ -176,6 +271,9 @@ impl<T: Message> Publisher<T> {
         let sample = sample.write_payload(*msg);
         let delivered = sample.send().map_err(IpcError::Send)?;
         self.sent += 1;
+        if let Some((notifier, _)) = &self.announce {
+            notifier.notify().map_err(IpcError::Notify)?;
+        }
         Ok(delivered)
     }
 

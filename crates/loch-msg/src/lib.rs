@@ -23,8 +23,8 @@ pub use config::{
 };
 pub use error::{IpcError, IpcSetupError, MsgError, Problem};
 pub use ipc::{
-    CleanupReport, Drained, IpcNode, IsolatedIpc, NodeCounts, Publisher, PublisherId, RecvCounters, Refusals,
-    Rejected, Subscriber, cleanup_dead_nodes, list_nodes, open_node, remove_leftovers,
+    Arrivals, CleanupReport, Drained, IpcNode, IsolatedIpc, NodeCounts, Publisher, PublisherId, RecvCounters,
+    Refusals, Rejected, Subscriber, cleanup_dead_nodes, list_nodes, open_node, remove_leftovers,
 };
 pub use messages::{
     CAN_MAX_CLASSIC_DATA, CAN_MAX_DATA, CAN_MAX_EXTENDED_ID, CAN_MAX_STANDARD_ID, CanFrameMsg,
@@ -32,11 +32,11 @@ pub use messages::{
     SimState, WalkParam, WalkRequest,
 };
 pub use names::{
-    BusNameError, CAN_SERVICE_PREFIX, COMMAND_SERVICE, JOINT_STATE_SERVICE, MAX_BUS_NAME_LEN, SENSOR_SERVICE,
-    SIM_CONTROL_SERVICE, SIM_SENSOR_SERVICE, SIM_STATE_SERVICE, STATUS_SERVICE, WALK_SERVICE,
-    can_service_name,
+    ARRIVAL_SUFFIX, BusNameError, CAN_SERVICE_PREFIX, COMMAND_SERVICE, JOINT_STATE_SERVICE, MAX_BUS_NAME_LEN,
+    SENSOR_SERVICE, SIM_CONTROL_SERVICE, SIM_SENSOR_SERVICE, SIM_STATE_SERVICE, STATUS_SERVICE, WALK_SERVICE,
+    arrival_service, can_service_name,
 };
-pub use runtime::{Pacer, init_logging, monotonic_ns, nanos, next_on_grid, seconds, start_daemon};
+pub use runtime::{CountLog, Pacer, init_logging, monotonic_ns, nanos, next_on_grid, seconds, start_daemon};
 pub use service::Notifier;
 pub use validate::{
     MAX_ANGLE_RAD, MAX_FORCE_N, MAX_JOINT_RAD, MAX_MARGIN_M, MAX_PERIOD_S, MAX_POSITION_M, MAX_RATE_RAD_S,

@@ -18,6 +18,17 @@ pub const SIM_SENSOR_SERVICE: &str = "loch/sim/sensor";
 pub const SIM_STATE_SERVICE: &str = "loch/sim/state";
 /// [`SimCommand`](crate::SimCommand)s: faults on demand for the simulated robot.
 pub const SIM_CONTROL_SERVICE: &str = "loch/sim/control";
+/// What the name of a service's arrival event adds to the service's: `loch/sensor/arrived`
+/// announces each [`SensorFrame`](crate::SensorFrame) of `loch/sensor`
+/// ([`Publisher::announcing`](crate::Publisher::announcing)).
+pub const ARRIVAL_SUFFIX: &str = "/arrived";
+
+/// The arrival event of `service`.
+#[must_use]
+pub fn arrival_service(service: &str) -> String {
+    format!("{service}{ARRIVAL_SUFFIX}")
+}
+
 /// The prefix of the simulator's CAN buses: `loch/can/<bus>`.
 pub const CAN_SERVICE_PREFIX: &str = "loch/can/";
 /// Longest accepted bus name.

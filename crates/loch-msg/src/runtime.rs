@@ -174,6 +174,33 @@ pub fn seconds(t_ns: u64) -> f64 {
     t_ns as f64 * 1e-9
 }
 
+/// A growing count logged at most once a second: what it grew by since it was last logged.
+#[derive(Debug)]
+pub struct CountLog {
+    logged: u64,
+    at: std::time::Instant,
+}
+
+impl Default for CountLog {
+    fn default() -> Self {
+        Self { logged: 0, at: std::time::Instant::now() }
+    }
+}
+
+impl CountLog {
+    /// The growth since the last log, when `total` has grown and a second has passed.
+    #[must_use]
+    pub fn due(&mut self, total: u64) -> Option<u64> {
+        if total <= self.logged || self.at.elapsed() <= std::time::Duration::from_secs(1) {
+            return None;
+        }
+        let new = total - self.logged;
+        self.logged = total;
+        self.at = std::time::Instant::now();
+        Some(new)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

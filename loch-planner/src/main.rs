@@ -177,6 +177,11 @@ fn run(args: &Args) -> anyhow::Result<()> {
                 fallback.as_secs_f64() * 1e3
             );
         }
+        // The newest slot's tick takes the newest frame (one that came with it in the same
+        // wake-up is fresher than the one that reached the slot).
+        if let (Some(last), Some(f)) = (due_frames.last_mut(), &last_sensor) {
+            last.0 = *f;
+        }
         let woke = Instant::now();
         let wake_ns = monotonic_ns();
         // Each tick's time: now for the newest slot's, and for a tick caught up as many

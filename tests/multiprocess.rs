@@ -323,10 +323,17 @@ fn actuation_killed_mid_walk_safe_stop_then_restart() {
     s.start_all();
     s.walk_until_single_support();
     s.kill9("loch-can");
+    // The drives lose the master's heartbeat and quick-stop, holding their positions.
+    s.wait_log(
+        "loch-sim",
+        "the master's heartbeat stopped: 14 of 14 drive(s) reacted as 0x6007 = 3 sets (quick stop, holding position)",
+        Duration::from_secs(5),
+    );
     s.wait_fault("joint state invalid or stale");
     s.wait_log("loch-planner", "safe stop: joint state", Duration::from_secs(5));
     assert!(s.alive("loch-sensor") && s.alive("loch-sim") && s.alive("loch-planner"), "{}", s.logs());
     s.spawn_daemon("loch-can");
+    s.wait_log("loch-sim", "the master's heartbeat is back", Duration::from_secs(10));
     s.recover();
     s.no_panics();
 }

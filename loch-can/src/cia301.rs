@@ -24,6 +24,16 @@ pub const COB_SDO_RX: u16 = 0x600;
 /// Base COB-ID of heartbeat / boot-up (+ node ID).
 pub const COB_HEARTBEAT: u16 = 0x700;
 
+/// Object 0x1016: consumer heartbeat time; sub 1 (u32) = node ID in bits 16..23, time (ms) in
+/// bits 0..15 (0: not monitored).
+pub const OD_HEARTBEAT_CONSUMER: u16 = 0x1016;
+/// EMCY error code: heartbeat (or life guarding) error, a monitored node fell silent.
+pub const EMCY_HEARTBEAT_ERROR: u16 = 0x8130;
+/// Error register bit 0: generic error (set with any other).
+pub const ERROR_REGISTER_GENERIC: u8 = 0x01;
+/// Error register bit 4: communication error.
+pub const ERROR_REGISTER_COMMUNICATION: u8 = 0x10;
+
 /// Object 0x1017: producer heartbeat time (u16, ms).
 pub const OD_HEARTBEAT_PRODUCER: u16 = 0x1017;
 /// Object 0x1000: device type (u32).
@@ -512,6 +522,8 @@ pub enum SdoResponse {
 pub const SDO_ABORT_NO_OBJECT: u32 = 0x0602_0000;
 /// Abort code: data type does not match, length of service parameter does not match.
 pub const SDO_ABORT_LENGTH: u32 = 0x0607_0010;
+/// Abort code: attempt to write a read-only object.
+pub const SDO_ABORT_READ_ONLY: u32 = 0x0601_0002;
 /// Abort code: value range of parameter exceeded.
 pub const SDO_ABORT_RANGE: u32 = 0x0609_0030;
 /// Abort code: command specifier not valid or unknown.

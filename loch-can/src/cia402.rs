@@ -9,6 +9,15 @@ use std::fmt;
 
 /// Object 0x6040: controlword (u16).
 pub const OD_CONTROLWORD: u16 = 0x6040;
+/// Object 0x6007: abort connection option code (i16): what the drive does when it loses the
+/// master (a consumed heartbeat times out): 0 nothing, 1 fault, 2 disable voltage, 3 quick stop.
+pub const OD_ABORT_CONNECTION: u16 = 0x6007;
+/// 0x6007 = 3: quick stop, then hold position (what the master configures).
+pub const ABORT_CONNECTION_QUICK_STOP: i16 = 3;
+/// 0x6007 = 1: fault (a typical factory setting).
+pub const ABORT_CONNECTION_FAULT: i16 = 1;
+/// 0x6007 = 2: disable voltage.
+pub const ABORT_CONNECTION_DISABLE_VOLTAGE: i16 = 2;
 /// Object 0x6041: statusword (u16).
 pub const OD_STATUSWORD: u16 = 0x6041;
 /// Object 0x6060: modes of operation (i8).

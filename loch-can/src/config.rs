@@ -19,6 +19,13 @@ pub const DEFAULT_MAX_LOAD: f64 = 0.8;
 pub const DEFAULT_HEARTBEAT_PRODUCER_MS: u16 = 100;
 /// Default heartbeat consumer timeout (s): three producer periods.
 pub const DEFAULT_HEARTBEAT_TIMEOUT_S: f64 = 0.3;
+/// Default node ID of the master: the heartbeat it produces and the drives consume.
+pub const DEFAULT_MASTER_NODE_ID: u8 = 127;
+/// Default period of the master's heartbeat (ms).
+pub const DEFAULT_MASTER_HEARTBEAT_MS: u16 = 50;
+/// Default consumer time of the master's heartbeat in every drive (0x1016, ms): silent this
+/// long, the master is lost and each drive quick-stops (0x6007 = 3).
+pub const DEFAULT_MASTER_TIMEOUT_MS: u16 = 250;
 /// Default time to hold the last target without fresh commands before quick stop (s).
 pub const DEFAULT_HOLD_TIMEOUT_S: f64 = 0.1;
 /// Default SDO reply timeout (s).
@@ -104,6 +111,17 @@ pub struct CanConfig {
     /// A drive whose heartbeat is older than this is flagged (s); above the producer time.
     #[serde(default = "d_hb_timeout")]
     pub heartbeat_timeout_s: f64,
+    /// The master's node ID (1..=127, no joint's): the heartbeat it produces on every bus.
+    #[serde(default = "d_master_node")]
+    pub master_node_id: u8,
+    /// Period of the master's heartbeat (ms), 1..=65535.
+    #[serde(default = "d_master_hb")]
+    pub master_heartbeat_ms: u16,
+    /// Consumer time of the master's heartbeat written to every drive (0x1016:1, ms), longer
+    /// than `master_heartbeat_ms`: a master silent this long is lost, and each drive
+    /// quick-stops and holds position (0x6007 = 3, written and read back at start-up).
+    #[serde(default = "d_master_timeout")]
+    pub master_timeout_ms: u16,
     /// Without fresh targets, hold the last one this long, then quick stop (s), >= 0.
     #[serde(default = "d_hold")]
     pub hold_timeout_s: f64,
@@ -151,6 +169,15 @@ fn d_hb_ms() -> u16 {
 }
 fn d_hb_timeout() -> f64 {
     DEFAULT_HEARTBEAT_TIMEOUT_S
+}
+fn d_master_node() -> u8 {
+    DEFAULT_MASTER_NODE_ID
+}
+fn d_master_hb() -> u16 {
+    DEFAULT_MASTER_HEARTBEAT_MS
+}
+fn d_master_timeout() -> u16 {
+    DEFAULT_MASTER_TIMEOUT_MS
 }
 fn d_hold() -> f64 {
     DEFAULT_HOLD_TIMEOUT_S
@@ -219,6 +246,9 @@ impl CanConfig {
             max_load: DEFAULT_MAX_LOAD,
             heartbeat_producer_ms: DEFAULT_HEARTBEAT_PRODUCER_MS,
             heartbeat_timeout_s: DEFAULT_HEARTBEAT_TIMEOUT_S,
+            master_node_id: DEFAULT_MASTER_NODE_ID,
+            master_heartbeat_ms: DEFAULT_MASTER_HEARTBEAT_MS,
+            master_timeout_ms: DEFAULT_MASTER_TIMEOUT_MS,
             hold_timeout_s: DEFAULT_HOLD_TIMEOUT_S,
             sdo_timeout_s: DEFAULT_SDO_TIMEOUT_S,
             sdo_retries: DEFAULT_SDO_RETRIES,
@@ -319,6 +349,30 @@ impl CanConfig {
                 "heartbeat_timeout_s".into(),
                 self.heartbeat_timeout_s.to_string(),
                 "must be longer than heartbeat_producer_ms",
+            ));
+        }
+        let Some(master) = NodeId::new(self.master_node_id) else {
+            return Err(invalid("master_node_id".into(), self.master_node_id.to_string(), "must be 1..=127"));
+        };
+        if let Some(j) = self.joints.iter().find(|j| j.node_id == self.master_node_id) {
+            return Err(invalid(
+                "master_node_id".into(),
+                self.master_node_id.to_string(),
+                &format!("is the node ID of joint {}", j.name),
+            ));
+        }
+        if self.master_heartbeat_ms == 0 {
+            return Err(invalid(
+                "master_heartbeat_ms".into(),
+                "0".into(),
+                "must be >= 1: the drives supervise it",
+            ));
+        }
+        if self.master_timeout_ms <= self.master_heartbeat_ms {
+            return Err(invalid(
+                "master_timeout_ms".into(),
+                self.master_timeout_ms.to_string(),
+                "must be longer than master_heartbeat_ms",
             ));
         }
         if !(self.hold_timeout_s.is_finite() && self.hold_timeout_s >= 0.0) {
@@ -452,6 +506,9 @@ impl CanConfig {
             pdo: self.pdo,
             heartbeat_producer_ms: self.heartbeat_producer_ms,
             heartbeat_timeout_s: self.heartbeat_timeout_s,
+            master,
+            master_heartbeat_ms: self.master_heartbeat_ms,
+            master_timeout_ms: self.master_timeout_ms,
             hold_timeout_s: self.hold_timeout_s,
             sdo_timeout_s: self.sdo_timeout_s,
             sdo_retries: self.sdo_retries,
@@ -513,6 +570,12 @@ pub struct CanSetup {
     pub heartbeat_producer_ms: u16,
     /// See [`CanConfig::heartbeat_timeout_s`].
     pub heartbeat_timeout_s: f64,
+    /// See [`CanConfig::master_node_id`].
+    pub master: NodeId,
+    /// See [`CanConfig::master_heartbeat_ms`].
+    pub master_heartbeat_ms: u16,
+    /// See [`CanConfig::master_timeout_ms`].
+    pub master_timeout_ms: u16,
     /// See [`CanConfig::hold_timeout_s`].
     pub hold_timeout_s: f64,
     /// See [`CanConfig::sdo_timeout_s`].

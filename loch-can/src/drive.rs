@@ -11,13 +11,15 @@
 
 use crate::bus::{BusError, CanBus, CanFrame, SendStatus};
 use crate::cia301::{
-    Cob, Emcy, NmtCommand, NmtState, NodeId, OD_DEVICE_TYPE, OD_HEARTBEAT_PRODUCER, SDO_ABORT_LENGTH,
-    SDO_ABORT_NO_OBJECT, SdoData, SdoRequest, SdoResponse, decode_nmt, decode_sdo_request, encode_emcy,
-    encode_heartbeat, encode_sdo_response,
+    Cob, EMCY_HEARTBEAT_ERROR, ERROR_REGISTER_COMMUNICATION, ERROR_REGISTER_GENERIC, Emcy, NmtCommand,
+    NmtState, NodeId, OD_DEVICE_TYPE, OD_HEARTBEAT_CONSUMER, OD_HEARTBEAT_PRODUCER, SDO_ABORT_LENGTH,
+    SDO_ABORT_NO_OBJECT, SDO_ABORT_RANGE, SDO_ABORT_READ_ONLY, SdoData, SdoRequest, SdoResponse, decode_nmt,
+    decode_sdo_request, encode_emcy, encode_heartbeat, encode_sdo_response,
 };
 use crate::cia402::{
-    CONTROLWORD_FAULT_RESET, Command, DEVICE_TYPE_SERVO, DriveState, MODE_CSP, OD_CONTROLWORD,
-    OD_MODES_OF_OPERATION, OD_MODES_OF_OPERATION_DISPLAY, OD_POSITION_ACTUAL, OD_STATUSWORD,
+    ABORT_CONNECTION_DISABLE_VOLTAGE, ABORT_CONNECTION_FAULT, ABORT_CONNECTION_QUICK_STOP,
+    CONTROLWORD_FAULT_RESET, Command, DEVICE_TYPE_SERVO, DriveState, MODE_CSP, OD_ABORT_CONNECTION,
+    OD_CONTROLWORD, OD_MODES_OF_OPERATION, OD_MODES_OF_OPERATION_DISPLAY, OD_POSITION_ACTUAL, OD_STATUSWORD,
     OD_TARGET_POSITION, PdoLayout, Rpdo1, STATUSWORD_FOLLOWING, STATUSWORD_REMOTE, Tpdo1, decode_rpdo1,
     encode_tpdo1,
 };
@@ -61,6 +63,16 @@ pub struct EmulatedDrive {
     silent: bool,
     fault_pending: Option<u16>,
     syncs: u64,
+    /// 0x1016:1 as written (node in bits 16..23, ms in 0..15); 0: no node monitored.
+    consumer: u32,
+    /// 0x6007.
+    abort_option: i16,
+    /// The monitored node's heartbeat came since the last tick.
+    consumed_heard: bool,
+    /// When it was last heard (monitoring starts with its first heartbeat).
+    consumed_last_s: Option<f64>,
+    /// It fell silent and the drive reacted (until it is heard again).
+    consumed_lost: bool,
 }
 
 impl EmulatedDrive {
@@ -85,7 +97,33 @@ impl EmulatedDrive {
             silent: false,
             fault_pending: None,
             syncs: 0,
+            consumer: 0,
+            abort_option: ABORT_CONNECTION_FAULT,
+            consumed_heard: false,
+            consumed_last_s: None,
+            consumed_lost: false,
         }
+    }
+
+    /// The monitored node's heartbeat timed out and the drive reacted (0x6007): its master is
+    /// lost. Cleared when the node is heard again.
+    #[must_use]
+    pub const fn master_lost(&self) -> bool {
+        self.consumed_lost
+    }
+
+    /// The abort connection option code (0x6007) in force.
+    #[must_use]
+    pub const fn abort_option(&self) -> i16 {
+        self.abort_option
+    }
+
+    /// The node whose heartbeat it monitors and the consumer time (ms), from 0x1016:1.
+    #[must_use]
+    pub fn consumed_heartbeat(&self) -> Option<(u8, u16)> {
+        let ms = (self.consumer & 0xFFFF) as u16;
+        let node = ((self.consumer >> 16) & 0xFF) as u8;
+        (ms > 0 && node > 0).then_some((node, ms))
     }
 
     /// Its node ID.
@@ -181,6 +219,9 @@ impl EmulatedDrive {
                 }
             }
             Cob::Sync if self.nmt == NmtState::Operational => self.sync(out),
+            Cob::Heartbeat(n) if self.consumed_heartbeat().is_some_and(|(node, _)| node == n.get()) => {
+                self.consumed_heard = true;
+            }
             Cob::Rpdo1(n) if n == self.node && self.nmt == NmtState::Operational => {
                 if let Ok((_, pdo)) = decode_rpdo1(frame, &self.params.pdo) {
                     self.pending_rpdo = Some(pdo);
@@ -207,6 +248,9 @@ impl EmulatedDrive {
             }
             NmtCommand::ResetCommunication => {
                 self.heartbeat_ms = 0;
+                self.consumer = 0;
+                self.consumed_last_s = None;
+                self.consumed_lost = false;
                 self.nmt = NmtState::PreOperational;
                 self.emit(out, encode_heartbeat(self.node, NmtState::BootUp));
             }
@@ -254,7 +298,25 @@ impl EmulatedDrive {
                             target_position: self.position_counts(),
                         });
                     }
-                    (OD_MODES_OF_OPERATION | OD_HEARTBEAT_PRODUCER | OD_CONTROLWORD, 0, _) => {
+                    (OD_HEARTBEAT_CONSUMER, 1, 4) => {
+                        self.consumer = data.as_u32();
+                        self.consumed_last_s = None;
+                        self.consumed_lost = false;
+                    }
+                    (OD_ABORT_CONNECTION, 0, 2) => {
+                        let v = i16::from_le_bytes([data.bytes()[0], data.bytes()[1]]);
+                        if !(0..=3).contains(&v) {
+                            return abort(SDO_ABORT_RANGE);
+                        }
+                        self.abort_option = v;
+                    }
+                    (OD_HEARTBEAT_CONSUMER, 0, _) => return abort(SDO_ABORT_READ_ONLY),
+                    (
+                        OD_MODES_OF_OPERATION | OD_HEARTBEAT_PRODUCER | OD_CONTROLWORD | OD_ABORT_CONNECTION,
+                        0,
+                        _,
+                    )
+                    | (OD_HEARTBEAT_CONSUMER, 1, _) => {
                         return abort(SDO_ABORT_LENGTH);
                     }
                     _ => return abort(SDO_ABORT_NO_OBJECT),
@@ -265,6 +327,11 @@ impl EmulatedDrive {
                 let data = match (addr.index, addr.sub) {
                     (OD_DEVICE_TYPE, 0) => SdoData::u32(DEVICE_TYPE_SERVO),
                     (OD_HEARTBEAT_PRODUCER, 0) => SdoData::u16(self.heartbeat_ms),
+                    (OD_HEARTBEAT_CONSUMER, 0) => SdoData::u8(1),
+                    (OD_HEARTBEAT_CONSUMER, 1) => SdoData::u32(self.consumer),
+                    (OD_ABORT_CONNECTION, 0) => {
+                        SdoData::u16(u16::from_le_bytes(self.abort_option.to_le_bytes()))
+                    }
                     (OD_CONTROLWORD, 0) => SdoData::u16(self.last_controlword),
                     (OD_STATUSWORD, 0) => SdoData::u16(self.statusword()),
                     (OD_MODES_OF_OPERATION | OD_MODES_OF_OPERATION_DISPLAY, 0) => SdoData::i8(self.mode),
@@ -306,6 +373,7 @@ impl EmulatedDrive {
             let emcy = Emcy { code, register: 0x01, manufacturer: [0; 5] };
             self.emit(out, encode_emcy(self.node, &emcy));
         }
+        self.watch_consumed(now_s, out);
         if self.state == DriveState::OperationEnabled && self.mode == MODE_CSP {
             let tau = self.params.lag_tau_s;
             let alpha = if tau > 0.0 { 1.0 - (-dt / tau).exp() } else { 1.0 };
@@ -315,6 +383,39 @@ impl EmulatedDrive {
             self.last_heartbeat_s = now_s;
             self.emit(out, encode_heartbeat(self.node, self.nmt));
         }
+    }
+}
+
+impl EmulatedDrive {
+    /// Heartbeat consumer (0x1016): once the monitored node has been heard, silence longer than
+    /// the consumer time is a heartbeat event: EMCY 0x8130 and the reaction of 0x6007.
+    fn watch_consumed(&mut self, now_s: f64, out: &mut dyn FnMut(CanFrame)) {
+        if std::mem::take(&mut self.consumed_heard) {
+            self.consumed_last_s = Some(now_s);
+            self.consumed_lost = false;
+            return;
+        }
+        let Some((_, ms)) = self.consumed_heartbeat() else { return };
+        let Some(last) = self.consumed_last_s else { return };
+        if self.consumed_lost || now_s - last <= f64::from(ms) / 1000.0 {
+            return;
+        }
+        self.consumed_lost = true;
+        let register = ERROR_REGISTER_GENERIC | ERROR_REGISTER_COMMUNICATION;
+        self.emit(
+            out,
+            encode_emcy(self.node, &Emcy { code: EMCY_HEARTBEAT_ERROR, register, manufacturer: [0; 5] }),
+        );
+        if self.state.is_fault() {
+            return;
+        }
+        self.target_counts = self.position_counts;
+        self.state = match self.abort_option {
+            ABORT_CONNECTION_FAULT => DriveState::FaultReactionActive,
+            ABORT_CONNECTION_DISABLE_VOLTAGE => self.state.after(Command::DisableVoltage),
+            ABORT_CONNECTION_QUICK_STOP => self.state.after(Command::QuickStop),
+            _ => self.state,
+        };
     }
 }
 
@@ -423,5 +524,125 @@ fn send_counted<B: CanBus + ?Sized>(bus: &mut B, queue_full: &mut u64, errors: &
         Ok(SendStatus::Sent) => {}
         Ok(SendStatus::QueueFull) => *queue_full += 1,
         Err(_) => *errors += 1,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cia301::{OdAddress, encode_nmt, encode_sdo_request};
+
+    fn n(id: u8) -> NodeId {
+        NodeId::new(id).expect("node id")
+    }
+
+    /// A drive booted and operational, consuming node 127's heartbeat for 100 ms, with
+    /// 0x6007 = `option`, in Operation enabled when `option` allows.
+    fn drive(option: i16) -> (EmulatedDrive, Vec<CanFrame>) {
+        let mut d = EmulatedDrive::new(n(3), DriveParams::default());
+        let mut out = Vec::new();
+        let mut push = |f: CanFrame| out.push(f);
+        d.tick(0.0, &mut push);
+        d.handle(&encode_nmt(NmtCommand::Start, Some(n(3))), &mut push);
+        for (addr, data) in [
+            (OdAddress::new(OD_MODES_OF_OPERATION, 0), SdoData::i8(MODE_CSP)),
+            (OdAddress::new(OD_HEARTBEAT_CONSUMER, 1), SdoData::u32((127 << 16) | 100)),
+            (OdAddress::new(OD_ABORT_CONNECTION, 0), SdoData::u16(option.cast_unsigned())),
+        ] {
+            d.handle(&encode_sdo_request(n(3), &SdoRequest::Download { addr, data }), &mut push);
+        }
+        for cw in [0x06, 0x07, 0x0F] {
+            d.handle(
+                &encode_sdo_request(
+                    n(3),
+                    &SdoRequest::Download { addr: OdAddress::new(OD_CONTROLWORD, 0), data: SdoData::u16(cw) },
+                ),
+                &mut push,
+            );
+            d.handle(&crate::cia301::encode_sync(None, false), &mut push);
+        }
+        assert_eq!(d.state(), DriveState::OperationEnabled);
+        assert_eq!(d.consumed_heartbeat(), Some((127, 100)));
+        (d, out)
+    }
+
+    fn emcys(frames: &[CanFrame]) -> Vec<Emcy> {
+        frames.iter().filter_map(|f| crate::cia301::decode_emcy(f).ok().map(|(_, e)| e)).collect()
+    }
+
+    #[test]
+    fn monitoring_starts_with_the_first_heartbeat() {
+        let (mut d, _) = drive(ABORT_CONNECTION_QUICK_STOP);
+        let mut out = Vec::new();
+        // Never heard: no reaction however long.
+        for k in 1..100 {
+            d.tick(f64::from(k) * 0.01, &mut |f| out.push(f));
+        }
+        assert_eq!(d.state(), DriveState::OperationEnabled);
+        assert!(emcys(&out).is_empty());
+    }
+
+    #[test]
+    fn a_lost_master_gets_the_configured_reaction_and_an_emcy() {
+        for (option, after) in [
+            (ABORT_CONNECTION_QUICK_STOP, DriveState::QuickStopActive),
+            (ABORT_CONNECTION_FAULT, DriveState::Fault),
+            (ABORT_CONNECTION_DISABLE_VOLTAGE, DriveState::SwitchOnDisabled),
+            (0, DriveState::OperationEnabled),
+        ] {
+            let (mut d, _) = drive(option);
+            let mut out = Vec::new();
+            let heartbeat = encode_heartbeat(n(127), NmtState::Operational);
+            // Heard every 50 ms for a second: nothing happens.
+            for k in 0..=20 {
+                d.handle(&heartbeat, &mut |f| out.push(f));
+                d.tick(1.0 + f64::from(k) * 0.05, &mut |f| out.push(f));
+            }
+            assert_eq!(d.state(), DriveState::OperationEnabled, "option {option}");
+            // Another node's heartbeat does not count.
+            d.handle(&encode_heartbeat(n(5), NmtState::Operational), &mut |f| out.push(f));
+            d.tick(2.09, &mut |f| out.push(f));
+            assert_eq!(d.state(), DriveState::OperationEnabled, "option {option}: within 100 ms");
+            d.tick(2.11, &mut |f| out.push(f));
+            d.tick(2.12, &mut |f| out.push(f));
+            assert_eq!(d.state(), after, "option {option}");
+            assert!(d.master_lost());
+            let e = emcys(&out);
+            assert_eq!(e.len(), 1, "option {option}: {e:?}");
+            assert_eq!((e[0].code, e[0].register), (EMCY_HEARTBEAT_ERROR, 0x11), "option {option}");
+            // Heard again: the loss clears (the state stays until the master acts).
+            d.handle(&heartbeat, &mut |f| out.push(f));
+            d.tick(2.2, &mut |f| out.push(f));
+            assert!(!d.master_lost());
+        }
+    }
+
+    #[test]
+    fn the_consumer_objects_read_back_and_refuse_bad_writes() {
+        let (mut d, _) = drive(ABORT_CONNECTION_QUICK_STOP);
+        let mut replies = Vec::new();
+        let mut ask = |d: &mut EmulatedDrive, r: SdoRequest| {
+            d.handle(&encode_sdo_request(n(3), &r), &mut |f| replies.push(f));
+            crate::cia301::decode_sdo_response(replies.last().expect("a reply")).expect("sdo").1
+        };
+        let consumer = OdAddress::new(OD_HEARTBEAT_CONSUMER, 1);
+        assert_eq!(
+            ask(&mut d, SdoRequest::Upload { addr: consumer }),
+            SdoResponse::Upload { addr: consumer, data: SdoData::u32((127 << 16) | 100) }
+        );
+        let option = OdAddress::new(OD_ABORT_CONNECTION, 0);
+        assert_eq!(
+            ask(&mut d, SdoRequest::Upload { addr: option }),
+            SdoResponse::Upload { addr: option, data: SdoData::u16(3) }
+        );
+        assert_eq!(
+            ask(&mut d, SdoRequest::Download { addr: option, data: SdoData::u16(7) }),
+            SdoResponse::Abort { addr: option, code: SDO_ABORT_RANGE }
+        );
+        let count = OdAddress::new(OD_HEARTBEAT_CONSUMER, 0);
+        assert_eq!(
+            ask(&mut d, SdoRequest::Download { addr: count, data: SdoData::u8(2) }),
+            SdoResponse::Abort { addr: count, code: SDO_ABORT_READ_ONLY }
+        );
     }
 }

@@ -18,13 +18,13 @@
 
 use crate::bus::{BusError, CanBus, CanFrame, SendStatus};
 use crate::cia301::{
-    Cob, Emcy, NmtCommand, NmtState, NodeId, OD_HEARTBEAT_PRODUCER, OdAddress, SDO_ABORT_TIMEOUT, SdoData,
-    SdoRequest, SdoResponse, decode_emcy, decode_heartbeat, decode_sdo_response, encode_nmt,
-    encode_sdo_request, encode_sync,
+    Cob, Emcy, NmtCommand, NmtState, NodeId, OD_HEARTBEAT_CONSUMER, OD_HEARTBEAT_PRODUCER, OdAddress,
+    SDO_ABORT_TIMEOUT, SdoData, SdoRequest, SdoResponse, decode_emcy, decode_heartbeat, decode_sdo_response,
+    encode_heartbeat, encode_nmt, encode_sdo_request, encode_sync,
 };
 use crate::cia402::{
-    CONTROLWORD_FAULT_RESET, Command, DriveState, Goal, MODE_CSP, OD_MODES_OF_OPERATION, Rpdo1, decode_tpdo1,
-    encode_rpdo1, next_command,
+    ABORT_CONNECTION_QUICK_STOP, CONTROLWORD_FAULT_RESET, Command, DriveState, Goal, MODE_CSP,
+    OD_ABORT_CONNECTION, OD_MODES_OF_OPERATION, Rpdo1, decode_tpdo1, encode_rpdo1, next_command,
 };
 use crate::config::CanSetup;
 use crate::transmission::{JointLimit, TargetError, check_target};
@@ -53,6 +53,17 @@ pub struct SdoFailure {
     pub abort_code: u32,
 }
 
+/// An object that read back with another value than the master wrote at start-up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Readback {
+    /// The object.
+    pub addr: OdAddress,
+    /// What was written.
+    pub written: u32,
+    /// What it read.
+    pub read: u32,
+}
+
 /// Per-joint fault and warning flags for the planner's safe stop.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct JointFlags {
@@ -70,6 +81,8 @@ pub struct JointFlags {
     pub target_rejected: Option<TargetError>,
     /// A start-up SDO failed.
     pub sdo_failed: Option<SdoFailure>,
+    /// An object written at start-up read back with another value.
+    pub readback: Option<Readback>,
     /// Operational but no TPDO1 within `pdo_timeout_s`.
     pub pdo_stale: bool,
     /// The drive sent a boot-up message after start-up (it reset); it is being set up again.
@@ -89,6 +102,7 @@ impl JointFlags {
             || self.drive_fault
             || self.bus_off
             || self.sdo_failed.is_some()
+            || self.readback.is_some()
             || self.pdo_stale
             || self.rebooted
             || self.statusword_invalid
@@ -115,6 +129,12 @@ impl JointFlags {
         }
         if self.sdo_failed.is_some() {
             why.push("start-up SDO failed".into());
+        }
+        if let Some(r) = self.readback {
+            why.push(format!(
+                "{:#06x}:{} reads {:#x}, written {:#x}",
+                r.addr.index, r.addr.sub, r.read, r.written
+            ));
         }
         if self.rebooted {
             why.push("drive rebooted".into());
@@ -229,12 +249,15 @@ struct PendingSdo {
     request: SdoRequest,
     sent_s: f64,
     tries: u8,
+    /// For a read-back: the value written before.
+    expect: Option<u32>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Node {
     phase: NodePhase,
-    /// Next start-up SDO: 0 = 0x6060, 1 = 0x1017, 2 = done.
+    /// Next start-up SDO: 0 = 0x6060, 1 = 0x1017, 2 = 0x1016:1, 3 = 0x6007, 4 and 5 read
+    /// 0x1016:1 and 0x6007 back, 6 = done.
     sdo_step: u8,
     sdo: Option<PendingSdo>,
     nmt_start_due: bool,
@@ -276,6 +299,7 @@ impl Node {
                 bus_error_passive: false,
                 target_rejected: None,
                 sdo_failed: None,
+                readback: None,
                 pdo_stale: false,
                 rebooted: false,
                 position_out_of_limits: false,
@@ -327,6 +351,8 @@ pub struct Master {
     quick_stop: Option<QuickStopReason>,
     last_fresh_s: Option<f64>,
     last_now_s: f64,
+    /// When the master last sent its own heartbeat.
+    last_own_heartbeat_s: Option<f64>,
 }
 
 impl Master {
@@ -366,6 +392,7 @@ impl Master {
             quick_stop: None,
             last_fresh_s: None,
             last_now_s: 0.0,
+            last_own_heartbeat_s: None,
         })
     }
 
@@ -478,8 +505,18 @@ impl Master {
                 *target = sent_target.map(|c| joint.transmission.to_rad(c));
             }
         }
+        // The master's own heartbeat, which every drive consumes (0x1016).
+        let heartbeat = self
+            .last_own_heartbeat_s
+            .is_none_or(|t| now_s - t >= f64::from(self.setup.master_heartbeat_ms) / 1000.0 || now_s < t);
+        if heartbeat {
+            self.last_own_heartbeat_s = Some(now_s);
+        }
         for (b, st) in status.iter_mut().enumerate().take(bus_count) {
             if let Some(bus) = buses.get_mut(b) {
+                if heartbeat {
+                    send(bus, st, &encode_heartbeat(self.setup.master, NmtState::Operational));
+                }
                 let fd = self.setup.buses.get(b).is_some_and(|s| s.fd);
                 st.sync_sent = send(bus, st, &encode_sync(None, fd));
             }
@@ -718,6 +755,7 @@ impl Master {
         let joint = self.setup.joints[j];
         let node = joint.node;
         let hb_ms = self.setup.heartbeat_producer_ms;
+        let (master, master_timeout_ms) = (self.setup.master, self.setup.master_timeout_ms);
         let pdo = self.setup.pdo;
         let fd = self.setup.buses.get(joint.bus).is_some_and(|b| b.fd);
         let n = &mut self.nodes[j];
@@ -731,15 +769,34 @@ impl Master {
                     }
                     return None;
                 }
-                let request = match n.sdo_step {
-                    0 => SdoRequest::Download {
-                        addr: OdAddress::new(OD_MODES_OF_OPERATION, 0),
-                        data: SdoData::i8(MODE_CSP),
-                    },
-                    1 => SdoRequest::Download {
-                        addr: OdAddress::new(OD_HEARTBEAT_PRODUCER, 0),
-                        data: SdoData::u16(hb_ms),
-                    },
+                // The master's heartbeat consumed by the drive, and its reaction when the
+                // master is lost: written, then read back.
+                let consumer = (u32::from(master.get()) << 16) | u32::from(master_timeout_ms);
+                let consumer_addr = OdAddress::new(OD_HEARTBEAT_CONSUMER, 1);
+                let abort_addr = OdAddress::new(OD_ABORT_CONNECTION, 0);
+                let quick_stop = u32::from(ABORT_CONNECTION_QUICK_STOP.cast_unsigned());
+                let (request, expect) = match n.sdo_step {
+                    0 => (
+                        SdoRequest::Download {
+                            addr: OdAddress::new(OD_MODES_OF_OPERATION, 0),
+                            data: SdoData::i8(MODE_CSP),
+                        },
+                        None,
+                    ),
+                    1 => (
+                        SdoRequest::Download {
+                            addr: OdAddress::new(OD_HEARTBEAT_PRODUCER, 0),
+                            data: SdoData::u16(hb_ms),
+                        },
+                        None,
+                    ),
+                    2 => (SdoRequest::Download { addr: consumer_addr, data: SdoData::u32(consumer) }, None),
+                    3 => (
+                        SdoRequest::Download { addr: abort_addr, data: SdoData::u16(quick_stop as u16) },
+                        None,
+                    ),
+                    4 => (SdoRequest::Upload { addr: consumer_addr }, Some(consumer)),
+                    5 => (SdoRequest::Upload { addr: abort_addr }, Some(quick_stop)),
                     _ => {
                         n.phase = NodePhase::Operational;
                         n.operational_since = Some(now_s);
@@ -747,7 +804,7 @@ impl Master {
                         return Some((encode_nmt(NmtCommand::Start, Some(node)), None));
                     }
                 };
-                n.sdo = Some(PendingSdo { request, sent_s: now_s, tries: 1 });
+                n.sdo = Some(PendingSdo { request, sent_s: now_s, tries: 1, expect });
                 Some((encode_sdo_request(node, &request), None))
             }
             NodePhase::Operational => {
@@ -804,6 +861,17 @@ fn sdo_reply(now_s: f64, n: &mut Node, response: &SdoResponse) {
             n.sdo_step += 1;
             if addr.index == OD_HEARTBEAT_PRODUCER {
                 n.heartbeat_supervised_since = Some(now_s);
+            }
+        }
+        SdoResponse::Upload { addr, data } if addr == expected => {
+            n.sdo = None;
+            let read = data.as_u32();
+            match p.expect {
+                Some(written) if written != read => {
+                    n.phase = NodePhase::Failed;
+                    n.flags.readback = Some(Readback { addr, written, read });
+                }
+                _ => n.sdo_step += 1,
             }
         }
         SdoResponse::Abort { addr, code } if addr == expected => {

@@ -55,8 +55,71 @@ fn start_up_configures_enables_and_tracks() {
     }
     assert!(!last.safe_stop_required);
     assert!(last.all_enabled);
-    // Per cycle: 14 RPDO1 + SYNC.
-    assert_eq!(last.buses[0].tx_frames, 15);
+    // Per cycle: 14 RPDO1 + SYNC, and the master's heartbeat when it is due.
+    assert!(matches!(last.buses[0].tx_frames, 15 | 16), "{}", last.buses[0].tx_frames);
+}
+
+/// The master's heartbeat is consumed by every drive (0x1016:1, written and read back at
+/// start-up with 0x6007 = 3): a master that stops (killed, hung) leaves no drive enabled; each
+/// quick-stops and holds its position within the consumer time. A new master enables them again.
+#[test]
+fn a_lost_master_quick_stops_every_drive_within_its_timeout() {
+    let mut rig = Rig::new(BusSplit::OneBus, false);
+    rig.enable_all();
+    let config = CanConfig::default();
+    for j in 0..JOINTS {
+        let d = rig.drive(j);
+        assert_eq!(
+            d.consumed_heartbeat(),
+            Some((config.master_node_id, config.master_timeout_ms)),
+            "joint {j}"
+        );
+        assert_eq!(d.abort_option(), loch_can::cia402::ABORT_CONNECTION_QUICK_STOP, "joint {j}");
+        assert_eq!(d.state(), DriveState::OperationEnabled);
+    }
+    let targets = mid_positions(&rig.limits).map(|q| q + 0.02);
+    for _ in 0..20 {
+        rig.step(Some(&targets));
+    }
+    // The master stops; the drives run on.
+    let held: Vec<i32> = (0..JOINTS).map(|j| rig.drive(j).position_counts()).collect();
+    let timeout_s = f64::from(config.master_timeout_ms) / 1000.0;
+    let mut stopped_after = None;
+    for i in 0..200 {
+        for (bank, end) in rig.banks.iter_mut().zip(rig.drive_ends.iter_mut()) {
+            bank.step(rig.t, end);
+        }
+        rig.t += rig.dt;
+        let enabled = (0..JOINTS).filter(|j| rig.drive(*j).state() == DriveState::OperationEnabled).count();
+        if enabled == 0 {
+            stopped_after = Some(f64::from(i + 1) * rig.dt);
+            break;
+        }
+        assert!(
+            enabled == JOINTS || f64::from(i) * rig.dt > timeout_s - 0.05,
+            "{enabled} enabled after {} s",
+            f64::from(i) * rig.dt
+        );
+    }
+    let after = stopped_after.expect("every drive quick-stopped");
+    assert!(
+        after <= timeout_s + 0.05 + 2.0 * rig.dt,
+        "quick-stopped {after} s after the master's last cycle"
+    );
+    for j in 0..JOINTS {
+        let d = rig.drive(j);
+        assert_eq!(d.state(), DriveState::QuickStopActive, "joint {j}");
+        assert!(d.master_lost());
+        // Holding where it stood (it had nearly reached the target).
+        assert!((d.position_counts() - held[j]).abs() < 2000, "joint {j}");
+    }
+    // A master that comes back (the daemon restarted) enables them again.
+    let mut master = Master::new(rig.setup, rig.limits).unwrap();
+    master.request_enable();
+    std::mem::swap(&mut rig.master, &mut master);
+    let (_, r) = rig.run_until(200, None, |r| r.all_enabled);
+    assert!(r.all_enabled, "{:?}", r.joints[0]);
+    assert!((0..JOINTS).all(|j| !rig.drive(j).master_lost()));
 }
 
 #[test]
@@ -228,7 +291,9 @@ fn two_buses_one_per_leg() {
     for j in 0..JOINTS {
         assert!((r.joints[j].position_rad.unwrap() - targets[j]).abs() < 1e-3, "joint {j}");
     }
-    assert_eq!((r.buses[0].tx_frames, r.buses[1].tx_frames), (8, 8));
+    // 7 RPDO1 + SYNC per bus, and the master's heartbeat on both when it is due.
+    let frames = (r.buses[0].tx_frames, r.buses[1].tx_frames);
+    assert!(frames == (8, 8) || frames == (9, 9), "{frames:?}");
     // Bus-off on can1 flags the right leg and waist pitch only.
     rig.master_ends[1].set_bus_off(true);
     let r = rig.step(Some(&targets));

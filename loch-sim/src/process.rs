@@ -41,6 +41,8 @@ pub struct SimCore<B: CanBus> {
     sensors_on: bool,
     state_seq: u64,
     latest: Option<(SensorSample, Truth)>,
+    /// How many drives had lost the master when it was last told ([`SimCore::master_lost`]).
+    master_lost_told: usize,
 }
 
 impl<B: CanBus> SimCore<B> {
@@ -93,7 +95,25 @@ impl<B: CanBus> SimCore<B> {
             sensors_on: true,
             state_seq: 0,
             latest: None,
+            master_lost_told: 0,
         })
+    }
+
+    /// How many drives lost their master (its heartbeat timed out, 0x1016) and reacted
+    /// (0x6007), and that reaction, when the count changed since the last call: for the log.
+    pub fn master_lost(&mut self) -> Option<(usize, i16)> {
+        let lost: Vec<i16> = self
+            .banks
+            .iter()
+            .flat_map(|(b, _)| b.drives())
+            .filter(|d| d.master_lost())
+            .map(loch_can::EmulatedDrive::abort_option)
+            .collect();
+        if lost.len() == self.master_lost_told {
+            return None;
+        }
+        self.master_lost_told = lost.len();
+        Some((lost.len(), lost.first().copied().unwrap_or(0)))
     }
 
     /// The simulated robot.

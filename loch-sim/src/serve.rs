@@ -143,6 +143,22 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         })?;
         let now_s = monotonic_ns() as f64 * 1e-9;
         core.poll(now_s);
+        if let Some((lost, option)) = core.master_lost() {
+            if lost > 0 {
+                warn!(
+                    "the master's heartbeat stopped: {lost} of {} drive(s) reacted as 0x6007 = {option} sets ({})",
+                    setup.joints.len(),
+                    match option {
+                        loch_can::cia402::ABORT_CONNECTION_QUICK_STOP => "quick stop, holding position",
+                        loch_can::cia402::ABORT_CONNECTION_DISABLE_VOLTAGE => "disable voltage",
+                        loch_can::cia402::ABORT_CONNECTION_FAULT => "fault",
+                        _ => "no action",
+                    }
+                );
+            } else {
+                info!("the master's heartbeat is back");
+            }
+        }
         if let Some(out) = core.step(now_s, support, phase) {
             if let Some(mut frame) = out.sensors {
                 seq += 1;

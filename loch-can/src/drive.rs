@@ -2,12 +2,16 @@
 //! ([`DriveBank`]): for the loopback tests and for the simulator.
 //!
 //! The drive boots (boot-up message, NMT pre-operational, Switch on disabled), answers NMT
-//! and expedited SDO (0x1000, 0x1017, 0x6040, 0x6041, 0x6060, 0x6061, 0x6064, 0x607A),
-//! produces its heartbeat once 0x1017 is set, takes RPDO1 and acts on it at the next SYNC
-//! (synchronous RPDO), answers each SYNC with TPDO1 while operational, follows the controlword
-//! state machine, and in Operation enabled with mode 8 (CSP) tracks the target through a
-//! first-order lag. It can be told to fault (EMCY, Fault reaction active, Fault) or to go
-//! silent (a cut cable: it neither receives nor sends). Time is injected.
+//! and expedited SDO (0x1000, 0x1016, 0x1017, 0x6007, 0x6040, 0x6041, 0x6060, 0x6061, 0x6064,
+//! 0x607A), produces its heartbeat once 0x1017 is set, consumes the heartbeat 0x1016:1 names
+//! (from its first one on: silence past the consumer time is EMCY 0x8130 and the reaction
+//! 0x6007 sets, by default a fault as many drives leave the factory), takes RPDO1 and acts on
+//! it at the next SYNC (synchronous RPDO), answers each SYNC with TPDO1 while operational,
+//! follows the controlword state machine, and in Operation enabled with mode 8 (CSP) tracks the
+//! target through a first-order lag. It can be told to fault (EMCY with the error register bits
+//! of its class, Fault reaction active for `fault_reaction_s`, Fault; EMCY 0x0000 when a fault
+//! reset clears it) or to go silent (a cut cable: it neither receives nor sends). Time is
+//! injected.
 
 use crate::bus::{BusError, CanBus, CanFrame, SendStatus};
 use crate::cia301::{
@@ -36,12 +40,40 @@ pub struct DriveParams {
     pub fd: bool,
     /// Position at power-on (counts).
     pub initial_position_counts: i32,
+    /// How long a fault's reaction (braking to a stand) lasts before the drive reports Fault
+    /// (s); its statusword says "fault reaction active" meanwhile.
+    pub fault_reaction_s: f64,
 }
 
 impl Default for DriveParams {
     fn default() -> Self {
-        Self { lag_tau_s: 0.01, pdo: PdoLayout::default(), fd: false, initial_position_counts: 0 }
+        Self {
+            lag_tau_s: 0.01,
+            pdo: PdoLayout::default(),
+            fd: false,
+            initial_position_counts: 0,
+            fault_reaction_s: DEFAULT_FAULT_REACTION_S,
+        }
     }
+}
+
+/// Default duration of a fault reaction (s): a few control periods of braking.
+pub const DEFAULT_FAULT_REACTION_S: f64 = 0.02;
+
+/// The error register (0x1001) of an EMCY error code: bit 0 (generic) with every error, and the
+/// bit of its class: current (0x2xxx, bit 1), voltage (0x3xxx, bit 2), temperature (0x4xxx,
+/// bit 3), communication (0x8xxx, bit 4); 0 for "no error" (0x0000).
+#[must_use]
+pub const fn error_register(code: u16) -> u8 {
+    let class = match code >> 12 {
+        0 if code == 0 => return 0,
+        2 => 0x02,
+        3 => 0x04,
+        4 => 0x08,
+        8 => ERROR_REGISTER_COMMUNICATION,
+        _ => 0,
+    };
+    ERROR_REGISTER_GENERIC | class
 }
 
 /// One emulated CiA 402 drive. See the [module docs](self).
@@ -73,6 +105,8 @@ pub struct EmulatedDrive {
     consumed_last_s: Option<f64>,
     /// It fell silent and the drive reacted (until it is heard again).
     consumed_lost: bool,
+    /// When the fault reaction under way started.
+    fault_reaction_since: Option<f64>,
 }
 
 impl EmulatedDrive {
@@ -102,6 +136,7 @@ impl EmulatedDrive {
             consumed_heard: false,
             consumed_last_s: None,
             consumed_lost: false,
+            fault_reaction_since: None,
         }
     }
 
@@ -266,7 +301,15 @@ impl EmulatedDrive {
             self.last_controlword = cw;
             let before = self.state;
             if reset_edge {
+                let before = self.state;
                 self.state = self.state.after(Command::FaultReset);
+                if before == DriveState::Fault && self.state != DriveState::Fault {
+                    // "Error reset / no error": the master clears what the last EMCY said.
+                    self.emit(
+                        out,
+                        encode_emcy(self.node, &Emcy { code: 0, register: 0, manufacturer: [0; 5] }),
+                    );
+                }
             } else if !before.is_fault() {
                 self.state = self.state.after(Command::from_controlword(cw));
             }
@@ -365,12 +408,17 @@ impl EmulatedDrive {
             return;
         }
         if self.state == DriveState::FaultReactionActive {
-            self.state = DriveState::Fault;
+            let since = *self.fault_reaction_since.get_or_insert(now_s);
+            if now_s - since >= self.params.fault_reaction_s {
+                self.state = DriveState::Fault;
+                self.fault_reaction_since = None;
+            }
         }
         if let Some(code) = self.fault_pending.take() {
             self.state = DriveState::FaultReactionActive;
+            self.fault_reaction_since = Some(now_s);
             self.target_counts = self.position_counts;
-            let emcy = Emcy { code, register: 0x01, manufacturer: [0; 5] };
+            let emcy = Emcy { code, register: error_register(code), manufacturer: [0; 5] };
             self.emit(out, encode_emcy(self.node, &emcy));
         }
         self.watch_consumed(now_s, out);
@@ -411,7 +459,10 @@ impl EmulatedDrive {
         }
         self.target_counts = self.position_counts;
         self.state = match self.abort_option {
-            ABORT_CONNECTION_FAULT => DriveState::FaultReactionActive,
+            ABORT_CONNECTION_FAULT => {
+                self.fault_reaction_since = Some(now_s);
+                DriveState::FaultReactionActive
+            }
             ABORT_CONNECTION_DISABLE_VOLTAGE => self.state.after(Command::DisableVoltage),
             ABORT_CONNECTION_QUICK_STOP => self.state.after(Command::QuickStop),
             _ => self.state,
@@ -604,7 +655,12 @@ mod tests {
             d.tick(2.09, &mut |f| out.push(f));
             assert_eq!(d.state(), DriveState::OperationEnabled, "option {option}: within 100 ms");
             d.tick(2.11, &mut |f| out.push(f));
-            d.tick(2.12, &mut |f| out.push(f));
+            if option == ABORT_CONNECTION_FAULT {
+                // Braking first, for the fault reaction's time.
+                d.tick(2.12, &mut |f| out.push(f));
+                assert_eq!(d.state(), DriveState::FaultReactionActive);
+            }
+            d.tick(2.14, &mut |f| out.push(f));
             assert_eq!(d.state(), after, "option {option}");
             assert!(d.master_lost());
             let e = emcys(&out);
@@ -615,6 +671,49 @@ mod tests {
             d.tick(2.2, &mut |f| out.push(f));
             assert!(!d.master_lost());
         }
+    }
+
+    #[test]
+    fn a_fault_sets_its_error_register_bits_and_a_reset_says_no_error() {
+        assert_eq!(error_register(0x2310), 0x03, "current");
+        assert_eq!(error_register(0x3210), 0x05, "voltage");
+        assert_eq!(error_register(0x4310), 0x09, "temperature");
+        assert_eq!(error_register(0x8130), 0x11, "communication");
+        assert_eq!(error_register(0x5000), 0x01, "generic only");
+        assert_eq!(error_register(0x0000), 0x00, "no error");
+        let (mut d, _) = drive(ABORT_CONNECTION_QUICK_STOP);
+        let mut out = Vec::new();
+        d.inject_fault(0x2310);
+        d.tick(1.0, &mut |f| out.push(f));
+        assert_eq!(d.state(), DriveState::FaultReactionActive);
+        d.handle(&crate::cia301::encode_sync(None, false), &mut |f| out.push(f));
+        d.tick(1.01, &mut |f| out.push(f));
+        assert_eq!(d.state(), DriveState::FaultReactionActive, "for fault_reaction_s");
+        d.tick(1.03, &mut |f| out.push(f));
+        assert_eq!(d.state(), DriveState::Fault);
+        // Fault reset (a rising edge of bit 7 at a SYNC): EMCY 0x0000 with the register clear.
+        for cw in [0x00, 0x80] {
+            d.handle(
+                &encode_sdo_request(
+                    n(3),
+                    &SdoRequest::Download { addr: OdAddress::new(OD_CONTROLWORD, 0), data: SdoData::u16(cw) },
+                ),
+                &mut |f| out.push(f),
+            );
+            d.handle(&crate::cia301::encode_sync(None, false), &mut |f| out.push(f));
+        }
+        assert_eq!(d.state(), DriveState::SwitchOnDisabled);
+        let e: Vec<(u16, u8)> = emcys(&out).iter().map(|e| (e.code, e.register)).collect();
+        assert_eq!(e, [(0x2310, 0x03), (0x0000, 0x00)]);
+        // The statusword showed the reaction at the SYNC during it.
+        let shown = out.iter().filter_map(|f| {
+            crate::cia402::decode_tpdo1(f, &PdoLayout::default()).ok().map(|(_, t)| t.statusword)
+        });
+        assert!(
+            shown
+                .into_iter()
+                .any(|sw| DriveState::from_statusword(sw) == Ok(DriveState::FaultReactionActive))
+        );
     }
 
     #[test]

@@ -34,6 +34,13 @@ pub const ERROR_REGISTER_GENERIC: u8 = 0x01;
 /// Error register bit 4: communication error.
 pub const ERROR_REGISTER_COMMUNICATION: u8 = 0x10;
 
+/// Object 0x1018: identity (sub 1 vendor ID, 2 product code, 3 revision, 4 serial; u32).
+pub const OD_IDENTITY: u16 = 0x1018;
+/// 0x1018 sub-index of the vendor ID.
+pub const IDENTITY_VENDOR: u8 = 1;
+/// 0x1018 sub-index of the product code.
+pub const IDENTITY_PRODUCT: u8 = 2;
+
 /// Object 0x1017: producer heartbeat time (u16, ms).
 pub const OD_HEARTBEAT_PRODUCER: u16 = 0x1017;
 /// Object 0x1000: device type (u32).

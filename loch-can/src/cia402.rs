@@ -32,6 +32,9 @@ pub const OD_TARGET_POSITION: u16 = 0x607A;
 pub const MODE_CSP: i8 = 8;
 /// Device type (object 0x1000) of a CiA 402 servo drive: profile 402 (0x0192), servo (0x02).
 pub const DEVICE_TYPE_SERVO: u32 = 0x0002_0192;
+/// The bits of 0x1000 that name the device profile (402 = 0x0192); the upper ones are the
+/// drive type, which vendors set their own way.
+pub const DEVICE_TYPE_PROFILE_MASK: u32 = 0x0000_FFFF;
 
 /// The states of the CiA 402 power drive state machine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

@@ -122,6 +122,13 @@ pub struct CanConfig {
     /// quick-stops and holds position (0x6007 = 3, written and read back at start-up).
     #[serde(default = "d_master_timeout")]
     pub master_timeout_ms: u16,
+    /// The drives' vendor ID (0x1018:1), compared at start-up when set; a drive of another
+    /// vendor is refused.
+    #[serde(default)]
+    pub vendor_id: Option<u32>,
+    /// The drives' product code (0x1018:2), compared at start-up when set.
+    #[serde(default)]
+    pub product_code: Option<u32>,
     /// Without fresh targets, hold the last one this long, then quick stop (s), >= 0.
     #[serde(default = "d_hold")]
     pub hold_timeout_s: f64,
@@ -249,6 +256,8 @@ impl CanConfig {
             master_node_id: DEFAULT_MASTER_NODE_ID,
             master_heartbeat_ms: DEFAULT_MASTER_HEARTBEAT_MS,
             master_timeout_ms: DEFAULT_MASTER_TIMEOUT_MS,
+            vendor_id: None,
+            product_code: None,
             hold_timeout_s: DEFAULT_HOLD_TIMEOUT_S,
             sdo_timeout_s: DEFAULT_SDO_TIMEOUT_S,
             sdo_retries: DEFAULT_SDO_RETRIES,
@@ -509,6 +518,8 @@ impl CanConfig {
             master,
             master_heartbeat_ms: self.master_heartbeat_ms,
             master_timeout_ms: self.master_timeout_ms,
+            vendor_id: self.vendor_id,
+            product_code: self.product_code,
             hold_timeout_s: self.hold_timeout_s,
             sdo_timeout_s: self.sdo_timeout_s,
             sdo_retries: self.sdo_retries,
@@ -576,6 +587,10 @@ pub struct CanSetup {
     pub master_heartbeat_ms: u16,
     /// See [`CanConfig::master_timeout_ms`].
     pub master_timeout_ms: u16,
+    /// See [`CanConfig::vendor_id`].
+    pub vendor_id: Option<u32>,
+    /// See [`CanConfig::product_code`].
+    pub product_code: Option<u32>,
     /// See [`CanConfig::hold_timeout_s`].
     pub hold_timeout_s: f64,
     /// See [`CanConfig::sdo_timeout_s`].
@@ -691,7 +706,7 @@ mod tests {
     }
 
     #[test]
-    fn the_simulator_file_is_the_one_bus_config_with_tolerant_timeouts() {
+    fn the_simulator_file_is_the_one_bus_config_with_tolerant_timeouts_and_the_emulated_identity() {
         let sim = CanConfig::from_toml_str(include_str!("../../configs/can/sim.toml"), None).unwrap();
         sim.validate().unwrap();
         let tolerant = CanConfig {
@@ -702,6 +717,8 @@ mod tests {
             buffer_low_fill: 4,
             buffer_high_fill: 20,
             max_command_age_s: 0.08,
+            vendor_id: Some(crate::drive::EMULATED_IDENTITY.0),
+            product_code: Some(crate::drive::EMULATED_IDENTITY.1),
             ..CanConfig::loch(BusSplit::OneBus, false)
         };
         assert_eq!(sim, tolerant);

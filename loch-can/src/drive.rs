@@ -15,10 +15,11 @@
 
 use crate::bus::{BusError, CanBus, CanFrame, SendStatus};
 use crate::cia301::{
-    Cob, EMCY_HEARTBEAT_ERROR, ERROR_REGISTER_COMMUNICATION, ERROR_REGISTER_GENERIC, Emcy, NmtCommand,
-    NmtState, NodeId, OD_DEVICE_TYPE, OD_HEARTBEAT_CONSUMER, OD_HEARTBEAT_PRODUCER, SDO_ABORT_LENGTH,
-    SDO_ABORT_NO_OBJECT, SDO_ABORT_RANGE, SDO_ABORT_READ_ONLY, SdoData, SdoRequest, SdoResponse, decode_nmt,
-    decode_sdo_request, encode_emcy, encode_heartbeat, encode_sdo_response,
+    Cob, EMCY_HEARTBEAT_ERROR, ERROR_REGISTER_COMMUNICATION, ERROR_REGISTER_GENERIC, Emcy, IDENTITY_PRODUCT,
+    IDENTITY_VENDOR, NmtCommand, NmtState, NodeId, OD_DEVICE_TYPE, OD_HEARTBEAT_CONSUMER,
+    OD_HEARTBEAT_PRODUCER, OD_IDENTITY, SDO_ABORT_LENGTH, SDO_ABORT_NO_OBJECT, SDO_ABORT_RANGE,
+    SDO_ABORT_READ_ONLY, SdoData, SdoRequest, SdoResponse, decode_nmt, decode_sdo_request, encode_emcy,
+    encode_heartbeat, encode_sdo_response,
 };
 use crate::cia402::{
     ABORT_CONNECTION_DISABLE_VOLTAGE, ABORT_CONNECTION_FAULT, ABORT_CONNECTION_QUICK_STOP,
@@ -43,6 +44,8 @@ pub struct DriveParams {
     /// How long a fault's reaction (braking to a stand) lasts before the drive reports Fault
     /// (s); its statusword says "fault reaction active" meanwhile.
     pub fault_reaction_s: f64,
+    /// Vendor ID and product code (0x1018:1, :2).
+    pub identity: (u32, u32),
 }
 
 impl Default for DriveParams {
@@ -53,9 +56,13 @@ impl Default for DriveParams {
             fd: false,
             initial_position_counts: 0,
             fault_reaction_s: DEFAULT_FAULT_REACTION_S,
+            identity: EMULATED_IDENTITY,
         }
     }
 }
+
+/// The emulated drive's vendor ID ("LOCH" in ASCII) and product code (0x1018:1, :2).
+pub const EMULATED_IDENTITY: (u32, u32) = (0x4C4F_4348, 0x0000_0402);
 
 /// Default duration of a fault reaction (s): a few control periods of braking.
 pub const DEFAULT_FAULT_REACTION_S: f64 = 0.02;
@@ -369,6 +376,10 @@ impl EmulatedDrive {
             SdoRequest::Upload { addr } => {
                 let data = match (addr.index, addr.sub) {
                     (OD_DEVICE_TYPE, 0) => SdoData::u32(DEVICE_TYPE_SERVO),
+                    (OD_IDENTITY, 0) => SdoData::u8(4),
+                    (OD_IDENTITY, IDENTITY_VENDOR) => SdoData::u32(self.params.identity.0),
+                    (OD_IDENTITY, IDENTITY_PRODUCT) => SdoData::u32(self.params.identity.1),
+                    (OD_IDENTITY, 3 | 4) => SdoData::u32(0),
                     (OD_HEARTBEAT_PRODUCER, 0) => SdoData::u16(self.heartbeat_ms),
                     (OD_HEARTBEAT_CONSUMER, 0) => SdoData::u8(1),
                     (OD_HEARTBEAT_CONSUMER, 1) => SdoData::u32(self.consumer),

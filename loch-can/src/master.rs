@@ -18,13 +18,15 @@
 
 use crate::bus::{BusError, CanBus, CanFrame, SendStatus};
 use crate::cia301::{
-    Cob, Emcy, NmtCommand, NmtState, NodeId, OD_HEARTBEAT_CONSUMER, OD_HEARTBEAT_PRODUCER, OdAddress,
-    SDO_ABORT_TIMEOUT, SdoData, SdoRequest, SdoResponse, decode_emcy, decode_heartbeat, decode_sdo_response,
-    encode_heartbeat, encode_nmt, encode_sdo_request, encode_sync,
+    Cob, Emcy, IDENTITY_PRODUCT, IDENTITY_VENDOR, NmtCommand, NmtState, NodeId, OD_DEVICE_TYPE,
+    OD_HEARTBEAT_CONSUMER, OD_HEARTBEAT_PRODUCER, OD_IDENTITY, OdAddress, SDO_ABORT_TIMEOUT, SdoData,
+    SdoRequest, SdoResponse, decode_emcy, decode_heartbeat, decode_sdo_response, encode_heartbeat,
+    encode_nmt, encode_sdo_request, encode_sync,
 };
 use crate::cia402::{
-    ABORT_CONNECTION_QUICK_STOP, CONTROLWORD_FAULT_RESET, Command, DriveState, Goal, MODE_CSP,
-    OD_ABORT_CONNECTION, OD_MODES_OF_OPERATION, Rpdo1, decode_tpdo1, encode_rpdo1, next_command,
+    ABORT_CONNECTION_QUICK_STOP, CONTROLWORD_FAULT_RESET, Command, DEVICE_TYPE_PROFILE_MASK,
+    DEVICE_TYPE_SERVO, DriveState, Goal, MODE_CSP, OD_ABORT_CONNECTION, OD_MODES_OF_OPERATION, Rpdo1,
+    decode_tpdo1, encode_rpdo1, next_command,
 };
 use crate::config::CanSetup;
 use crate::transmission::{JointLimit, TargetError, check_target};
@@ -53,13 +55,14 @@ pub struct SdoFailure {
     pub abort_code: u32,
 }
 
-/// An object that read back with another value than the master wrote at start-up.
+/// An object that read at start-up otherwise than the master expects: the device type (its
+/// CiA 402 profile), the configured identity, or a value it wrote itself.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Readback {
     /// The object.
     pub addr: OdAddress,
-    /// What was written.
-    pub written: u32,
+    /// What it should be.
+    pub expected: u32,
     /// What it read.
     pub read: u32,
 }
@@ -81,7 +84,7 @@ pub struct JointFlags {
     pub target_rejected: Option<TargetError>,
     /// A start-up SDO failed.
     pub sdo_failed: Option<SdoFailure>,
-    /// An object written at start-up read back with another value.
+    /// An object read at start-up with another value than expected (the drive is refused).
     pub readback: Option<Readback>,
     /// Operational but no TPDO1 within `pdo_timeout_s`.
     pub pdo_stale: bool,
@@ -132,8 +135,8 @@ impl JointFlags {
         }
         if let Some(r) = self.readback {
             why.push(format!(
-                "{:#06x}:{} reads {:#x}, written {:#x}",
-                r.addr.index, r.addr.sub, r.read, r.written
+                "object {:#06x}:{} reads {:#x}, expected {:#x}",
+                r.addr.index, r.addr.sub, r.read, r.expected
             ));
         }
         if self.rebooted {
@@ -249,15 +252,14 @@ struct PendingSdo {
     request: SdoRequest,
     sent_s: f64,
     tries: u8,
-    /// For a read-back: the value written before.
-    expect: Option<u32>,
+    /// For an upload: what it must read.
+    expect: Option<Expect>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Node {
     phase: NodePhase,
-    /// Next start-up SDO: 0 = 0x6060, 1 = 0x1017, 2 = 0x1016:1, 3 = 0x6007, 4 and 5 read
-    /// 0x1016:1 and 0x6007 back, 6 = done.
+    /// Next start-up SDO ([`startup_sdo`]).
     sdo_step: u8,
     sdo: Option<PendingSdo>,
     nmt_start_due: bool,
@@ -754,8 +756,6 @@ impl Master {
     fn node_frame(&mut self, now_s: f64, j: usize, goal: Goal) -> Option<(CanFrame, Option<i32>)> {
         let joint = self.setup.joints[j];
         let node = joint.node;
-        let hb_ms = self.setup.heartbeat_producer_ms;
-        let (master, master_timeout_ms) = (self.setup.master, self.setup.master_timeout_ms);
         let pdo = self.setup.pdo;
         let fd = self.setup.buses.get(joint.bus).is_some_and(|b| b.fd);
         let n = &mut self.nodes[j];
@@ -769,39 +769,17 @@ impl Master {
                     }
                     return None;
                 }
-                // The master's heartbeat consumed by the drive, and its reaction when the
-                // master is lost: written, then read back.
-                let consumer = (u32::from(master.get()) << 16) | u32::from(master_timeout_ms);
-                let consumer_addr = OdAddress::new(OD_HEARTBEAT_CONSUMER, 1);
-                let abort_addr = OdAddress::new(OD_ABORT_CONNECTION, 0);
-                let quick_stop = u32::from(ABORT_CONNECTION_QUICK_STOP.cast_unsigned());
-                let (request, expect) = match n.sdo_step {
-                    0 => (
-                        SdoRequest::Download {
-                            addr: OdAddress::new(OD_MODES_OF_OPERATION, 0),
-                            data: SdoData::i8(MODE_CSP),
-                        },
-                        None,
-                    ),
-                    1 => (
-                        SdoRequest::Download {
-                            addr: OdAddress::new(OD_HEARTBEAT_PRODUCER, 0),
-                            data: SdoData::u16(hb_ms),
-                        },
-                        None,
-                    ),
-                    2 => (SdoRequest::Download { addr: consumer_addr, data: SdoData::u32(consumer) }, None),
-                    3 => (
-                        SdoRequest::Download { addr: abort_addr, data: SdoData::u16(quick_stop as u16) },
-                        None,
-                    ),
-                    4 => (SdoRequest::Upload { addr: consumer_addr }, Some(consumer)),
-                    5 => (SdoRequest::Upload { addr: abort_addr }, Some(quick_stop)),
-                    _ => {
-                        n.phase = NodePhase::Operational;
-                        n.operational_since = Some(now_s);
-                        n.nmt_start_due = false;
-                        return Some((encode_nmt(NmtCommand::Start, Some(node)), None));
+                let (request, expect) = loop {
+                    match startup_sdo(&self.setup, n.sdo_step) {
+                        Some(Some(step)) => break step,
+                        // Not checked in this configuration.
+                        Some(None) => n.sdo_step += 1,
+                        None => {
+                            n.phase = NodePhase::Operational;
+                            n.operational_since = Some(now_s);
+                            n.nmt_start_due = false;
+                            return Some((encode_nmt(NmtCommand::Start, Some(node)), None));
+                        }
                     }
                 };
                 n.sdo = Some(PendingSdo { request, sent_s: now_s, tries: 1, expect });
@@ -844,6 +822,44 @@ impl Master {
     }
 }
 
+/// What an uploaded value must be: `value` in the bits of `mask`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Expect {
+    value: u32,
+    mask: u32,
+}
+
+/// The start-up SDO number `step` of a drive (with the value an upload must read): `None` when
+/// the sequence is done, `Some(None)` for a step this configuration leaves out. In order: the
+/// device type 0x1000 (a CiA 402 drive) and the identity 0x1018:1, :2 (vendor, product, when
+/// configured) read and compared; 0x6060 = 8 (CSP); 0x1017 = the heartbeat producer time;
+/// 0x1016:1 = the master's heartbeat to consume; 0x6007 = 3 (quick stop when the master is
+/// lost); 0x1016:1 and 0x6007 read back.
+fn startup_sdo(setup: &CanSetup, step: u8) -> Option<Option<(SdoRequest, Option<Expect>)>> {
+    let upload = |addr: OdAddress, value: u32, mask: u32| {
+        Some((SdoRequest::Upload { addr }, Some(Expect { value, mask })))
+    };
+    let download = |addr: OdAddress, data: SdoData| Some((SdoRequest::Download { addr, data }, None));
+    let consumer = (u32::from(setup.master.get()) << 16) | u32::from(setup.master_timeout_ms);
+    let consumer_addr = OdAddress::new(OD_HEARTBEAT_CONSUMER, 1);
+    let abort_addr = OdAddress::new(OD_ABORT_CONNECTION, 0);
+    let quick_stop = ABORT_CONNECTION_QUICK_STOP.cast_unsigned();
+    Some(match step {
+        0 => upload(OdAddress::new(OD_DEVICE_TYPE, 0), DEVICE_TYPE_SERVO, DEVICE_TYPE_PROFILE_MASK),
+        1 => setup.vendor_id.and_then(|v| upload(OdAddress::new(OD_IDENTITY, IDENTITY_VENDOR), v, u32::MAX)),
+        2 => setup
+            .product_code
+            .and_then(|v| upload(OdAddress::new(OD_IDENTITY, IDENTITY_PRODUCT), v, u32::MAX)),
+        3 => download(OdAddress::new(OD_MODES_OF_OPERATION, 0), SdoData::i8(MODE_CSP)),
+        4 => download(OdAddress::new(OD_HEARTBEAT_PRODUCER, 0), SdoData::u16(setup.heartbeat_producer_ms)),
+        5 => download(consumer_addr, SdoData::u32(consumer)),
+        6 => download(abort_addr, SdoData::u16(quick_stop)),
+        7 => upload(consumer_addr, consumer, u32::MAX),
+        8 => upload(abort_addr, u32::from(quick_stop), u32::from(u16::MAX)),
+        _ => return None,
+    })
+}
+
 fn sdo_addr(request: &SdoRequest) -> OdAddress {
     match *request {
         SdoRequest::Download { addr, .. } | SdoRequest::Upload { addr } | SdoRequest::Abort { addr, .. } => {
@@ -867,9 +883,9 @@ fn sdo_reply(now_s: f64, n: &mut Node, response: &SdoResponse) {
             n.sdo = None;
             let read = data.as_u32();
             match p.expect {
-                Some(written) if written != read => {
+                Some(e) if read & e.mask != e.value & e.mask => {
                     n.phase = NodePhase::Failed;
-                    n.flags.readback = Some(Readback { addr, written, read });
+                    n.flags.readback = Some(Readback { addr, expected: e.value, read });
                 }
                 _ => n.sdo_step += 1,
             }

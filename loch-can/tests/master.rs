@@ -122,6 +122,29 @@ fn a_lost_master_quick_stops_every_drive_within_its_timeout() {
     assert!((0..JOINTS).all(|j| !rig.drive(j).master_lost()));
 }
 
+/// The device type (0x1000, its CiA 402 profile) and, when configured, the identity (0x1018)
+/// are read before anything is written: a drive of another vendor or product is refused with a
+/// message naming the node, the object and both values; the matching ones run.
+#[test]
+fn a_drive_whose_identity_does_not_match_is_refused() {
+    let (vendor, product) = loch_can::drive::EMULATED_IDENTITY;
+    let config = CanConfig { vendor_id: Some(vendor), product_code: Some(product), ..CanConfig::default() };
+    let mut rig = Rig::with_config(config.clone());
+    let r = rig.enable_all();
+    assert!(r.all_enabled, "the configured identity matches the emulated drives");
+    let mut rig = Rig::with_config(CanConfig { product_code: Some(product + 1), ..config });
+    let (_, r) = rig.run_until(100, None, |r| r.joints.iter().all(|j| j.phase == NodePhase::Failed));
+    let expected =
+        loch_can::master::Readback { addr: OdAddress::new(0x1018, 2), expected: product + 1, read: product };
+    for j in 0..JOINTS {
+        assert_eq!(r.joints[j].phase, NodePhase::Failed, "joint {j}");
+        assert_eq!(r.joints[j].flags.readback, Some(expected), "joint {j}");
+        assert_eq!(rig.drive(j).nmt(), NmtState::PreOperational, "joint {j}: never started");
+    }
+    assert!(r.safe_stop_required);
+    assert_eq!(r.joints[0].flags.describe(), "object 0x1018:2 reads 0x402, expected 0x403");
+}
+
 #[test]
 fn silenced_drive_loses_its_heartbeat_and_the_bus_stays_alive() {
     let mut rig = Rig::new(BusSplit::OneBus, false);
@@ -353,9 +376,9 @@ fn sdo_abort_and_timeout_fail_the_start_up() {
                 && !answered
             {
                 let (_, req) = decode_sdo_request(&f).unwrap();
-                let addr = match req {
-                    loch_can::cia301::SdoRequest::Download { addr, .. } => addr,
-                    _ => unreachable!(),
+                // The first: reading the device type.
+                let loch_can::cia301::SdoRequest::Upload { addr } = req else {
+                    panic!("the first start-up SDO reads 0x1000, not {req:?}")
                 };
                 assert_eq!(f.id().raw(), u32::from(COB_SDO_RX) + 1);
                 let abort = SdoResponse::Abort { addr, code: SDO_ABORT_NO_OBJECT };
@@ -369,7 +392,7 @@ fn sdo_abort_and_timeout_fail_the_start_up() {
     assert_eq!(r.joints[0].phase, NodePhase::Failed);
     assert_eq!(
         r.joints[0].flags.sdo_failed,
-        Some(SdoFailure { addr: OdAddress::new(0x6060, 0), abort_code: SDO_ABORT_NO_OBJECT })
+        Some(SdoFailure { addr: OdAddress::new(0x1000, 0), abort_code: SDO_ABORT_NO_OBJECT })
     );
     // 1 try + 3 retries of 50 ms each, then failed with the timeout code.
     assert_eq!(r.joints[5].phase, NodePhase::Failed);

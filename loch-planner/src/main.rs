@@ -104,8 +104,9 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut notify = loch_msg::Notifier::from_env();
     notify.ready();
     let period = Duration::from_secs_f64(period_s);
-    // Each tick starts on the sensor frame it will use, announced on loch/sensor/arrived. Without frames the fallback timer ticks at the control
-    // period (the supervisor stops safely on the stale samples).
+    // Each tick starts on the sensor frame it will use, announced on loch/sensor/arrived.
+    // Without frames the fallback timer ticks at the control period (the supervisor stops
+    // safely on the stale samples).
     let arrivals = loch_msg::Arrivals::open(&node, SENSOR_SERVICE)?;
     // The ticks on a grid one control period apart in the frames' sensed time (`TickGrid`).
     let mut grid = TickGrid::new(period_s, loaded.config.timing.sensor_rate_hz, CATCH_UP_TICKS);

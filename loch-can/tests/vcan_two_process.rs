@@ -261,8 +261,13 @@ impl Wire {
     }
 
     /// Frames the drives sent (TPDO1, heartbeats, SDO replies, EMCY).
+    /// The frames the drives sent: their TPDO1s, SDO replies, EMCYs and heartbeats (not the
+    /// master's own heartbeat).
     fn drive_frames(&self) -> u64 {
-        self.tpdo1.iter().sum::<u64>() + self.heartbeats.iter().sum::<u64>() + self.sdo_replies + self.emcy
+        let master = usize::from(loch_can::config::DEFAULT_MASTER_NODE_ID);
+        let heartbeats: u64 =
+            self.heartbeats.iter().enumerate().filter(|(n, _)| *n != master).map(|(_, c)| c).sum();
+        self.tpdo1.iter().sum::<u64>() + heartbeats + self.sdo_replies + self.emcy
     }
 }
 

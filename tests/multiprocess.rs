@@ -323,10 +323,10 @@ fn actuation_killed_mid_walk_safe_stop_then_restart() {
     s.start_all();
     s.walk_until_single_support();
     s.kill9("loch-can");
-    // The drives lose the master's heartbeat and quick-stop, holding their positions.
+    // The drives lose the master's heartbeat, quick-stop and switch off.
     s.wait_log(
         "loch-sim",
-        "the master's heartbeat stopped: 14 of 14 drive(s) reacted as 0x6007 = 3 sets (quick stop, holding position)",
+        "the master's heartbeat stopped: 14 of 14 drive(s) reacted as 0x6007 = 3 sets (quick stop, then switch on disabled)",
         Duration::from_secs(5),
     );
     s.wait_fault("joint state invalid or stale");

@@ -119,7 +119,7 @@ pub struct CanConfig {
     pub master_heartbeat_ms: u16,
     /// Consumer time of the master's heartbeat written to every drive (0x1016:1, ms), longer
     /// than `master_heartbeat_ms`: a master silent this long is lost, and each drive
-    /// quick-stops and holds position (0x6007 = 3, written and read back at start-up).
+    /// quick-stops, then switches off (0x6007 = 3, written and read back at start-up).
     #[serde(default = "d_master_timeout")]
     pub master_timeout_ms: u16,
     /// The drives' vendor ID (0x1018:1), compared at start-up when set; a drive of another

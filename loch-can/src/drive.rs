@@ -41,8 +41,10 @@ pub struct DriveParams {
     pub fd: bool,
     /// Position at power-on (counts).
     pub initial_position_counts: i32,
-    /// How long a fault's reaction (braking to a stand) lasts before the drive reports Fault
-    /// (s); its statusword says "fault reaction active" meanwhile.
+    /// How long braking to a stand lasts (s): a fault's reaction before the drive reports
+    /// Fault ("fault reaction active" meanwhile), and the quick stop on a lost master before
+    /// it switches off ("quick stop active" meanwhile, then Switch on disabled, as with the
+    /// common quick stop option code 0x605A = 2: a master must enable it again from the start).
     pub fault_reaction_s: f64,
     /// Vendor ID and product code (0x1018:1, :2).
     pub identity: (u32, u32),
@@ -114,6 +116,8 @@ pub struct EmulatedDrive {
     consumed_lost: bool,
     /// When the fault reaction under way started.
     fault_reaction_since: Option<f64>,
+    /// When the quick stop for a lost master started (it ends in Switch on disabled).
+    lost_stop_since: Option<f64>,
 }
 
 impl EmulatedDrive {
@@ -144,6 +148,7 @@ impl EmulatedDrive {
             consumed_last_s: None,
             consumed_lost: false,
             fault_reaction_since: None,
+            lost_stop_since: None,
         }
     }
 
@@ -433,6 +438,14 @@ impl EmulatedDrive {
             self.emit(out, encode_emcy(self.node, &emcy));
         }
         self.watch_consumed(now_s, out);
+        if let Some(since) = self.lost_stop_since {
+            if self.state != DriveState::QuickStopActive {
+                self.lost_stop_since = None;
+            } else if now_s - since >= self.params.fault_reaction_s {
+                self.state = self.state.after(Command::DisableVoltage);
+                self.lost_stop_since = None;
+            }
+        }
         if self.state == DriveState::OperationEnabled && self.mode == MODE_CSP {
             let tau = self.params.lag_tau_s;
             let alpha = if tau > 0.0 { 1.0 - (-dt / tau).exp() } else { 1.0 };
@@ -475,7 +488,13 @@ impl EmulatedDrive {
                 DriveState::FaultReactionActive
             }
             ABORT_CONNECTION_DISABLE_VOLTAGE => self.state.after(Command::DisableVoltage),
-            ABORT_CONNECTION_QUICK_STOP => self.state.after(Command::QuickStop),
+            ABORT_CONNECTION_QUICK_STOP => {
+                let after = self.state.after(Command::QuickStop);
+                if after == DriveState::QuickStopActive {
+                    self.lost_stop_since = Some(now_s);
+                }
+                after
+            }
             _ => self.state,
         };
     }
@@ -647,7 +666,7 @@ mod tests {
     #[test]
     fn a_lost_master_gets_the_configured_reaction_and_an_emcy() {
         for (option, after) in [
-            (ABORT_CONNECTION_QUICK_STOP, DriveState::QuickStopActive),
+            (ABORT_CONNECTION_QUICK_STOP, DriveState::SwitchOnDisabled),
             (ABORT_CONNECTION_FAULT, DriveState::Fault),
             (ABORT_CONNECTION_DISABLE_VOLTAGE, DriveState::SwitchOnDisabled),
             (0, DriveState::OperationEnabled),
@@ -666,10 +685,12 @@ mod tests {
             d.tick(2.09, &mut |f| out.push(f));
             assert_eq!(d.state(), DriveState::OperationEnabled, "option {option}: within 100 ms");
             d.tick(2.11, &mut |f| out.push(f));
-            if option == ABORT_CONNECTION_FAULT {
-                // Braking first, for the fault reaction's time.
-                d.tick(2.12, &mut |f| out.push(f));
-                assert_eq!(d.state(), DriveState::FaultReactionActive);
+            // Braking first, for the braking time.
+            d.tick(2.12, &mut |f| out.push(f));
+            match option {
+                ABORT_CONNECTION_FAULT => assert_eq!(d.state(), DriveState::FaultReactionActive),
+                ABORT_CONNECTION_QUICK_STOP => assert_eq!(d.state(), DriveState::QuickStopActive),
+                _ => {}
             }
             d.tick(2.14, &mut |f| out.push(f));
             assert_eq!(d.state(), after, "option {option}");

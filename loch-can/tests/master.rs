@@ -61,7 +61,8 @@ fn start_up_configures_enables_and_tracks() {
 
 /// The master's heartbeat is consumed by every drive (0x1016:1, written and read back at
 /// start-up with 0x6007 = 3): a master that stops (killed, hung) leaves no drive enabled; each
-/// quick-stops and holds its position within the consumer time. A new master enables them again.
+/// quick-stops and holds its position within the consumer time, then switches off. A new master
+/// enables them again.
 #[test]
 fn a_lost_master_quick_stops_every_drive_within_its_timeout() {
     let mut rig = Rig::new(BusSplit::OneBus, false);
@@ -113,6 +114,14 @@ fn a_lost_master_quick_stops_every_drive_within_its_timeout() {
         // Holding where it stood (it had nearly reached the target).
         assert!((d.position_counts() - held[j]).abs() < 2000, "joint {j}");
     }
+    // Stopped, each switches off: a master must enable it again from the start.
+    for _ in 0..10 {
+        for (bank, end) in rig.banks.iter_mut().zip(rig.drive_ends.iter_mut()) {
+            bank.step(rig.t, end);
+        }
+        rig.t += rig.dt;
+    }
+    assert!((0..JOINTS).all(|j| rig.drive(j).state() == DriveState::SwitchOnDisabled));
     // A master that comes back (the daemon restarted) enables them again.
     let mut master = Master::new(rig.setup, rig.limits).unwrap();
     master.request_enable();

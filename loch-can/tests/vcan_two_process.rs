@@ -414,6 +414,31 @@ fn master_process(iface: &str, fd: bool) {
         settle[k] = n;
     }
     let targets = start.map(|q| q - 0.02);
+
+    // 2b. The master falls silent for twice the drives' consumer time of its heartbeat
+    //     (0x1016): each drive quick-stops (0x6007 = 3) and switches off; the next cycles
+    //     read "switch on disabled" from every TPDO1, and the master enables them again.
+    let silent = Duration::from_millis(2 * u64::from(setup.master_timeout_ms));
+    std::thread::sleep(silent);
+    side.next = Instant::now();
+    side.last = None;
+    let mut seen = [None; JOINTS];
+    for _ in 0..20 {
+        let r = side.cycle(Some(&targets));
+        for (j, js) in r.joints.iter().enumerate() {
+            seen[j] = seen[j].or(js.drive_state.filter(|s| *s != DriveState::OperationEnabled));
+        }
+        if seen.iter().all(Option::is_some) {
+            break;
+        }
+    }
+    assert!(
+        seen.iter().all(|s| *s == Some(DriveState::SwitchOnDisabled)),
+        "after {silent:?} without the master's heartbeat: {seen:?}"
+    );
+    side.run_until(&targets, |r| r.all_enabled && within(r, &targets)).unwrap_or_else(|e| {
+        panic!("not enabled again after the master's silence: {} cycles: {:#?}", e.0, e.1.joints)
+    });
     let before_kill = side.wire;
     for j in 0..JOINTS {
         let node = usize::from(setup.joints[j].node.get());

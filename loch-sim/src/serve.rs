@@ -149,7 +149,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                     "the master's heartbeat stopped: {lost} of {} drive(s) reacted as 0x6007 = {option} sets ({})",
                     setup.joints.len(),
                     match option {
-                        loch_can::cia402::ABORT_CONNECTION_QUICK_STOP => "quick stop, holding position",
+                        loch_can::cia402::ABORT_CONNECTION_QUICK_STOP =>
+                            "quick stop, then switch on disabled",
                         loch_can::cia402::ABORT_CONNECTION_DISABLE_VOLTAGE => "disable voltage",
                         loch_can::cia402::ABORT_CONNECTION_FAULT => "fault",
                         _ => "no action",

@@ -10,20 +10,17 @@
 pub struct TickGrid {
     period_ns: u64,
     early_ns: u64,
-    max_catch_up: usize,
     /// The next slot (sensed time, ns); none before the first frame.
     next_ns: Option<u64>,
 }
 
 impl TickGrid {
-    /// Slots `period_s` apart for frames at `sensor_rate_hz`; at most `max_catch_up` ticks on
-    /// one frame.
+    /// Slots `period_s` apart for frames at `sensor_rate_hz`.
     #[must_use]
-    pub fn new(period_s: f64, sensor_rate_hz: f64, max_catch_up: usize) -> Self {
+    pub fn new(period_s: f64, sensor_rate_hz: f64) -> Self {
         Self {
             period_ns: (period_s * 1e9).round() as u64,
             early_ns: (0.5e9 / sensor_rate_hz).round() as u64,
-            max_catch_up: max_catch_up.max(1),
             next_ns: None,
         }
     }
@@ -32,7 +29,6 @@ impl TickGrid {
     /// order, at most `room` of them (the rest of a long gap is dropped and the grid starts
     /// again a period after this frame). Returns how many.
     pub fn on_frame(&mut self, t_ns: u64, room: usize, mut tick: impl FnMut(u64)) -> usize {
-        let room = room.min(self.max_catch_up);
         let next = self.next_ns.get_or_insert(t_ns);
         let mut n = 0;
         while t_ns.saturating_add(self.early_ns) >= *next {
@@ -77,7 +73,7 @@ mod tests {
 
     #[test]
     fn every_fifth_frame_ticks_whatever_its_jitter() {
-        let mut g = TickGrid::new(0.005, 1000.0, 40);
+        let mut g = TickGrid::new(0.005, 1000.0);
         let mut ticks = Vec::new();
         // Frames 1 ms apart, each up to 0.45 ms early or late (a cycle of 7 against the 5
         // frames of a tick, so every frame meets every jitter).
@@ -93,7 +89,7 @@ mod tests {
 
     #[test]
     fn a_gap_in_the_frames_runs_one_tick_per_slot_it_spans() {
-        let mut g = TickGrid::new(0.005, 1000.0, 40);
+        let mut g = TickGrid::new(0.005, 1000.0);
         assert_eq!(slots(&mut g, 100 * MS, 40), [100 * MS]);
         assert!(slots(&mut g, 101 * MS, 40).is_empty());
         // The next frame comes 17 ms later: the slots at 105, 110 and 115 ms tick on it.
@@ -107,13 +103,14 @@ mod tests {
 
     #[test]
     fn too_far_behind_starts_again_and_the_timer_serves_slots() {
-        let mut g = TickGrid::new(0.005, 1000.0, 3);
-        assert_eq!(slots(&mut g, 0, 40).len(), 1);
-        // A second later: three ticks caught up, then the grid starts a period after the frame.
-        assert_eq!(slots(&mut g, 1000 * MS, 40), [5 * MS, 10 * MS, 15 * MS]);
+        let mut g = TickGrid::new(0.005, 1000.0);
+        assert_eq!(slots(&mut g, 0, 3).len(), 1);
+        // A second later, room for three: those caught up, then the grid starts a period after
+        // the frame.
+        assert_eq!(slots(&mut g, 1000 * MS, 3), [5 * MS, 10 * MS, 15 * MS]);
         assert!(slots(&mut g, 1004 * MS, 40).is_empty());
         assert_eq!(slots(&mut g, 1005 * MS, 40), [1005 * MS]);
-        // No room left in the caller's buffer counts the same.
+        // Room for two: the same.
         assert_eq!(slots(&mut g, 1030 * MS, 2).len(), 2);
         // The timer served 1035 and 1040: a frame at 1041 ticks 1045's slot only when it comes.
         g.on_timer();
@@ -121,7 +118,7 @@ mod tests {
         assert!(slots(&mut g, 1041 * MS, 40).is_empty());
         assert_eq!(slots(&mut g, 1045 * MS, 40), [1045 * MS]);
         // Before any frame the timer has no grid to move.
-        let mut fresh = TickGrid::new(0.005, 1000.0, 3);
+        let mut fresh = TickGrid::new(0.005, 1000.0);
         fresh.on_timer();
         assert_eq!(slots(&mut fresh, 7 * MS, 40), [7 * MS]);
     }

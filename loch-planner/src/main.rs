@@ -109,7 +109,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
     // safely on the stale samples).
     let arrivals = loch_msg::Arrivals::open(&node, SENSOR_SERVICE)?;
     // The ticks on a grid one control period apart in the frames' sensed time (`TickGrid`).
-    let mut grid = TickGrid::new(period_s, loaded.config.timing.sensor_rate_hz, CATCH_UP_TICKS);
+    let mut grid = TickGrid::new(period_s, loaded.config.timing.sensor_rate_hz);
     let period_ns = (period_s * 1e9) as u64;
     let fallback = period.mul_f64(FALLBACK_PERIODS);
     let mut due = Instant::now() + fallback;
@@ -142,7 +142,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
         notify.watchdog();
         // Wait for the frames that start ticks, or the fallback timer.
         due_frames.clear();
-        let triggered = loop {
+        loop {
             // Every frame in order: each starts the ticks of the slots it reached (after a
             // late wake-up, several: the missed ticks are caught up). A bad sample is refused
             // and logged; a tick goes on with the last good one, whose age the supervisor
@@ -157,7 +157,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
             }
             let now = Instant::now();
             if !due_frames.is_empty() || now >= due {
-                break !due_frames.is_empty();
+                break;
             }
             if shutdown_at.is_some() {
                 // Holding the posture until the exit: the timer is enough.
@@ -165,10 +165,11 @@ fn run(args: &Args) -> anyhow::Result<()> {
             } else {
                 arrivals.wait(due - now)?;
                 if node.wait(Duration::ZERO).is_err() {
-                    break false;
+                    break;
                 }
             }
-        };
+        }
+        let triggered = !due_frames.is_empty();
         if !triggered && shutdown_at.is_none() {
             timer_ticks += 1;
         }
@@ -211,18 +212,13 @@ fn run(args: &Args) -> anyhow::Result<()> {
             }
         } else {
             // On the frames, or on the timer with the last frame.
-            let ticks = if triggered { due_frames.len() } else { 1 };
-            for k in 0..ticks {
-                let (tick_ns, frame) = match (due_frames.get(k), &last_sensor) {
-                    (Some(d), _) => (tick_ns_of(d), &d.0),
-                    (None, Some(f)) => (wake_ns, f),
-                    (None, None) => break,
-                };
+            let on_timer = last_sensor.filter(|_| !triggered).map(|f| (wake_ns, f));
+            for (tick_ns, frame) in due_frames.iter().map(|d| (tick_ns_of(d), d.0)).chain(on_timer) {
                 // Late: the tick started more than a period after its frame was sensed.
                 if triggered && wake_ns.saturating_sub(frame.t_ns) > period_ns {
                     deadline_misses += 1;
                 }
-                let (cmd, mut st) = core.step(seconds(tick_ns), Some(frame), last_joints.as_ref());
+                let (cmd, mut st) = core.step(seconds(tick_ns), Some(&frame), last_joints.as_ref());
                 st.deadline_misses = deadline_misses;
                 st.period_jitter_s = jitter_s;
                 commands.publish_copy(&cmd)?;

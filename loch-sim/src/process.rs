@@ -102,18 +102,15 @@ impl<B: CanBus> SimCore<B> {
     /// How many drives lost their master (its heartbeat timed out, 0x1016) and reacted
     /// (0x6007), and that reaction, when the count changed since the last call: for the log.
     pub fn master_lost(&mut self) -> Option<(usize, i16)> {
-        let lost: Vec<i16> = self
-            .banks
-            .iter()
-            .flat_map(|(b, _)| b.drives())
-            .filter(|d| d.master_lost())
-            .map(loch_can::EmulatedDrive::abort_option)
-            .collect();
-        if lost.len() == self.master_lost_told {
+        let banks = &self.banks;
+        let lost = || banks.iter().flat_map(|(b, _)| b.drives()).filter(|d| d.master_lost());
+        let count = lost().count();
+        if count == self.master_lost_told {
             return None;
         }
-        self.master_lost_told = lost.len();
-        Some((lost.len(), lost.first().copied().unwrap_or(0)))
+        let option = lost().next().map_or(0, loch_can::EmulatedDrive::abort_option);
+        self.master_lost_told = count;
+        Some((count, option))
     }
 
     /// The simulated robot.

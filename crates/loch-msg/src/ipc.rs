@@ -186,21 +186,11 @@ impl Arrivals {
     /// [`IpcError::Wait`] from iceoryx2.
     pub fn wait(&self, timeout: Duration) -> Result<u64, IpcError> {
         let mut count = 0u64;
-        match self.listener.timed_wait(|a| count += a.count.max(1), timeout) {
+        match self.listener.timed_wait(|a| count += a.count, timeout) {
             Ok(_) => Ok(count),
             Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(count),
             Err(e) => Err(IpcError::Wait(e)),
         }
-    }
-
-    /// Takes the announcements waiting, without blocking; returns how many there were.
-    ///
-    /// # Errors
-    /// [`IpcError::Wait`] from iceoryx2.
-    pub fn take(&self) -> Result<u64, IpcError> {
-        let mut count = 0u64;
-        self.listener.try_wait(|a| count += a.count.max(1)).map_err(IpcError::Wait)?;
-        Ok(count)
     }
 
     /// The announced service's name.

@@ -128,6 +128,29 @@ fn round_trip_of_every_message_type() {
     assert_eq!(f_sub.try_latest().unwrap(), None);
 }
 
+/// A publisher that announces its samples wakes a reader waiting on the arrival event; without
+/// a sample the wait ends at its timeout with nothing announced.
+#[test]
+fn announced_samples_wake_the_waiting_reader() {
+    let cfg = IsolatedIpc::new("arrivals");
+    let node = open_node(&cfg, "arrivals").unwrap();
+    let arrivals = loch_msg::Arrivals::open(&node, SENSOR_SERVICE).unwrap();
+    assert_eq!(arrivals.service(), SENSOR_SERVICE);
+    let mut sub = node.subscriber::<SensorFrame>(SENSOR_SERVICE).unwrap();
+    let mut publ = node.publisher::<SensorFrame>(SENSOR_SERVICE).unwrap().announcing(&node).unwrap();
+    assert_eq!(arrivals.wait(Duration::from_millis(1)).unwrap(), 0, "nothing sent yet");
+    publ.publish_copy(&sensor(1)).unwrap();
+    publ.publish_copy(&sensor(2)).unwrap();
+    assert!(arrivals.wait(Duration::from_secs(5)).unwrap() >= 1, "announced");
+    assert_eq!(sub.try_latest().unwrap(), Some(sensor(2)));
+    // A publisher that does not announce wakes nobody.
+    drop(publ);
+    let mut quiet = node.publisher::<SensorFrame>(SENSOR_SERVICE).unwrap();
+    quiet.publish_copy(&sensor(3)).unwrap();
+    assert_eq!(arrivals.wait(Duration::from_millis(1)).unwrap(), 0);
+    assert_eq!(sub.try_latest().unwrap(), Some(sensor(3)));
+}
+
 #[test]
 fn try_latest_returns_the_newest_and_drops_older() {
     let cfg = IsolatedIpc::new("latest");

@@ -57,7 +57,16 @@ fn simulate(seconds: u64, with_can: bool) -> Vec<Msg> {
             let cycle = tick / 5;
             let tc = log_ns + 300_000;
             let q: [f64; 14] = std::array::from_fn(|k| signal(t, k + 30, 0.3, 0.0));
-            let command = CommandRecord { seq: cycle, t_ns: tc, sensor_seq: tick, q };
+            let command = CommandRecord {
+                seq: cycle,
+                t_ns: tc,
+                sensor_seq: tick,
+                joint_seq: Some(cycle.saturating_sub(1)),
+                walks_served: Some(1),
+                core_t0_ns: Some(1_000_000),
+                flags: 0,
+                q,
+            };
             out.push(Msg { topic: Topic::Command, log_ns: tc, publish_ns: tc, record: command.into() });
             let status = StatusRecord {
                 seq: cycle,
@@ -80,6 +89,8 @@ fn simulate(seconds: u64, with_can: bool) -> Vec<Msg> {
                 fault_code: [0; 14],
                 buffer_fill: (cycle % 3) as u32 + 2,
                 period_ns: 5_000_000,
+                actuation_period_s: Some(0.005),
+                drive_state: Some([6; 14]),
             };
             out.push(Msg {
                 topic: Topic::JointState,

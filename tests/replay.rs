@@ -68,3 +68,64 @@ fn broken_traces_are_clear_errors() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A copy of `name`, each message through `edit` (None: left out).
+fn rewritten(name: &str, out: &Path, edit: impl Fn(loch_trace::Record) -> Option<loch_trace::Record>) {
+    let reader = loch_trace::TraceReader::open(data(name)).expect("trace");
+    let options = loch_trace::TraceOptions { overwrite: true, ..loch_trace::TraceOptions::default() };
+    let mut w = loch_trace::TraceWriter::create(out, options).expect("writer");
+    for a in reader.attachments() {
+        w.attach(&a.name, &a.media_type, &a.data).expect("attach");
+    }
+    for m in reader.messages().expect("messages") {
+        let m = m.expect("decodes");
+        if let Some(record) = edit(m.record) {
+            w.write(m.topic, m.log_time_ns, m.publish_time_ns, &record).expect("write");
+        }
+    }
+    w.finish().expect("finish");
+}
+
+/// A trace with a sensor frame removed (a recorder that dropped one): the replay names the
+/// frame and the commands it could not check, and exits 1; what came before is checked.
+#[test]
+fn a_missing_sensor_frame_is_named_not_a_divergence() {
+    let dir = std::env::temp_dir().join(format!("loch-replay-gap-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    let gap = dir.join("gap.mcap");
+    rewritten("flat.mcap", &gap, |r| match r {
+        loch_trace::Record::Sensor(s) if s.seq == 300 => None,
+        r => Some(r),
+    });
+    let out = Command::new(loch_sim()).args(["replay", "--json"]).arg(&gap).output().expect("runs");
+    assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let all = replay("flat.mcap")["commands_compared"].as_u64().expect("count");
+    // In lockstep every tick reads its own frame: command 300 needed frame 300.
+    assert_eq!(r["commands_compared"], 299, "{r}");
+    assert_eq!(r["commands_unchecked"].as_u64(), Some(all - 299), "{r}");
+    assert_eq!(r["max_deviation_rad"], 0.0, "{r}");
+    assert!(r["first_divergence_t_s"].is_null(), "a gap is not a divergence: {r}");
+    assert_eq!(r["missing"]["what"], "sensor frame", "{r}");
+    assert_eq!((r["missing"]["seq"].as_u64(), r["missing"]["command_seq"].as_u64()), (Some(300), Some(300)));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("sensor frame 300 of command 300") && err.contains(&format!("{} command(s)", all - 299)),
+        "{err}"
+    );
+    // A trace from before commands said what their tick read: reported as such, nothing
+    // compared.
+    let old = dir.join("old.mcap");
+    rewritten("flat.mcap", &old, |r| match r {
+        loch_trace::Record::Command(c) => {
+            Some(loch_trace::Record::Command(loch_trace::CommandRecord { joint_seq: None, ..c }))
+        }
+        r => Some(r),
+    });
+    let out = Command::new(loch_sim()).args(["replay", "--json"]).arg(&old).output().expect("runs");
+    assert_eq!(out.status.code(), Some(1));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    assert_eq!((r["commands_compared"].as_u64(), r["commands_unchecked"].as_u64()), (Some(0), Some(all)));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("does not say what its tick read"));
+    std::fs::remove_dir_all(&dir).ok();
+}

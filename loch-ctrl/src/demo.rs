@@ -199,19 +199,28 @@ fn processes(args: &DemoArgs, loaded: &loch_config::Loaded, opts: &RunOptions) -
     let root = std::env::temp_dir().join(format!("loch-demo-{}", std::process::id()));
     let ipc = IpcConfig::new(prefix.clone(), root.clone())?;
     let spec = crate::sim::Spec::in_dir(&args.floor, args.engine, &args.out, ipc.clone(), false)?;
-    let daemons = crate::sim::start(&spec)?;
-    let node = crate::ops::node_for(&ipc)?;
-    // Record every topic from here on, in a thread of its own.
+    // Record every topic, in a thread of its own, from before the daemons start: the trace
+    // holds the planner's every tick and replays bit for bit. The simulated robot publishes
+    // its ground truth: record it too.
     let stop = Arc::new(AtomicBool::new(false));
-    let recorder = {
-        let (ipc, stop, out) = (ipc.clone(), stop.clone(), args.out.join("trace.mcap"));
-        let (urdf, toml_text) = (urdf.clone(), toml_text.clone());
-        // The simulated robot publishes its ground truth: record it too.
-        let options = crate::record::RecordOptions { seconds: None, sim_state: true };
-        std::thread::spawn(move || {
-            crate::record::record_until(&ipc, &out, &urdf, &toml_text, &options, &stop)
-        })
+    let options = crate::record::RecordOptions { seconds: None, sim_state: true };
+    let recorder = crate::record::start_recording(
+        &ipc,
+        args.out.join("trace.mcap"),
+        urdf.clone(),
+        toml_text.clone(),
+        options,
+        stop.clone(),
+    )?;
+    let daemons = match crate::sim::start(&spec) {
+        Ok(d) => d,
+        Err(e) => {
+            stop.store(true, Ordering::Relaxed);
+            let _ = recorder.join();
+            return Err(e);
+        }
     };
+    let node = crate::ops::node_for(&ipc)?;
     std::thread::sleep(Duration::from_millis(300));
     let t0 = monotonic_ns();
     crate::ops::request(&node, &WalkRequest::walk(1, t0, args.steps))?;

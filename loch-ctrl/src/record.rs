@@ -4,14 +4,11 @@
 
 use anyhow::Context;
 use loch_msg::{
-    COMMAND_SERVICE, IpcConfig, JOINT_STATE_SERVICE, JointCommand, JointState, PlannerState, PlannerStatus,
-    SENSOR_SERVICE, SIM_STATE_SERVICE, STATUS_SERVICE, SensorFrame, SimState, WALK_SERVICE, WalkKind,
-    WalkParam, WalkRequest, monotonic_ns,
+    COMMAND_SERVICE, IpcConfig, JOINT_STATE_SERVICE, JointCommand, JointState, PlannerStatus, SENSOR_SERVICE,
+    SIM_STATE_SERVICE, STATUS_SERVICE, SensorFrame, SimState, WALK_SERVICE, WalkRequest, monotonic_ns,
 };
-use loch_trace::{
-    CommandRecord, ControlState, JointStateRecord, SensorRecord, SensorSource, SimStateRecord, StatusRecord,
-    Support, Topic, TraceOptions, TraceWriter, WalkAction, WalkParamsRecord, WalkRecord,
-};
+use loch_sim::records;
+use loch_trace::{Topic, TraceOptions, TraceWriter};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -72,91 +69,9 @@ pub struct Recorded {
     pub lost: u64,
 }
 
-fn sensor_record(f: &SensorFrame) -> SensorRecord {
-    SensorRecord {
-        seq: f.seq,
-        t_ns: f.t_ns,
-        source: match f.source {
-            2 => SensorSource::Replay,
-            3 => SensorSource::Hardware,
-            _ => SensorSource::Sim,
-        },
-        ft_left: f.ft_left,
-        ft_right: f.ft_right,
-        sole_left: f.sole_left,
-        sole_right: f.sole_right,
-        gyro_rpy: f.gyro_rpy,
-        gyro_rate: f.gyro_rate,
-    }
-}
-
-fn status_record(s: &PlannerStatus) -> StatusRecord {
-    StatusRecord {
-        seq: s.seq,
-        t_ns: s.t_ns,
-        state: match s.state() {
-            Ok(PlannerState::Walking) => ControlState::Walking,
-            Ok(PlannerState::Stopping) => ControlState::Stopping,
-            Ok(PlannerState::Fault) => ControlState::Fault,
-            _ => ControlState::Standing,
-        },
-        phase: s.phase,
-        support: match loch_msg::Side::try_from(s.support) {
-            Ok(loch_msg::Side::Left) => Support::Left,
-            Ok(loch_msg::Side::Right) => Support::Right,
-            Err(_) => Support::None,
-        },
-        zmp_ref: s.zmp_ref,
-        zmp_meas: s.zmp_meas,
-        com: s.com,
-        zmp_margin_m: s.zmp_margin_m,
-        steps_done: s.steps_done,
-        last_fault: (!s.last_fault().is_empty()).then(|| s.last_fault().to_string()),
-    }
-}
-
-fn sim_state_record(s: &SimState) -> SimStateRecord {
-    SimStateRecord {
-        seq: s.seq,
-        t_ns: s.t_ns,
-        zmp: s.zmp,
-        com: s.com,
-        pelvis: s.pelvis,
-        zmp_margin_m: s.zmp_margin_m,
-        penetration_m: s.penetration_m,
-        max_penetration_m: s.max_penetration_m,
-        // Validated at the boundary: 0 or 1.
-        fallen: s.fallen != 0,
-        fall: (!s.fall().is_empty()).then(|| s.fall().to_string()),
-    }
-}
-
-fn walk_record(w: &WalkRequest) -> WalkRecord {
-    let p = |param| w.param(param).unwrap_or(f64::NAN);
-    WalkRecord {
-        seq: w.seq,
-        t_ns: w.t_ns,
-        action: match w.kind() {
-            Ok(WalkKind::Stop | WalkKind::EmergencyStop) => WalkAction::Stop,
-            Ok(WalkKind::SetParams) => WalkAction::SetParams,
-            Ok(WalkKind::ClearFault) => WalkAction::ClearFault,
-            _ => WalkAction::Walk,
-        },
-        params: WalkParamsRecord {
-            step_length_m: p(WalkParam::StepLengthM),
-            step_width_m: p(WalkParam::StepWidthM),
-            step_height_m: p(WalkParam::StepHeightM),
-            pelvis_height_m: p(WalkParam::PelvisHeightM),
-            pelvis_lateral_m: p(WalkParam::PelvisLateralM),
-            ssp_s: p(WalkParam::SspS),
-            dsp_s: p(WalkParam::DspS),
-            turn_rad: p(WalkParam::TurnRad),
-        },
-        steps: w.steps,
-    }
-}
-
-/// Records the live topics until `stop` is set or [`RecordOptions::seconds`] have passed.
+/// Records the live topics until `stop` is set or [`RecordOptions::seconds`] have passed;
+/// `ready` is called once every subscriber is open (a recording started before the daemons
+/// has each of their messages from the first on: the replay needs the planner's first tick).
 pub fn record_until(
     ipc: &IpcConfig,
     out: &Path,
@@ -164,6 +79,7 @@ pub fn record_until(
     config_toml: &str,
     options: &RecordOptions,
     stop: &AtomicBool,
+    ready: impl FnOnce(),
 ) -> anyhow::Result<Recorded> {
     let seconds = options.seconds;
     let node = loch_msg::open_node(ipc, &format!("loch-record-{}", std::process::id()))?;
@@ -178,6 +94,7 @@ pub fn record_until(
         .with_context(|| format!("creating {}", out.display()))?;
     w.attach("loch.urdf", "application/xml", urdf.as_bytes())?;
     w.attach("loch.toml", "application/toml", config_toml.as_bytes())?;
+    ready();
     let start = Instant::now();
     let mut n = Recorded::default();
     let mut last_log = 0u64;
@@ -201,34 +118,26 @@ pub fn record_until(
                 n.messages += 1;
             };
         sensors.try_recv_all(|f| {
-            put(&mut w, Topic::Sensor, &loch_trace::Record::Sensor(sensor_record(&f)), f.t_ns, &mut n);
+            put(&mut w, Topic::Sensor, &loch_trace::Record::Sensor(records::sensor(&f)), f.t_ns, &mut n);
             n.sensor += 1;
         })?;
         commands.try_recv_all(|c| {
-            let rec = CommandRecord { seq: c.seq, t_ns: c.t_ns, sensor_seq: c.sensor_seq, q: c.q };
-            put(&mut w, Topic::Command, &loch_trace::Record::Command(rec), c.t_ns, &mut n);
+            put(&mut w, Topic::Command, &loch_trace::Record::Command(records::command(&c)), c.t_ns, &mut n);
             n.commands += 1;
         })?;
         states.try_recv_all(|j| {
-            let rec = JointStateRecord {
-                seq: j.seq,
-                t_ns: j.t_ns,
-                q: j.q,
-                fault_code: j.fault_code,
-                buffer_fill: j.buffer_fill,
-                period_ns: (j.actuation_period_s * 1e9).round() as u64,
-            };
-            put(&mut w, Topic::JointState, &loch_trace::Record::JointState(rec), j.t_ns, &mut n);
+            let rec = loch_trace::Record::JointState(records::joint_state(&j));
+            put(&mut w, Topic::JointState, &rec, j.t_ns, &mut n);
         })?;
         status.try_recv_all(|s| {
-            put(&mut w, Topic::Status, &loch_trace::Record::Status(status_record(&s)), s.t_ns, &mut n)
+            put(&mut w, Topic::Status, &loch_trace::Record::Status(records::status(&s)), s.t_ns, &mut n)
         })?;
         walks.try_recv_all(|r| {
-            put(&mut w, Topic::Walk, &loch_trace::Record::Walk(walk_record(&r)), r.t_ns, &mut n)
+            put(&mut w, Topic::Walk, &loch_trace::Record::Walk(records::walk(&r)), r.t_ns, &mut n)
         })?;
         if let Some(sub) = &mut sim_states {
             sub.try_recv_all(|s| {
-                let rec = loch_trace::Record::SimState(sim_state_record(&s));
+                let rec = loch_trace::Record::SimState(records::sim_state(&s));
                 put(&mut w, Topic::SimState, &rec, s.t_ns, &mut n);
                 n.sim_states += 1;
             })?;
@@ -248,6 +157,37 @@ pub fn record_until(
     Ok(n)
 }
 
+/// A recording in a thread of its own, every subscriber open when this returns: started before
+/// the daemons, it has their messages from the first on.
+///
+/// # Errors
+/// The recorder's, when it stopped before its subscribers were open.
+pub fn start_recording(
+    ipc: &IpcConfig,
+    out: PathBuf,
+    urdf: String,
+    config_toml: String,
+    options: RecordOptions,
+    stop: Arc<AtomicBool>,
+) -> anyhow::Result<std::thread::JoinHandle<anyhow::Result<Recorded>>> {
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+    let ipc = ipc.clone();
+    let handle = std::thread::spawn(move || {
+        record_until(&ipc, &out, &urdf, &config_toml, &options, &stop, move || {
+            let _ = ready_tx.send(());
+        })
+    });
+    if ready_rx.recv().is_err() {
+        // The sender is gone without a word: the recorder stopped while opening.
+        return match handle.join() {
+            Ok(Err(e)) => Err(e.context("starting the recorder")),
+            Ok(Ok(_)) => anyhow::bail!("the recorder stopped before it was ready"),
+            Err(_) => anyhow::bail!("the recorder thread panicked while starting"),
+        };
+    }
+    Ok(handle)
+}
+
 /// `loch-ctrl record`.
 pub fn run(args: &RecordArgs) -> anyhow::Result<String> {
     let ipc = IpcConfig::resolve(args.ipc.ipc_prefix.as_deref(), args.ipc.ipc_root.as_deref())?;
@@ -261,7 +201,7 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<String> {
     };
     let stop = Arc::new(AtomicBool::new(false));
     let options = RecordOptions { seconds: args.seconds, sim_state: args.sim_state };
-    let n = record_until(&ipc, &args.out, &urdf, &config, &options, &stop)?;
+    let n = record_until(&ipc, &args.out, &urdf, &config, &options, &stop, || ())?;
     let sim = if args.sim_state { format!(", {} sim states", n.sim_states) } else { String::new() };
     Ok(format!(
         "{} messages ({} sensor frames, {} commands{sim}) written to {}; {} missed",
@@ -276,7 +216,9 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use loch_msg::PlannerState;
     use loch_msg::iceoryx2::prelude::{MessagingPattern, Service as _, ServiceName, ipc};
+    use loch_trace::SimStateRecord;
 
     fn sim_state(seq: u64) -> SimState {
         SimState {
@@ -294,7 +236,7 @@ mod tests {
 
     #[test]
     fn sim_states_become_records() {
-        let r = sim_state_record(&sim_state(3));
+        let r = records::sim_state(&sim_state(3));
         let expected = SimStateRecord {
             seq: 3,
             t_ns: 5_003,
@@ -310,11 +252,11 @@ mod tests {
         assert_eq!(r, expected);
         let mut fell = sim_state(4);
         fell.set_fall("left foot 5.2 mm into the floor");
-        let r = sim_state_record(&fell);
+        let r = records::sim_state(&fell);
         assert!(r.fallen);
         assert_eq!(r.fall.as_deref(), Some("left foot 5.2 mm into the floor"));
         // Fallen without a reason: no text, still fallen.
-        let r = sim_state_record(&SimState { fallen: 1, ..sim_state(5) });
+        let r = records::sim_state(&SimState { fallen: 1, ..sim_state(5) });
         assert!(r.fallen && r.fall.is_none(), "{r:?}");
     }
 
@@ -351,7 +293,7 @@ mod tests {
             let (config, out, stop) = (ipc.config().clone(), out.clone(), stop.clone());
             let options = RecordOptions { seconds: Some(60.0), sim_state: sim_state_on };
             std::thread::spawn(move || {
-                record_until(&config, &out, "<robot name=\"t\"/>", "", &options, &stop)
+                record_until(&config, &out, "<robot name=\"t\"/>", "", &options, &stop, || ())
             })
         };
         let node = loch_msg::open_node(&ipc, "record-test").expect("node");

@@ -169,19 +169,26 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<String> {
     let root = std::env::temp_dir().join(format!("loch-soak-{}", std::process::id()));
     let ipc = IpcConfig::new(prefix, root.clone())?;
     let spec = crate::sim::Spec::in_dir("flat", loch_sim::Engine::Kinematic, &args.out, ipc.clone(), false)?;
-    let daemons = crate::sim::start(&spec)?;
-    let pids = daemons.pids();
     let stop = Arc::new(AtomicBool::new(false));
-    let recorder = {
-        let (ipc, stop, out) = (ipc.clone(), stop.clone(), args.out.join("trace.mcap"));
-        let urdf = std::fs::read_to_string(args.out.join("loch.urdf"))?;
-        let toml_text = std::fs::read_to_string(&config_file)?;
-        // The simulated robot publishes its ground truth: record it too.
-        let options = crate::record::RecordOptions { seconds: None, sim_state: true };
-        std::thread::spawn(move || {
-            crate::record::record_until(&ipc, &out, &urdf, &toml_text, &options, &stop)
-        })
+    // The simulated robot publishes its ground truth: record it too, from before the daemons
+    // start.
+    let recorder = crate::record::start_recording(
+        &ipc,
+        args.out.join("trace.mcap"),
+        std::fs::read_to_string(args.out.join("loch.urdf"))?,
+        std::fs::read_to_string(&config_file)?,
+        crate::record::RecordOptions { seconds: None, sim_state: true },
+        stop.clone(),
+    )?;
+    let daemons = match crate::sim::start(&spec) {
+        Ok(d) => d,
+        Err(e) => {
+            stop.store(true, Ordering::Relaxed);
+            let _ = recorder.join();
+            return Err(e);
+        }
     };
+    let pids = daemons.pids();
     let jitter: Vec<_> = (0..args.jitter_threads)
         .map(|k| {
             let (stop, max_ms) = (stop.clone(), args.jitter_ms);

@@ -106,7 +106,29 @@ fn processes(engine: &str) {
         assert!(channels.iter().any(|c| c == ch), "{ch} recorded: {channels:?}");
     }
     assert!(dir.join("gait.svg").exists());
+    // The recording holds every tick's inputs from the planner's first: the planning core,
+    // run again on them, gives every command bit for bit.
+    let replay = Command::new(loch_sim_binary())
+        .args(["replay", "--json"])
+        .arg(dir.join("trace.mcap"))
+        .output()
+        .expect("loch-sim runs");
+    let report: serde_json::Value = serde_json::from_slice(&replay.stdout).expect("json");
+    assert_eq!(replay.status.code(), Some(0), "{report}: {}", String::from_utf8_lossy(&replay.stderr));
+    let commands = trace.channel(loch_trace::Topic::Command).expect("commands").message_count;
+    assert_eq!(report["commands_compared"].as_u64(), Some(commands), "{report}");
+    assert!(commands > 500, "{report}");
+    assert_eq!(report["max_deviation_rad"], 0.0, "{report}");
+    assert!(report["first_divergence_t_s"].is_null() && report["missing"].is_null(), "{report}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `loch-sim`, built beside loch-ctrl.
+fn loch_sim_binary() -> std::path::PathBuf {
+    let ctrl = std::path::Path::new(env!("CARGO_BIN_EXE_loch-ctrl"));
+    let sim = ctrl.with_file_name("loch-sim");
+    assert!(sim.exists(), "{} is not built: run `cargo build --workspace --bins` first", sim.display());
+    sim
 }
 
 /// The same demo in rigid-body physics: `summary.json` names the engine and the trunk's tilt;

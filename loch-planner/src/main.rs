@@ -4,13 +4,12 @@
 
 use anyhow::Context;
 use clap::Parser;
-use loch_control::Controller;
+use loch_core::{PlannerCore, seconds};
 use loch_msg::{
     COMMAND_SERVICE, JOINT_STATE_SERVICE, JointCommand, JointState, PlannerStatus, SENSOR_SERVICE,
     STATUS_SERVICE, SensorFrame, WALK_SERVICE, WalkRequest, monotonic_ns,
 };
 use loch_planner::grid::TickGrid;
-use loch_planner::{PlannerCore, seconds};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -72,19 +71,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut status = node.publisher::<PlannerStatus>(STATUS_SERVICE)?;
 
     let period_s = loaded.config.timing.control_period_s();
-    let now = seconds(monotonic_ns());
-    let controller = Controller::new(
-        loaded.model.clone(),
-        loaded.config.control,
-        loaded.config.landing,
-        loaded.config.planner,
-        loaded.config.walk.params,
-        period_s,
-        now,
-    )
-    .and_then(|c| c.with_min_zmp_margin(loaded.config.walk.min_zmp_margin_m))
-    .context("setting up the controller")?;
-    let mut core = PlannerCore::new(controller, loaded.config.walk.params);
+    let mut core = PlannerCore::from_config(loaded.model.clone(), &loaded.config, period_s, monotonic_ns())
+        .context("setting up the controller")?;
     core = match &args.parameter_sets {
         Some(path) => {
             let sets = loch_config::load_param_sets(path)?;
@@ -128,7 +116,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
     loop {
         if shutdown_at.is_none() && node.wait(Duration::ZERO).is_err() {
             warn!("termination requested: safe stop, then exit");
-            core_emergency(&mut core);
+            core.shut_down();
             shutdown_at = Some(seconds(monotonic_ns()));
         }
         let now_s = seconds(monotonic_ns());
@@ -247,12 +235,5 @@ fn run(args: &Args) -> anyhow::Result<()> {
         if !triggered {
             grid.on_timer();
         }
-    }
-}
-
-fn core_emergency(core: &mut PlannerCore) {
-    let req = WalkRequest::new(0, monotonic_ns(), loch_msg::WalkKind::EmergencyStop);
-    if let Err(e) = core.handle(seconds(monotonic_ns()), &req) {
-        warn!("safe stop at shutdown: {e}");
     }
 }

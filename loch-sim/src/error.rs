@@ -49,6 +49,9 @@ pub enum SimError {
     /// The controller could not be set up.
     #[error(transparent)]
     Control(#[from] loch_control::ControlError),
+    /// The planning core refused the run's walk.
+    #[error(transparent)]
+    Refused(#[from] loch_core::RequestError),
     /// The walk could not be planned.
     #[error(transparent)]
     Gait(#[from] loch_gait::GaitError),

@@ -9,6 +9,7 @@ pub mod mjcf;
 pub mod physics;
 pub mod plant;
 pub mod process;
+pub mod records;
 pub mod robot;
 pub mod serve;
 pub mod trace;

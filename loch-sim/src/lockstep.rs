@@ -5,9 +5,13 @@ use crate::error::SimError;
 use crate::floor::Floor;
 use crate::plant::{ControllerView, Engine, PlantSpec, make_plant};
 use crate::robot::{SimConfig, Truth};
-use loch_control::{ControlConfig, ControlOutput, ControlState, Controller, LandingConfig};
+use loch_control::{ControlConfig, ControlOutput, ControlState, LandingConfig};
+use loch_core::PlannerCore;
 use loch_gait::{PhaseKind, PlannerConfig, WalkParams};
 use loch_model::RobotModel;
+use loch_msg::{
+    DriveStateCode, JointCommand, JointState, PlannerStatus, SensorFrame, WalkParam, WalkRequest,
+};
 use serde::Serialize;
 
 /// How long a run goes on after the controller's safe stop, the robot holding its posture (s).
@@ -46,6 +50,32 @@ pub struct RunOptions {
     pub engine: Engine,
     /// The URDF text of the model (the physics engine builds its robot from it).
     pub urdf: String,
+}
+
+impl RunOptions {
+    /// The configuration of the planning core the run steps: the defaults with this run's
+    /// control, landing, planner and walk. A trace of the run carries it (and a replay makes
+    /// the same core from it).
+    #[must_use]
+    pub fn core_config(&self, base: &loch_config::LochConfig) -> loch_config::LochConfig {
+        loch_config::LochConfig {
+            control: self.control,
+            landing: self.landing,
+            planner: self.planner,
+            walk: loch_config::WalkSection { params: self.params, min_zmp_margin_m: self.min_zmp_margin_m },
+            ..base.clone()
+        }
+    }
+
+    /// The walk request of the run: its steps, every parameter given.
+    #[must_use]
+    pub fn walk_request(&self, t_ns: u64) -> WalkRequest {
+        let values = self.params.values();
+        WalkParam::ALL
+            .iter()
+            .zip(values)
+            .fold(WalkRequest::walk(1, t_ns, self.steps), |r, (p, v)| r.with_param(*p, v))
+    }
 }
 
 /// The run's outcome: `summary.json`.
@@ -101,8 +131,16 @@ pub struct TickLog {
     pub period_ns: u64,
     /// Commands in flight to the drives ([`RunOptions::actuation_delay_periods`]).
     pub buffer_fill: u32,
-    /// The walk asked for at this tick, if any: steps and parameters.
-    pub walk: Option<(u32, WalkParams)>,
+    /// The walk request served before this tick, if any.
+    pub request: Option<WalkRequest>,
+    /// The sensor frame the planning core read.
+    pub frame: SensorFrame,
+    /// The joint state the planning core read.
+    pub joint_state: JointState,
+    /// The joint command it wrote.
+    pub command: JointCommand,
+    /// The status it wrote.
+    pub status: PlannerStatus,
     /// The sensor sample the controller read.
     pub sensor: loch_control::SensorSample,
     /// The joint feedback the controller read.
@@ -123,9 +161,10 @@ pub fn run(
     // the controller the very same f64 values again on replay.
     let period_ns = (opts.period_s * 1e9).round() as u64;
     let dt = period_ns as f64 * 1e-9;
-    let mut controller =
-        Controller::new(model.clone(), opts.control, opts.landing, opts.planner, opts.params, dt, 0.0)?
-            .with_min_zmp_margin(opts.min_zmp_margin_m)?;
+    let config = opts.core_config(&loch_config::LochConfig::default());
+    // The core ticks at the configured period, as the daemon's does; the clock runs in whole
+    // nanoseconds.
+    let mut core = PlannerCore::from_config(model.clone(), &config, opts.period_s, 0)?;
     let mut robot = make_plant(
         opts.engine,
         &PlantSpec {
@@ -133,14 +172,13 @@ pub fn run(
             model,
             floor: &opts.floor,
             config: opts.sim,
-            q: *controller.last_command(),
+            q: *core.controller().last_command(),
             step_width_m: opts.params.step_width_m,
         },
     )?;
     // The actuation buffer of the multi-process set-up, in lockstep: the commands in flight.
     let delay = opts.actuation_delay_periods as usize;
     let mut in_flight = std::collections::VecDeque::with_capacity(delay + 1);
-    let latency_s = f64::from(opts.actuation_delay_periods) * dt;
     let mut min_margin = f64::INFINITY;
     let mut max_error = 0.0f64;
     let mut max_tilt_rad = 0.0f64;
@@ -153,7 +191,7 @@ pub fn run(
     loop {
         let t_ns = k * period_ns;
         let t = t_ns as f64 * 1e-9;
-        let status = *controller.status();
+        let status = *core.controller().status();
         let both = status.phase.kind() == PhaseKind::Dsp;
         // The swing foot may touch the floor while it lifts off (the first fifth of single
         // support) and in the landing part; anywhere between, touching is a collision.
@@ -163,15 +201,22 @@ pub fn run(
             || status.phase_progress >= 1.0 - opts.landing.fraction;
         let view =
             ControllerView { support: status.phase.base(), both_loaded: both, contact_allowed: window };
-        let (sensor, mut joints, truth) = robot.sense(t, dt, &view);
-        joints.command_latency_s = latency_s;
-        let mut walk = None;
-        if !started && t >= opts.settle_s {
-            controller.walk(t, Some(opts.steps), Some(opts.params))?;
+        let (sample, feedback, truth) = robot.sense(t, dt, &view);
+        // What the daemons would publish: the frame and the joint state (the commands in
+        // flight as the actuation buffer's fill), read by the same core as the daemon's.
+        let frame = sensor_frame(k + 1, t_ns, &sample);
+        let joint_state = joint_state(k + 1, t_ns, &feedback, opts.actuation_delay_periods, dt);
+        let mut request = None;
+        // The core takes requests once it has ticked.
+        if !started && k > 0 && t >= opts.settle_s {
+            let req = opts.walk_request(t_ns);
+            core.handle(t, &req)?;
             started = true;
-            walk = Some((opts.steps, opts.params));
+            request = Some(req);
         }
-        let out = controller.tick(t, &sensor, &joints);
+        let (command, planner_status) = core.step(t, Some(&frame), Some(&joint_state));
+        let out = *core.last_output().ok_or_else(|| SimError::Setup("the core did not tick".into()))?;
+        let (sensor, joints) = (loch_core::sensor_sample(&frame), loch_core::joint_feedback(&joint_state));
         // The drives take the command `delay` periods old (the standing posture at first).
         in_flight.push_back(out.q);
         let q = if in_flight.len() > delay {
@@ -187,7 +232,11 @@ pub fn run(
             tick: k,
             period_ns,
             buffer_fill: opts.actuation_delay_periods,
-            walk,
+            request,
+            frame,
+            joint_state,
+            command,
+            status: planner_status,
             sensor,
             joints,
             output: out,
@@ -224,7 +273,7 @@ pub fn run(
             break;
         }
     }
-    let status = controller.status();
+    let status = core.controller().status();
     let plan =
         loch_gait::evaluate_walk(model, opts.planner, opts.landing.swing(), opts.params, opts.steps, dt)?;
     let planned = |r: &loch_gait::TickRecord| r.w_from_pv.translation.vector.xy();
@@ -251,4 +300,38 @@ pub fn run(
         buffer_underruns: 0,
         cycles: k,
     })
+}
+
+/// The sensor frame `seq` of a simulated sample, sensed at `t_ns`.
+fn sensor_frame(seq: u64, t_ns: u64, s: &loch_control::SensorSample) -> SensorFrame {
+    SensorFrame {
+        seq,
+        t_ns,
+        ft_left: s.ft[0].into(),
+        ft_right: s.ft[1].into(),
+        sole_left: s.sole_n[0],
+        sole_right: s.sole_n[1],
+        gyro_rpy: s.gyro_rpy_rad,
+        gyro_rate: s.gyro_rate_rad_s,
+        source: loch_msg::SensorSource::Sim.code(),
+        ..SensorFrame::default()
+    }
+}
+
+/// The joint state `seq` of the simulated drives at `t_ns`, `fill` commands in flight at
+/// `period_s`; a drive with a fault code is in Fault, the others in Operation enabled.
+fn joint_state(seq: u64, t_ns: u64, j: &loch_control::JointFeedback, fill: u32, period_s: f64) -> JointState {
+    let mut state = JointState {
+        seq,
+        t_ns,
+        actuation_period_s: period_s,
+        fault_code: j.fault_code,
+        buffer_fill: fill,
+        ..JointState::default()
+    };
+    state.q.copy_from_slice(j.q.as_slice());
+    state.state = j
+        .fault_code
+        .map(|c| if c == 0 { DriveStateCode::OperationEnabled } else { DriveStateCode::Fault }.code());
+    state
 }

@@ -1,27 +1,27 @@
-//! Traces of the simulated runs, and replay: the planning-and-control core run again in
-//! lockstep on the recorded sensor frames and joint states, its commands compared with the
-//! recorded ones.
+//! Traces of the simulated runs, and replay: the planning core run again on the recorded
+//! inputs of every command, its commands compared with the recorded ones bit for bit.
 //!
 //! A lockstep run records, per control tick and at that tick's time: the walk request (when
 //! one is made), the sensor frame and the joint state the core read, the joint command it
 //! wrote, its status, and the simulated robot's ground truth (`loch/sim/state`, as
 //! `loch-sim run` publishes it); the URDF and the configuration go into the file as
-//! attachments `loch.urdf` and `loch.toml`, and the run's summary as metadata.
+//! attachments `loch.urdf` and `loch.toml`, and the run's summary as metadata. A live
+//! recording (`loch-ctrl record`) holds the same channels as the daemons published them.
 //!
 //! A lockstep run stops at the tick whose sensing found the fall, so the ground truth of a tick
 //! is written one tick late (at its own log time) and the last one by [`Recorder::finish`],
 //! which marks it fallen with the summary's reason when the run ended in a fall.
 
 use crate::lockstep::TickLog;
-use loch_control::{ControlState, Controller, JointFeedback, SensorSample};
-use loch_gait::WalkParams;
-use loch_model::{JointVector, RobotModel};
+use crate::records;
+use loch_core::PlannerCore;
+use loch_model::RobotModel;
+use loch_msg::{JointState, SensorFrame, WalkRequest, command_flags, seconds};
 use loch_trace::{
-    CommandRecord, JointStateRecord, Record, SensorRecord, SensorSource, SimStateRecord, StatusRecord, Topic,
-    TraceError, TraceOptions, TraceReader, TraceWriter, WalkAction, WalkParamsRecord, WalkRecord,
+    CommandRecord, Record, SimStateRecord, Topic, TraceError, TraceOptions, TraceReader, TraceWriter,
 };
-use nalgebra::Vector6;
 use serde::Serialize;
+use std::collections::HashMap;
 use std::path::Path;
 
 /// Why a trace could not be written or replayed.
@@ -46,42 +46,11 @@ pub enum ReplayError {
 /// Records a lockstep run to MCAP.
 pub struct Recorder {
     writer: TraceWriter,
-    seq: u64,
     /// The last tick's ground truth and its log time (ns), not written yet: whether the robot
     /// fell at that tick is known only when the next tick comes or the run ends.
     truth: Option<(u64, SimStateRecord)>,
     /// Deepest sole point below the floor over the ticks so far (m).
     max_penetration_m: f64,
-}
-
-fn params_record(p: &WalkParams) -> WalkParamsRecord {
-    WalkParamsRecord {
-        step_length_m: p.step_length_m,
-        step_width_m: p.step_width_m,
-        step_height_m: p.step_height_m,
-        pelvis_height_m: p.pelvis_height_m,
-        pelvis_lateral_m: p.pelvis_lateral_m,
-        ssp_s: p.ssp_s,
-        dsp_s: p.dsp_s,
-        turn_rad: p.turn_rad,
-    }
-}
-
-/// The walking parameters of a recorded request. A value the request left out is NaN in the
-/// trace (`loch-ctrl record` writes the requests of `loch-ctrl walk` so): it keeps the
-/// configured one, as the planner did.
-fn params_from(p: &WalkParamsRecord, configured: &WalkParams) -> WalkParams {
-    let pick = |recorded: f64, configured: f64| if recorded.is_nan() { configured } else { recorded };
-    WalkParams {
-        step_length_m: pick(p.step_length_m, configured.step_length_m),
-        step_width_m: pick(p.step_width_m, configured.step_width_m),
-        step_height_m: pick(p.step_height_m, configured.step_height_m),
-        pelvis_height_m: pick(p.pelvis_height_m, configured.pelvis_height_m),
-        pelvis_lateral_m: pick(p.pelvis_lateral_m, configured.pelvis_lateral_m),
-        ssp_s: pick(p.ssp_s, configured.ssp_s),
-        dsp_s: pick(p.dsp_s, configured.dsp_s),
-        turn_rad: pick(p.turn_rad, configured.turn_rad),
-    }
 }
 
 impl Recorder {
@@ -91,7 +60,7 @@ impl Recorder {
             TraceWriter::create(path, TraceOptions { overwrite: true, ..TraceOptions::default() })?;
         writer.attach("loch.urdf", "application/xml", urdf.as_bytes())?;
         writer.attach("loch.toml", "application/toml", config_toml.as_bytes())?;
-        Ok(Self { writer, seq: 0, truth: None, max_penetration_m: 0.0 })
+        Ok(Self { writer, truth: None, max_penetration_m: 0.0 })
     }
 
     /// The ground truth of a tick, as `loch-sim run` publishes it (penetration at least 0),
@@ -117,68 +86,18 @@ impl Recorder {
 
     /// Records one tick (and the ground truth of the tick before).
     pub fn tick(&mut self, log: &TickLog) -> Result<(), ReplayError> {
-        self.seq += 1;
-        let (seq, t) = (self.seq, log.t_ns);
+        let (seq, t) = (log.command.seq, log.t_ns);
         // The run went on past the tick before, so the robot had not fallen there.
         if let Some((t_before, truth)) = self.truth.take() {
             self.writer.write(Topic::SimState, t_before, t_before, &truth)?;
         }
-        if let Some((steps, params)) = log.walk {
-            let w =
-                WalkRecord { seq, t_ns: t, action: WalkAction::Walk, params: params_record(&params), steps };
-            self.writer.write(Topic::Walk, t, t, &w)?;
+        if let Some(req) = &log.request {
+            self.writer.write(Topic::Walk, t, t, &records::walk(req))?;
         }
-        let s = &log.sensor;
-        let sensor = SensorRecord {
-            seq,
-            t_ns: t,
-            source: SensorSource::Sim,
-            ft_left: s.ft[0].into(),
-            ft_right: s.ft[1].into(),
-            sole_left: s.sole_n[0],
-            sole_right: s.sole_n[1],
-            gyro_rpy: s.gyro_rpy_rad,
-            gyro_rate: s.gyro_rate_rad_s,
-        };
-        self.writer.write(Topic::Sensor, t, t, &sensor)?;
-        let j = &log.joints;
-        let mut q = [0.0; 14];
-        q.copy_from_slice(j.q.as_slice());
-        let js = JointStateRecord {
-            seq,
-            t_ns: t,
-            q,
-            fault_code: j.fault_code,
-            buffer_fill: log.buffer_fill,
-            period_ns: log.period_ns,
-        };
-        self.writer.write(Topic::JointState, t, t, &js)?;
-        let mut cq = [0.0; 14];
-        cq.copy_from_slice(log.output.q.as_slice());
-        self.writer.write(Topic::Command, t, t, &CommandRecord { seq, t_ns: t, sensor_seq: seq, q: cq })?;
-        let st = &log.output.status;
-        let status = StatusRecord {
-            seq,
-            t_ns: t,
-            state: match st.state {
-                ControlState::Standing => loch_trace::ControlState::Standing,
-                ControlState::Walking => loch_trace::ControlState::Walking,
-                ControlState::Stopping => loch_trace::ControlState::Stopping,
-                ControlState::Fault => loch_trace::ControlState::Fault,
-            },
-            phase: st.phase.number(),
-            support: match st.phase.base() {
-                loch_model::Side::Left => loch_trace::Support::Left,
-                loch_model::Side::Right => loch_trace::Support::Right,
-            },
-            zmp_ref: [st.zmp_ref_m.x, st.zmp_ref_m.y],
-            zmp_meas: [st.zmp_meas_m.x, st.zmp_meas_m.y],
-            com: [st.com_m.x, st.com_m.y, st.com_m.z],
-            zmp_margin_m: st.zmp_margin_m,
-            steps_done: st.steps_done,
-            last_fault: st.fault.map(|f| f.to_string()),
-        };
-        self.writer.write(Topic::Status, t, t, &status)?;
+        self.writer.write(Topic::Sensor, t, t, &records::sensor(&log.frame))?;
+        self.writer.write(Topic::JointState, t, t, &records::joint_state(&log.joint_state))?;
+        self.writer.write(Topic::Command, t, t, &records::command(&log.command))?;
+        self.writer.write(Topic::Status, t, t, &records::status(&log.status))?;
         let truth = self.sim_state(seq, log);
         self.truth = Some((t, truth));
         Ok(())
@@ -202,8 +121,47 @@ impl Recorder {
     }
 }
 
+/// An input of a recorded command that the trace does not hold.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MissingInput {
+    /// What is missing: "sensor frame", "joint state", "walk request", "command" (a gap in the
+    /// commands' `seq`), "what the tick read" (a trace from before commands recorded it), or
+    /// "the planner's first ticks" (the recording began after them).
+    pub what: &'static str,
+    /// Its `seq` (for a walk request: how many the planner had served; for the first ticks:
+    /// the first command's `seq`).
+    pub seq: u64,
+    /// The recorded command that needed it.
+    pub command_seq: u64,
+    /// That command's tick time (s, the planner's clock).
+    pub t_s: f64,
+}
+
+impl std::fmt::Display for MissingInput {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (c, t) = (self.command_seq, self.t_s);
+        match self.what {
+            "the planner's first ticks" => write!(
+                f,
+                "the recording began after the planner's first ticks: its first command is seq {c} (at {t:.6} s)"
+            ),
+            "what the tick read" => write!(
+                f,
+                "command {c} (at {t:.6} s) does not say what its tick read (a trace made before commands recorded it)"
+            ),
+            "command" if self.seq == 1 => write!(f, "the planner restarted before command {c} (at {t:.6} s)"),
+            "walk request" => write!(
+                f,
+                "walk request number {} that command {c} (at {t:.6} s) had served is not in the trace",
+                self.seq
+            ),
+            what => write!(f, "{what} {} of command {c} (at {t:.6} s) is not in the trace", self.seq),
+        }
+    }
+}
+
 /// What `loch-sim replay --json` prints.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ReplayReport {
     /// Commands recomputed and compared.
     pub commands_compared: u64,
@@ -211,6 +169,19 @@ pub struct ReplayReport {
     pub max_deviation_rad: f64,
     /// When the first recomputed command differed from the recorded one (s); none if never.
     pub first_divergence_t_s: Option<f64>,
+    /// Recorded commands not checked: from the first one whose input the trace lacks on (the
+    /// core cannot follow the planner past an input it did not see).
+    pub commands_unchecked: u64,
+    /// The first input missing, if any: why the commands after it were not checked.
+    pub missing: Option<MissingInput>,
+}
+
+impl ReplayReport {
+    /// Every recorded command was recomputed (whether it matched is the deviation's to say).
+    #[must_use]
+    pub fn complete(&self) -> bool {
+        self.missing.is_none()
+    }
 }
 
 fn attachment<'a>(reader: &'a TraceReader, file: &str, name: &str) -> Result<&'a str, ReplayError> {
@@ -221,10 +192,51 @@ fn attachment<'a>(reader: &'a TraceReader, file: &str, name: &str) -> Result<&'a
         .map_err(|_| ReplayError::Content { file: file.into(), what: format!("`{name}` is not UTF-8") })
 }
 
-/// Replays a trace in lockstep: the core, built from the URDF and configuration inside the
-/// trace, reads the recorded sensor frames and joint states and serves the recorded walk
-/// requests; each command it computes is compared with the recorded one.
-pub fn replay(path: &Path, control_period_s: Option<f64>) -> Result<ReplayReport, ReplayError> {
+/// What the replay reads of a trace.
+#[derive(Default)]
+struct Inputs {
+    /// Sensor frames by `seq` (None: the `seq` is there twice, e.g. a restarted loch-sensor).
+    sensors: HashMap<u64, Option<SensorFrame>>,
+    /// Joint states by `seq` (None: twice, or a record without what the core reads).
+    joints: HashMap<u64, Option<JointState>>,
+    /// The walk requests in the order they came.
+    walks: Vec<WalkRequest>,
+    /// The commands in the order they came.
+    commands: Vec<CommandRecord>,
+}
+
+impl Inputs {
+    fn read(reader: &TraceReader) -> Result<Self, ReplayError> {
+        let mut inputs = Self::default();
+        for m in reader.messages()? {
+            match m?.record {
+                Record::Sensor(s) => {
+                    let f = records::sensor_frame(&s);
+                    inputs.sensors.entry(s.seq).and_modify(|e| *e = None).or_insert(Some(f));
+                }
+                Record::JointState(j) => {
+                    let state = records::joint_state_message(&j);
+                    inputs.joints.entry(j.seq).and_modify(|e| *e = None).or_insert(state);
+                }
+                Record::Walk(w) => inputs.walks.push(records::walk_request(&w)),
+                Record::Command(c) => inputs.commands.push(c),
+                _ => {}
+            }
+        }
+        Ok(inputs)
+    }
+}
+
+/// Replays a trace: the planning core, made from the URDF and configuration inside the trace
+/// at the time the recorded planner made its own, serves the recorded walk requests and steps
+/// on the sensor frame and joint state each recorded command names, at its tick time; each
+/// command it computes is compared with the recorded one. `parameter_sets`: the allowed sets
+/// the recorded planner ran with (`loch-planner --parameter-sets`), if any.
+pub fn replay(
+    path: &Path,
+    control_period_s: Option<f64>,
+    parameter_sets: Option<loch_gait::ParamSets>,
+) -> Result<ReplayReport, ReplayError> {
     let file = path.display().to_string();
     let reader = TraceReader::open(path)?;
     reader.require_complete()?;
@@ -238,86 +250,95 @@ pub fn replay(path: &Path, control_period_s: Option<f64>) -> Result<ReplayReport
     let config = loch_config::LochConfig::from_toml(toml, Path::new(&format!("{file}#loch.toml")))
         .map_err(|e| ReplayError::Content { file: file.clone(), what: e.to_string() })?;
     let period = control_period_s.unwrap_or_else(|| config.timing.control_period_s());
-    let period = ((period * 1e9).round() as u64) as f64 * 1e-9;
-    replay_with(&reader, model, &config, period)
+    let inputs = Inputs::read(&reader)?;
+    replay_inputs(&inputs, model, &config, period, parameter_sets)
 }
 
-fn replay_with(
-    reader: &TraceReader,
+fn replay_inputs(
+    inputs: &Inputs,
     model: RobotModel,
     config: &loch_config::LochConfig,
     period_s: f64,
+    parameter_sets: Option<loch_gait::ParamSets>,
 ) -> Result<ReplayReport, ReplayError> {
-    let params = config.walk.params;
-    let mut controller =
-        Controller::new(model, config.control, config.landing, config.planner, params, period_s, 0.0)?
-            .with_min_zmp_margin(config.walk.min_zmp_margin_m)?;
-    let mut sensor: Option<SensorSample> = None;
-    let mut joints: Option<JointFeedback> = None;
-    let mut report =
-        ReplayReport { commands_compared: 0, max_deviation_rad: 0.0, first_divergence_t_s: None };
-    for m in reader.messages()? {
-        let m = m?;
-        let t = m.log_time_ns as f64 * 1e-9;
-        match m.record {
-            Record::Walk(w) if w.action == WalkAction::Walk => {
-                let steps = (w.steps > 0).then_some(w.steps);
-                let _ = controller.walk(t, steps, Some(params_from(&w.params, &params)));
+    let mut report = ReplayReport {
+        commands_compared: 0,
+        max_deviation_rad: 0.0,
+        first_divergence_t_s: None,
+        commands_unchecked: 0,
+        missing: None,
+    };
+    let mut core: Option<PlannerCore> = None;
+    let mut walks = inputs.walks.iter();
+    let mut shut_down = false;
+    // A planner's commands are numbered from 1 on, without gaps.
+    for (expected_seq, (k, c)) in (1..).zip(inputs.commands.iter().enumerate()) {
+        let t_s = seconds(c.t_ns);
+        let missing = |what, seq| MissingInput { what, seq, command_seq: c.seq, t_s };
+        let (Some(joint_seq), Some(walks_served), Some(t0_ns)) = (c.joint_seq, c.walks_served, c.core_t0_ns)
+        else {
+            return Ok(report.unchecked(inputs, k, missing("what the tick read", c.seq)));
+        };
+        if c.seq != expected_seq {
+            let what = if expected_seq == 1 { "the planner's first ticks" } else { "command" };
+            return Ok(report.unchecked(inputs, k, missing(what, expected_seq)));
+        }
+        let core = match &mut core {
+            Some(core) if core.t0_ns() == t0_ns => core,
+            Some(_) => return Ok(report.unchecked(inputs, k, missing("command", 1))),
+            None => {
+                let made = PlannerCore::from_config(model.clone(), config, period_s, t0_ns)?;
+                core.insert(match parameter_sets.clone() {
+                    Some(sets) => made.with_parameter_sets(sets),
+                    None => made,
+                })
             }
-            Record::Walk(w) if w.action == WalkAction::Stop => controller.stop(),
-            Record::Sensor(s) => {
-                sensor = Some(SensorSample {
-                    t_s: s.t_ns as f64 * 1e-9,
-                    ft: [Vector6::from(s.ft_left), Vector6::from(s.ft_right)],
-                    sole_n: [s.sole_left, s.sole_right],
-                    gyro_rpy_rad: s.gyro_rpy,
-                    gyro_rate_rad_s: s.gyro_rate,
-                });
-            }
-            Record::JointState(j) => {
-                joints = Some(JointFeedback {
-                    t_s: j.t_ns as f64 * 1e-9,
-                    q: JointVector::from(j.q),
-                    fault_code: j.fault_code,
-                    command_latency_s: f64::from(j.buffer_fill) * (j.period_ns as f64 * 1e-9),
-                });
-            }
-            Record::Command(c) => {
-                let (Some(s), Some(j)) = (&sensor, &joints) else { continue };
-                let out = controller.tick(t, s, j);
-                report.commands_compared += 1;
-                let dev = out.q.iter().zip(c.q.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-                let differs = out.q.iter().zip(c.q.iter()).any(|(a, b)| a.to_bits() != b.to_bits());
-                report.max_deviation_rad =
-                    report.max_deviation_rad.max(if dev.is_nan() { f64::INFINITY } else { dev });
-                if differs && report.first_divergence_t_s.is_none() {
-                    report.first_divergence_t_s = Some(t);
-                }
-            }
-            _ => {}
+        };
+        if c.flags & command_flags::SHUTDOWN != 0 && !shut_down {
+            core.shut_down();
+            shut_down = true;
+        }
+        while core.walks_served() < walks_served {
+            let Some(req) = walks.next() else {
+                return Ok(report.unchecked(inputs, k, missing("walk request", core.walks_served() + 1)));
+            };
+            // A refusal is the planner's answer, the same on replay.
+            let _ = core.handle(t_s, req);
+        }
+        let Some(Some(frame)) = inputs.sensors.get(&c.sensor_seq) else {
+            return Ok(report.unchecked(inputs, k, missing("sensor frame", c.sensor_seq)));
+        };
+        let Some(Some(joints)) = inputs.joints.get(&joint_seq) else {
+            return Ok(report.unchecked(inputs, k, missing("joint state", joint_seq)));
+        };
+        let (out, _) = core.step(t_s, Some(frame), Some(joints));
+        report.commands_compared += 1;
+        let dev = out.q.iter().zip(c.q.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let differs = out.q.iter().zip(c.q.iter()).any(|(a, b)| a.to_bits() != b.to_bits());
+        report.max_deviation_rad =
+            report.max_deviation_rad.max(if dev.is_nan() { f64::INFINITY } else { dev });
+        if differs && report.first_divergence_t_s.is_none() {
+            report.first_divergence_t_s = Some(t_s);
         }
     }
     Ok(report)
+}
+
+impl ReplayReport {
+    /// The report when the `k`-th command's input is missing: it and the ones after it are
+    /// not checked.
+    fn unchecked(mut self, inputs: &Inputs, k: usize, missing: MissingInput) -> Self {
+        self.commands_unchecked = (inputs.commands.len() - k) as u64;
+        self.missing = Some(missing);
+        self
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use loch_control::{ControlConfig, LandingConfig};
-    use loch_gait::PlannerConfig;
-
-    #[test]
-    fn parameters_left_out_keep_the_configured_ones() {
-        let configured = WalkParams::default();
-        let mut recorded = params_record(&configured);
-        recorded.step_length_m = 0.05;
-        recorded.ssp_s = f64::NAN;
-        recorded.turn_rad = f64::NAN;
-        let p = params_from(&recorded, &configured);
-        assert_eq!(p.step_length_m, 0.05);
-        assert_eq!((p.ssp_s, p.turn_rad), (configured.ssp_s, configured.turn_rad));
-        assert_eq!(params_from(&params_record(&configured), &configured), configured);
-    }
+    use loch_gait::{PlannerConfig, WalkParams};
 
     /// Runs a walk in lockstep into a trace; returns the summary and the trace's sim states.
     fn recorded(name: &str, floor: &str, steps: u32, on: bool) -> (crate::Summary, Vec<SimStateRecord>) {
@@ -419,7 +440,7 @@ mod tests {
         .expect("runs");
         recorder.finish(&summary).expect("finish");
         assert!(landing_seen && !summary.fell && summary.steps_completed == 3, "{summary:?}");
-        let report = replay(&path, None).expect("replays");
+        let report = replay(&path, None, None).expect("replays");
         std::fs::remove_dir_all(&dir).ok();
         assert!(report.commands_compared > 200, "{report:?}");
         assert_eq!(report.max_deviation_rad, 0.0, "{report:?}");

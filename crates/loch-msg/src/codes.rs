@@ -208,8 +208,10 @@ pub mod command_flags {
     pub const HOLD: u32 = 1 << 0;
     /// Computed without a fresh sensor frame (the planner's staleness limit was passed).
     pub const SENSOR_STALE: u32 = 1 << 1;
+    /// The planner is shutting down (SIGTERM): it stopped safely on its own, not on a request.
+    pub const SHUTDOWN: u32 = 1 << 2;
     /// Every bit with a meaning; `validate` refuses the others.
-    pub const KNOWN: u32 = HOLD | SENSOR_STALE;
+    pub const KNOWN: u32 = HOLD | SENSOR_STALE | SHUTDOWN;
 }
 
 /// Flag bits of `JointState::bus_flags`.

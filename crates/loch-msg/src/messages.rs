@@ -210,13 +210,17 @@ impl SensorFrame {
 ///
 /// - `q`: target angle of each joint (rad), in the joint order of DESIGN.md (0 l_hip_yaw ..
 ///   13 waist_pitch), already through the joint position and velocity limits.
-/// - `sensor_seq`: the `seq` of the [`SensorFrame`] the tick used.
+/// - `sensor_seq`, `joint_seq`: the `seq` of the [`SensorFrame`] and of the [`JointState`]
+///   the tick used; `walks_served`: how many [`WalkRequest`]s the planning core had served
+///   before the tick; `core_t0_ns`: when the core was made (its standing plan starts there).
+///   With the tick time `t_ns` that is everything the tick read: a replay runs the same core
+///   on the same inputs and compares the command bit for bit.
 /// - `flags`: [`command_flags`].
 ///
-/// 144 bytes.
+/// 168 bytes.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("loch::JointCommand.v1")]
+#[type_name("loch::JointCommand.v2")]
 pub struct JointCommand {
     /// The publisher's sequence number (one per control tick).
     pub seq: u64,
@@ -226,6 +230,13 @@ pub struct JointCommand {
     pub q: [f64; JOINTS],
     /// The `seq` of the sensor frame the tick used.
     pub sensor_seq: u64,
+    /// The `seq` of the joint state the tick used.
+    pub joint_seq: u64,
+    /// Walk requests the planning core had served before the tick (each request on
+    /// `loch/walk` that passed the boundary, accepted or refused).
+    pub walks_served: u64,
+    /// When the planning core was made, on the planner's clock (ns).
+    pub core_t0_ns: u64,
     /// [`command_flags`].
     pub flags: u32,
     /// Always zero.
@@ -234,7 +245,7 @@ pub struct JointCommand {
 
 impl_message!(
     JointCommand,
-    "loch::JointCommand.v1",
+    "loch::JointCommand.v2",
     // No history: a restarted actuation must not act on a command from before. One publisher:
     // a second planner cannot command the drives.
     Qos { history: 0, buffer: 128, max_publishers: 1, max_subscribers: 4, max_nodes: 8 }
@@ -242,7 +253,17 @@ impl_message!(
 
 impl Default for JointCommand {
     fn default() -> Self {
-        Self { seq: 0, t_ns: 0, q: [0.0; JOINTS], sensor_seq: 0, flags: 0, reserved: [0; 4] }
+        Self {
+            seq: 0,
+            t_ns: 0,
+            q: [0.0; JOINTS],
+            sensor_seq: 0,
+            joint_seq: 0,
+            walks_served: 0,
+            core_t0_ns: 0,
+            flags: 0,
+            reserved: [0; 4],
+        }
     }
 }
 
@@ -1042,7 +1063,7 @@ mod tests {
     fn sizes_have_no_implicit_padding() {
         use core::mem::{align_of, size_of};
         assert_eq!(size_of::<SensorFrame>(), 232);
-        assert_eq!(size_of::<JointCommand>(), 144);
+        assert_eq!(size_of::<JointCommand>(), 168);
         assert_eq!(size_of::<JointState>(), 192);
         assert_eq!(size_of::<WalkRequest>(), 88);
         assert_eq!(size_of::<PlannerStatus>(), 520);

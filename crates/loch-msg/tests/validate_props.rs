@@ -66,9 +66,10 @@ proptest! {
     #[test]
     fn joint_command(
         seq in any::<u64>(), t_ns in any::<u64>(), q in f64s::<JOINTS>(), sensor_seq in any::<u64>(),
+        joint_seq in any::<u64>(), walks_served in any::<u64>(), core_t0_ns in any::<u64>(),
         flags in any::<u32>(), reserved in bytes::<4>(),
     ) {
-        let m = JointCommand { seq, t_ns, q, sensor_seq, flags, reserved };
+        let m = JointCommand { seq, t_ns, q, sensor_seq, joint_seq, walks_served, core_t0_ns, flags, reserved };
         if m.validate().is_ok() {
             prop_assert!(all_finite(&q));
         }

@@ -87,6 +87,19 @@ pub struct CommandRecord {
     pub t_ns: u64,
     /// The `seq` of the sensor frame the command was computed from.
     pub sensor_seq: u64,
+    /// The `seq` of the joint state the command was computed from (None in traces made before
+    /// the commands recorded it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint_seq: Option<u64>,
+    /// Walk requests the planning core had served before the tick.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub walks_served: Option<u64>,
+    /// When the planning core was made, on the planner's clock (ns).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub core_t0_ns: Option<u64>,
+    /// `command_flags` (1 hold, 2 sensor stale, 4 shutdown).
+    #[serde(default)]
+    pub flags: u32,
     /// Joint positions in the project's joint order (rad).
     #[serde(with = "json_f64_array")]
     pub q: [f64; JOINT_COUNT],
@@ -109,6 +122,12 @@ pub struct JointStateRecord {
     pub buffer_fill: u32,
     /// The actuation period the adaptive buffer runs at now (ns).
     pub period_ns: u64,
+    /// The same period exactly as the planner read it (s; None in older traces).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actuation_period_s: Option<f64>,
+    /// Per joint: the CiA 402 state code (None in older traces).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drive_state: Option<[u8; JOINT_COUNT]>,
 }
 
 /// What an operator asked for.
@@ -119,6 +138,8 @@ pub enum WalkAction {
     Walk,
     /// Stop to standing.
     Stop,
+    /// The safe stop on the operator's word: hold the posture.
+    EmergencyStop,
     /// Change the parameters; they take effect at the next phase boundary.
     SetParams,
     /// Clear a safe stop.

@@ -37,9 +37,13 @@ pub const COMMAND: &str = r#"{
     "seq": { "type": "integer", "minimum": 0, "description": "Publisher's sequence number" },
     "t_ns": { "type": "integer", "minimum": 0, "description": "Control tick on the planner's clock (ns)" },
     "sensor_seq": { "type": "integer", "minimum": 0, "description": "seq of the sensor frame the command was computed from" },
+    "joint_seq": { "type": "integer", "minimum": 0, "description": "seq of the joint state the command was computed from (absent in traces made before it was recorded)" },
+    "walks_served": { "type": "integer", "minimum": 0, "description": "Walk requests the planning core had served before the tick (absent in traces made before it was recorded)" },
+    "core_t0_ns": { "type": "integer", "minimum": 0, "description": "When the planning core was made, on the planner's clock (ns; absent in traces made before it was recorded)" },
+    "flags": { "type": "integer", "minimum": 0, "description": "command_flags: 1 hold, 2 sensor stale, 4 shutdown" },
     "q": { "type": "array", "items": { "type": "number" }, "minItems": 14, "maxItems": 14, "description": "Joint positions (rad)" }
   },
-  "required": ["seq", "t_ns", "sensor_seq", "q"],
+  "required": ["seq", "t_ns", "sensor_seq", "flags", "q"],
   "additionalProperties": false
 }"#;
 
@@ -55,7 +59,9 @@ pub const JOINT_STATE: &str = r#"{
     "q": { "type": "array", "items": { "type": "number" }, "minItems": 14, "maxItems": 14, "description": "Measured joint positions (rad)" },
     "fault_code": { "type": "array", "items": { "type": "integer", "minimum": 0, "maximum": 65535 }, "minItems": 14, "maxItems": 14, "description": "Per joint: 0 when fine, else the fault code" },
     "buffer_fill": { "type": "integer", "minimum": 0, "description": "Commands waiting in the adaptive buffer" },
-    "period_ns": { "type": "integer", "minimum": 0, "description": "Actuation period now (ns)" }
+    "period_ns": { "type": "integer", "minimum": 0, "description": "Actuation period now (ns)" },
+    "actuation_period_s": { "type": "number", "description": "Actuation period now, exactly as the planner read it (s; absent in older traces)" },
+    "drive_state": { "type": "array", "items": { "type": "integer", "minimum": 0, "maximum": 255 }, "minItems": 14, "maxItems": 14, "description": "Per joint: the CiA 402 state code (0 unknown .. 6 operation enabled, 8 fault; absent in older traces)" }
   },
   "required": ["seq", "t_ns", "q", "fault_code", "buffer_fill", "period_ns"],
   "additionalProperties": false
@@ -70,7 +76,7 @@ pub const WALK: &str = r#"{
   "properties": {
     "seq": { "type": "integer", "minimum": 0, "description": "Publisher's sequence number" },
     "t_ns": { "type": "integer", "minimum": 0, "description": "Request time on the publisher's clock (ns)" },
-    "action": { "type": "string", "enum": ["walk", "stop", "set_params", "clear_fault"], "description": "What is asked for" },
+    "action": { "type": "string", "enum": ["walk", "stop", "emergency_stop", "set_params", "clear_fault"], "description": "What is asked for" },
     "params": {
       "type": "object",
       "description": "Walking parameters",

@@ -60,11 +60,15 @@ fn check(schema: &Value, value: &Value, at: &str) {
         }
         ("object", Value::Object(fields)) => {
             let props = schema["properties"].as_object().unwrap();
-            let mut schema_keys: Vec<&String> = props.keys().collect();
-            let mut value_keys: Vec<&String> = fields.keys().collect();
+            // A field added later is optional: its description says it is absent in older
+            // traces, and a record read from one leaves it out.
+            let optional = |k: &str| props[k]["description"].as_str().unwrap_or("").contains("absent in");
+            let mut schema_keys: Vec<&String> = props.keys().filter(|k| !optional(k)).collect();
+            let mut value_keys: Vec<&String> = fields.keys().filter(|k| !optional(k)).collect();
             schema_keys.sort();
             value_keys.sort();
             assert_eq!(schema_keys, value_keys, "{at}: properties");
+            assert!(fields.keys().all(|k| props.contains_key(k)), "{at}: a field the schema lacks");
             let mut required: Vec<&str> =
                 schema["required"].as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
             required.sort_unstable();

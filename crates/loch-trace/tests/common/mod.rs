@@ -96,7 +96,18 @@ pub fn sensor(n: &mut Numbers, seq: u64, t_ns: u64) -> SensorRecord {
 }
 
 pub fn command(n: &mut Numbers, seq: u64, t_ns: u64, sensor_seq: u64) -> CommandRecord {
-    CommandRecord { seq, t_ns, sensor_seq, q: n.array() }
+    // Every other one as an older trace wrote it, without what the tick read.
+    let read = seq.is_multiple_of(2);
+    CommandRecord {
+        seq,
+        t_ns,
+        sensor_seq,
+        joint_seq: read.then_some(seq / 2),
+        walks_served: read.then_some(seq / 100),
+        core_t0_ns: read.then_some(1_000),
+        flags: if seq.is_multiple_of(10) { 4 } else { 0 },
+        q: n.array(),
+    }
 }
 
 pub fn joint_state(n: &mut Numbers, seq: u64, t_ns: u64) -> JointStateRecord {
@@ -107,6 +118,8 @@ pub fn joint_state(n: &mut Numbers, seq: u64, t_ns: u64) -> JointStateRecord {
         fault_code: std::array::from_fn(|i| if i == 3 && seq.is_multiple_of(50) { 0x8130 } else { 0 }),
         buffer_fill: (seq % 7) as u32,
         period_ns: 5_000_000 + seq % 3,
+        actuation_period_s: seq.is_multiple_of(2).then_some(0.005 + 1e-9 * (seq % 3) as f64),
+        drive_state: seq.is_multiple_of(2).then(|| std::array::from_fn(|i| if i == 3 { 8 } else { 6 })),
     }
 }
 
@@ -151,8 +164,13 @@ pub fn walk(n: &mut Numbers, seq: u64, t_ns: u64) -> WalkRecord {
     WalkRecord {
         seq,
         t_ns,
-        action: [WalkAction::Walk, WalkAction::SetParams, WalkAction::Stop, WalkAction::ClearFault]
-            [(seq % 4) as usize],
+        action: [
+            WalkAction::Walk,
+            WalkAction::SetParams,
+            WalkAction::Stop,
+            WalkAction::EmergencyStop,
+            WalkAction::ClearFault,
+        ][(seq % 4) as usize],
         params: WalkParamsRecord {
             step_length_m: n.f64(),
             step_width_m: 0.18,

@@ -1,9 +1,9 @@
 //! `PlannerCore` in lockstep: walk requests, refusals, the parameter sets, a missing peer.
 
 use loch_control::Controller;
+use loch_core::{PlannerCore, RequestError, nanos};
 use loch_gait::{ParamSet, ParamSets, PlannerConfig, WalkParams};
 use loch_msg::{JointState, PlannerState, SensorFrame, WalkKind, WalkParam, WalkRequest};
-use loch_planner::{PlannerCore, nanos};
 
 fn core() -> PlannerCore {
     let model = loch_model::nominal().expect("model");
@@ -17,7 +17,7 @@ fn core() -> PlannerCore {
         0.0,
     )
     .expect("controller");
-    PlannerCore::new(c, WalkParams::default())
+    PlannerCore::new(c, WalkParams::default(), 0.0)
 }
 
 /// A standing robot's sensors: half the weight on each foot under the ankle.
@@ -33,9 +33,38 @@ fn standing_inputs(core: &PlannerCore, t: f64) -> (SensorFrame, JointState) {
     (f, j)
 }
 
+/// The core after its first tick at `t` (it takes requests only from then on).
+fn ticked(mut c: PlannerCore, t: f64) -> PlannerCore {
+    let (f, j) = standing_inputs(&c, t);
+    c.step(t, Some(&f), Some(&j));
+    c
+}
+
+#[test]
+fn requests_wait_for_the_first_tick_and_commands_say_what_they_read() {
+    let mut c = core();
+    let early = WalkRequest::walk(1, nanos(0.05), 2);
+    assert!(matches!(c.handle(0.05, &early), Err(RequestError::NotReady)));
+    let (f, mut j) = standing_inputs(&c, 0.1);
+    j.seq = 17;
+    let (cmd, status) = c.step(0.1, Some(&f), Some(&j));
+    assert_eq!(status.state(), Ok(PlannerState::Standing), "the early walk was not taken");
+    assert_eq!((cmd.sensor_seq, cmd.joint_seq, cmd.walks_served, cmd.core_t0_ns), (1, 17, 1, 0));
+    assert_eq!(cmd.flags, 0);
+    c.handle(0.1, &WalkRequest::walk(2, nanos(0.1), 2)).expect("taken after the first tick");
+    let (cmd, status) = c.step(0.105, Some(&f), Some(&j));
+    assert_eq!((cmd.walks_served, status.state()), (2, Ok(PlannerState::Walking)));
+    // The safe stop of a shutdown is no request: the commands say so.
+    c.shut_down();
+    let (cmd, status) = c.step(0.11, Some(&f), Some(&j));
+    assert_eq!(status.state(), Ok(PlannerState::Fault));
+    assert_eq!((cmd.walks_served, cmd.flags), (2, loch_msg::command_flags::SHUTDOWN));
+    assert!(cmd.validate().is_ok());
+}
+
 #[test]
 fn walk_request_refusal_and_sets() {
-    let mut c = core();
+    let mut c = ticked(core(), 0.095);
     // Out of range: refused with the reason, still standing.
     let bad = WalkRequest::walk(1, nanos(0.1), 2).with_param(WalkParam::StepLengthM, 0.9);
     let err = c.handle(0.1, &bad).expect_err("refused").to_string();
@@ -56,7 +85,7 @@ fn walk_request_refusal_and_sets() {
             ..WalkParams::default()
         },
     };
-    let mut c = core().with_parameter_sets(ParamSets { sets: vec![set] });
+    let mut c = ticked(core().with_parameter_sets(ParamSets { sets: vec![set] }), 0.095);
     let req = WalkRequest::walk(2, nanos(0.1), 4).with_param(WalkParam::StepLengthM, 0.18);
     let p = c.request_params(&req);
     assert_eq!((p.step_length_m, p.pelvis_height_m, p.pelvis_lateral_m), (0.18, 0.66, 0.016));
@@ -152,8 +181,9 @@ fn unstable_walks_are_refused_with_the_nearest_allowed_set() {
         )
         .and_then(|c| c.with_min_zmp_margin(loaded.config.walk.min_zmp_margin_m))
         .expect("controller");
-        PlannerCore::new(c, loaded.config.walk.params)
-            .with_suggested_sets(loch_config::built_in_param_sets().expect("shipped sets"))
+        let c = PlannerCore::new(c, loaded.config.walk.params, 0.0)
+            .with_suggested_sets(loch_config::built_in_param_sets().expect("shipped sets"));
+        ticked(c, 0.095)
     };
     let walk = |l: f64, ssp: f64, dsp: f64| {
         WalkRequest::walk(7, nanos(0.1), 4)

@@ -1,0 +1,392 @@
+#![doc = include_str!("../README.md")]
+
+use loch_config::LochConfig;
+use loch_control::{
+    ControlError, ControlOutput, ControlState, Controller, Fault, JointFeedback, SensorSample,
+};
+use loch_gait::WalkParams;
+use loch_model::RobotModel;
+use loch_model::{JOINT_COUNT, JointVector};
+use loch_msg::{
+    JointCommand, JointState, PlannerState, PlannerStatus, SensorFrame, WalkKind, WalkParam, WalkRequest,
+    command_flags,
+};
+use nalgebra::Vector6;
+
+pub use loch_msg::{nanos, seconds};
+
+/// Why a walk request was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RequestError {
+    /// The request did not pass validation at the boundary.
+    #[error("invalid walk request: {0}")]
+    Invalid(loch_msg::MsgError),
+    /// The controller refused it (parameters out of range, not standing, in safe stop, a
+    /// plan that is not stable).
+    #[error(transparent)]
+    Refused(#[from] ControlError),
+    /// Before the core's first tick: the planner has not yet read a sensor frame and a joint
+    /// state, so it cannot know whether the robot stands.
+    #[error("the planner has not ticked yet (no sensor frame and joint state so far): try again")]
+    NotReady,
+    /// Refused as not stable, with the nearest allowed parameters that are.
+    #[error("{reason}; {hint}")]
+    Unstable {
+        /// The refusal.
+        reason: ControlError,
+        /// What to try instead ("try --ssp 0.9 --dsp 0.7 ...").
+        hint: String,
+    },
+}
+
+/// The planning-and-control core: a plain struct stepped with injected time. It turns a
+/// sensor frame and a joint state into a joint command and a status, and serves walk
+/// requests. The planner daemon's `main` only moves messages and keeps time; the lockstep run
+/// and the replay step the same core.
+#[derive(Debug, Clone)]
+pub struct PlannerCore {
+    controller: Controller,
+    params: WalkParams,
+    command_seq: u64,
+    status_seq: u64,
+    last_fault_text: Option<String>,
+    refusal: Option<String>,
+    sets: loch_gait::ParamSets,
+    suggested_sets: loch_gait::ParamSets,
+    started_from_drives: bool,
+    /// The `t_ns` of the last request served, and whether it was refused.
+    last_request: (u64, bool),
+    /// Requests served (accepted or refused): every command says how many came before it.
+    walks_served: u64,
+    /// When the core was made (ns).
+    t0_ns: u64,
+    /// Whether the core has ticked (it takes walk requests only after its first tick).
+    ticked: bool,
+    /// Stopped safely for a shutdown, not on a request.
+    shutting_down: bool,
+    /// The last tick's output (the lockstep run reads all of it).
+    last_output: Option<ControlOutput>,
+}
+
+impl PlannerCore {
+    /// A core made at `t0_s` (the time `controller` was made at) with the given controller.
+    #[must_use]
+    pub fn new(controller: Controller, params: WalkParams, t0_s: f64) -> Self {
+        Self {
+            walks_served: 0,
+            t0_ns: nanos(t0_s),
+            ticked: false,
+            shutting_down: false,
+            last_output: None,
+            controller,
+            params,
+            command_seq: 0,
+            status_seq: 0,
+            last_fault_text: None,
+            refusal: None,
+            started_from_drives: false,
+            sets: loch_gait::ParamSets::default(),
+            suggested_sets: loch_gait::ParamSets::default(),
+            last_request: (0, false),
+        }
+    }
+
+    /// The core of `config` for `model`, made at `t0_ns` on the caller's clock: the
+    /// controller with the configured gains, landing, planner, walking parameters and walk
+    /// check, ticking every `period_s`. The planner daemon, the lockstep run and the replay
+    /// all make their core here.
+    ///
+    /// # Errors
+    /// A setting the controller refuses.
+    pub fn from_config(
+        model: RobotModel,
+        config: &LochConfig,
+        period_s: f64,
+        t0_ns: u64,
+    ) -> Result<Self, ControlError> {
+        let t0_s = seconds(t0_ns);
+        let controller = Controller::new(
+            model,
+            config.control,
+            config.landing,
+            config.planner,
+            config.walk.params,
+            period_s,
+            t0_s,
+        )?
+        .with_min_zmp_margin(config.walk.min_zmp_margin_m)?;
+        let mut core = Self::new(controller, config.walk.params, t0_s);
+        core.t0_ns = t0_ns;
+        Ok(core)
+    }
+
+    /// When the core was made (ns, the caller's clock).
+    #[must_use]
+    pub fn t0_ns(&self) -> u64 {
+        self.t0_ns
+    }
+
+    /// Walk requests served so far.
+    #[must_use]
+    pub fn walks_served(&self) -> u64 {
+        self.walks_served
+    }
+
+    /// The last tick's full output (None before the first tick).
+    #[must_use]
+    pub fn last_output(&self) -> Option<&ControlOutput> {
+        self.last_output.as_ref()
+    }
+
+    /// The safe stop of a shutdown (SIGTERM): the joints hold, and every command from now on
+    /// carries [`command_flags::SHUTDOWN`], so a replay knows the stop was not a request.
+    pub fn shut_down(&mut self) {
+        self.controller.emergency_stop();
+        self.shutting_down = true;
+    }
+
+    /// The allowed parameter sets of the offline search (`loch-ctrl tune`): a request takes
+    /// the pelvis offset, pelvis height and phase times of the set nearest its step.
+    #[must_use]
+    pub fn with_parameter_sets(mut self, sets: loch_gait::ParamSets) -> Self {
+        self.suggested_sets = sets.clone();
+        self.sets = sets;
+        self
+    }
+
+    /// Allowed parameter sets that a walk refused as not stable is pointed to (`try --ssp
+    /// 0.9 --dsp 0.7`), without applying them to every request as
+    /// [`Self::with_parameter_sets`] does.
+    #[must_use]
+    pub fn with_suggested_sets(mut self, sets: loch_gait::ParamSets) -> Self {
+        self.suggested_sets = sets;
+        self
+    }
+
+    /// The controller.
+    #[must_use]
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    /// The last refused request, for the log and the status.
+    #[must_use]
+    pub fn last_refusal(&self) -> Option<&str> {
+        self.refusal.as_deref()
+    }
+
+    /// The walking parameters of a request: the configured ones, with every value the request
+    /// sets (NaN keeps the configured one).
+    #[must_use]
+    pub fn request_params(&self, req: &WalkRequest) -> WalkParams {
+        let mut p = self.params;
+        let fields = p.values_mut();
+        for (param, field) in WalkParam::ALL.iter().zip(fields) {
+            if let Some(v) = req.param(*param) {
+                *field = v;
+            }
+        }
+        self.sets.choose(&p)
+    }
+
+    /// Serves one walk request at `now_s`.
+    pub fn handle(&mut self, now_s: f64, req: &WalkRequest) -> Result<(), RequestError> {
+        self.walks_served += 1;
+        let result = if self.ticked { self.handle_inner(now_s, req) } else { Err(RequestError::NotReady) };
+        self.refusal = result.as_ref().err().map(|e| e.to_string());
+        self.last_request = (req.t_ns, result.is_err());
+        result
+    }
+
+    fn handle_inner(&mut self, now_s: f64, req: &WalkRequest) -> Result<(), RequestError> {
+        req.validate().map_err(RequestError::Invalid)?;
+        // `validate` has checked the kind: an unknown one cannot get here; refuse it anyway.
+        let Ok(kind) = req.kind() else { return Ok(()) };
+        match kind {
+            WalkKind::Walk | WalkKind::SetParams => {
+                let params = self.request_params(req);
+                let steps = (req.steps > 0).then_some(req.steps);
+                let start =
+                    kind == WalkKind::Walk && self.controller.status().state == ControlState::Standing;
+                let result = if start {
+                    self.controller.walk(now_s, steps, Some(params))
+                } else {
+                    self.controller.set_params(now_s, params)
+                };
+                if let Err(e) = result {
+                    return Err(match self.suggestion(now_s, start.then_some(steps), &params, &e) {
+                        Some(hint) => RequestError::Unstable { reason: e, hint },
+                        None => RequestError::Refused(e),
+                    });
+                }
+            }
+            WalkKind::Stop => self.controller.stop(),
+            WalkKind::EmergencyStop => self.controller.emergency_stop(),
+            WalkKind::ClearFault => self.controller.clear_fault(now_s)?,
+        }
+        Ok(())
+    }
+
+    /// For a walk refused as unstable: the parameters of the nearest allowed set (the
+    /// suggested sets, `configs/gait_sets.toml`) as options to try, if the planner would take
+    /// them. `start`: the walk's steps, for a walk from standing; None for a change while
+    /// walking.
+    fn suggestion(
+        &mut self,
+        now_s: f64,
+        start: Option<Option<u32>>,
+        requested: &WalkParams,
+        refusal: &ControlError,
+    ) -> Option<String> {
+        if !matches!(refusal, ControlError::Gait(loch_gait::GaitError::Unstable { .. })) {
+            return None;
+        }
+        let controller = &mut self.controller;
+        self.suggested_sets.suggest(requested, |tried| {
+            match start {
+                Some(steps) => controller.check_walk(now_s, steps, Some(*tried)),
+                None => controller.check_params(now_s, *tried),
+            }
+            .is_ok()
+        })
+    }
+
+    /// One control tick at `now_s` with the newest sensor frame and joint state (None: none
+    /// has arrived: the tick sees stale data and goes to the safe stop, which is what must
+    /// happen when a peer is gone).
+    pub fn step(
+        &mut self,
+        now_s: f64,
+        sensor: Option<&SensorFrame>,
+        joints: Option<&JointState>,
+    ) -> (JointCommand, PlannerStatus) {
+        let sample = match sensor {
+            Some(f) => sensor_sample(f),
+            None => stale_sample(),
+        };
+        // The first joint state in which every drive has reported its position: start from
+        // there, not from the nominal posture (no jump of the drives at start).
+        if !self.started_from_drives
+            && let Some(j) = joints
+            && j.state.iter().all(|s| {
+                loch_msg::DriveStateCode::try_from(*s).is_ok_and(|c| c != loch_msg::DriveStateCode::Unknown)
+            })
+        {
+            self.started_from_drives = self.controller.start_from(&JointVector::from(j.q));
+        }
+        let feedback = match joints {
+            Some(j) => joint_feedback(j),
+            None => JointFeedback {
+                t_s: f64::NEG_INFINITY,
+                q: *self.controller.last_command(),
+                fault_code: [0; JOINT_COUNT],
+                command_latency_s: 0.0,
+            },
+        };
+        let out = self.controller.tick(now_s, &sample, &feedback);
+        self.ticked = true;
+        self.last_output = Some(out);
+        if let Some(f) = out.status.fault {
+            self.last_fault_text.get_or_insert_with(|| f.to_string());
+        } else if out.status.state != ControlState::Fault {
+            self.last_fault_text = None;
+        }
+        self.command_seq += 1;
+        self.status_seq += 1;
+        let command = JointCommand {
+            seq: self.command_seq,
+            t_ns: nanos(now_s),
+            q: out.q.into(),
+            sensor_seq: sensor.map_or(0, |f| f.seq),
+            joint_seq: joints.map_or(0, |j| j.seq),
+            walks_served: self.walks_served,
+            core_t0_ns: self.t0_ns,
+            flags: if self.shutting_down { command_flags::SHUTDOWN } else { 0 },
+            ..JointCommand::default()
+        };
+        let status = self.status_message(now_s, &out, sensor.map_or(0, |f| f.seq), joints);
+        (command, status)
+    }
+
+    fn status_message(
+        &self,
+        now_s: f64,
+        out: &ControlOutput,
+        sensor_seq: u64,
+        joints: Option<&JointState>,
+    ) -> PlannerStatus {
+        let st = &out.status;
+        let mut s = PlannerStatus {
+            seq: self.status_seq,
+            t_ns: nanos(now_s),
+            zmp_ref: finite2(st.zmp_ref_m.x, st.zmp_ref_m.y),
+            zmp_meas: finite2(st.zmp_meas_m.x, st.zmp_meas_m.y),
+            com: [st.com_m.x, st.com_m.y, st.com_m.z].map(|v| if v.is_finite() { v } else { 0.0 }),
+            zmp_margin_m: if st.zmp_margin_m.is_finite() { st.zmp_margin_m } else { 0.0 },
+            actuation_period_s: joints.map_or(0.0, |j| j.actuation_period_s),
+            sensor_seq_used: sensor_seq,
+            steps_done: st.steps_done,
+            buffer_fill: joints.map_or(0, |j| j.buffer_fill),
+            state: match st.state {
+                ControlState::Standing => PlannerState::Standing,
+                ControlState::Walking => PlannerState::Walking,
+                ControlState::Stopping => PlannerState::Stopping,
+                ControlState::Fault => PlannerState::Fault,
+            } as u8,
+            phase: st.phase.number(),
+            support: match st.phase.base() {
+                loch_model::Side::Left => loch_msg::Side::Left,
+                loch_model::Side::Right => loch_msg::Side::Right,
+            } as u8,
+            request_t_ns: self.last_request.0,
+            request_refused: u8::from(self.last_request.1),
+            ..PlannerStatus::default()
+        };
+        let text = self.last_fault_text.as_deref().or(self.refusal.as_deref()).unwrap_or("");
+        s.set_last_fault(text);
+        s
+    }
+
+    /// The fault of the safe stop, if in it.
+    #[must_use]
+    pub fn fault(&self) -> Option<Fault> {
+        self.controller.status().fault
+    }
+}
+
+fn finite2(x: f64, y: f64) -> [f64; 2] {
+    if x.is_finite() && y.is_finite() { [x, y] } else { [0.0, 0.0] }
+}
+
+/// A sensor frame as the controller takes it.
+#[must_use]
+pub fn sensor_sample(f: &SensorFrame) -> SensorSample {
+    SensorSample {
+        t_s: seconds(f.t_ns),
+        ft: [Vector6::from(f.ft_left), Vector6::from(f.ft_right)],
+        sole_n: [f.sole_left, f.sole_right],
+        gyro_rpy_rad: f.gyro_rpy,
+        gyro_rate_rad_s: f.gyro_rate,
+    }
+}
+
+fn stale_sample() -> SensorSample {
+    SensorSample {
+        t_s: f64::NEG_INFINITY,
+        ft: [Vector6::zeros(); 2],
+        sole_n: [[0.0; 4]; 2],
+        gyro_rpy_rad: [0.0; 3],
+        gyro_rate_rad_s: [0.0; 3],
+    }
+}
+
+/// Joint state as the controller takes it.
+#[must_use]
+pub fn joint_feedback(j: &JointState) -> JointFeedback {
+    JointFeedback {
+        t_s: seconds(j.t_ns),
+        q: JointVector::from(j.q),
+        fault_code: j.fault_code,
+        command_latency_s: f64::from(j.buffer_fill) * j.actuation_period_s,
+    }
+}

@@ -1,0 +1,244 @@
+//! Messages as trace records and back: the one conversion that `loch-ctrl record`, the
+//! lockstep run's recorder and the replay all use. A record keeps every field the planning
+//! core reads, exactly, so the message read back from it gives the core the same input.
+
+use loch_msg::{
+    JointCommand, JointState, PlannerState, PlannerStatus, SensorFrame, SimState, WalkKind, WalkParam,
+    WalkRequest,
+};
+use loch_trace::{
+    CommandRecord, ControlState, JointStateRecord, SensorRecord, SensorSource, SimStateRecord, StatusRecord,
+    Support, WalkAction, WalkParamsRecord, WalkRecord,
+};
+
+/// A sensor frame as its record.
+#[must_use]
+pub fn sensor(f: &SensorFrame) -> SensorRecord {
+    SensorRecord {
+        seq: f.seq,
+        t_ns: f.t_ns,
+        source: match loch_msg::SensorSource::try_from(f.source) {
+            Ok(loch_msg::SensorSource::Replay) => SensorSource::Replay,
+            Ok(loch_msg::SensorSource::Hardware) => SensorSource::Hardware,
+            _ => SensorSource::Sim,
+        },
+        ft_left: f.ft_left,
+        ft_right: f.ft_right,
+        sole_left: f.sole_left,
+        sole_right: f.sole_right,
+        gyro_rpy: f.gyro_rpy,
+        gyro_rate: f.gyro_rate,
+    }
+}
+
+/// The sensor frame of a record (what the planning core reads of it).
+#[must_use]
+pub fn sensor_frame(r: &SensorRecord) -> SensorFrame {
+    SensorFrame {
+        seq: r.seq,
+        t_ns: r.t_ns,
+        ft_left: r.ft_left,
+        ft_right: r.ft_right,
+        sole_left: r.sole_left,
+        sole_right: r.sole_right,
+        gyro_rpy: r.gyro_rpy,
+        gyro_rate: r.gyro_rate,
+        source: match r.source {
+            SensorSource::Hardware => loch_msg::SensorSource::Hardware,
+            SensorSource::Sim => loch_msg::SensorSource::Sim,
+            SensorSource::Replay => loch_msg::SensorSource::Replay,
+        }
+        .code(),
+        ..SensorFrame::default()
+    }
+}
+
+/// A joint command as its record, with everything its tick read.
+#[must_use]
+pub fn command(c: &JointCommand) -> CommandRecord {
+    CommandRecord {
+        seq: c.seq,
+        t_ns: c.t_ns,
+        sensor_seq: c.sensor_seq,
+        joint_seq: Some(c.joint_seq),
+        walks_served: Some(c.walks_served),
+        core_t0_ns: Some(c.core_t0_ns),
+        flags: c.flags,
+        q: c.q,
+    }
+}
+
+/// A joint state as its record.
+#[must_use]
+pub fn joint_state(j: &JointState) -> JointStateRecord {
+    JointStateRecord {
+        seq: j.seq,
+        t_ns: j.t_ns,
+        q: j.q,
+        fault_code: j.fault_code,
+        buffer_fill: j.buffer_fill,
+        period_ns: (j.actuation_period_s * 1e9).round() as u64,
+        actuation_period_s: Some(j.actuation_period_s),
+        drive_state: Some(j.state),
+    }
+}
+
+/// The joint state of a record; None for a record of an older trace, which lacks the drive
+/// states and the exact period the planning core reads.
+#[must_use]
+pub fn joint_state_message(r: &JointStateRecord) -> Option<JointState> {
+    Some(JointState {
+        seq: r.seq,
+        t_ns: r.t_ns,
+        q: r.q,
+        actuation_period_s: r.actuation_period_s?,
+        fault_code: r.fault_code,
+        state: r.drive_state?,
+        buffer_fill: r.buffer_fill,
+        ..JointState::default()
+    })
+}
+
+/// The planner's status as its record.
+#[must_use]
+pub fn status(s: &PlannerStatus) -> StatusRecord {
+    StatusRecord {
+        seq: s.seq,
+        t_ns: s.t_ns,
+        state: match s.state() {
+            Ok(PlannerState::Walking) => ControlState::Walking,
+            Ok(PlannerState::Stopping) => ControlState::Stopping,
+            Ok(PlannerState::Fault) => ControlState::Fault,
+            _ => ControlState::Standing,
+        },
+        phase: s.phase,
+        support: match loch_msg::Side::try_from(s.support) {
+            Ok(loch_msg::Side::Left) => Support::Left,
+            Ok(loch_msg::Side::Right) => Support::Right,
+            Err(_) => Support::None,
+        },
+        zmp_ref: s.zmp_ref,
+        zmp_meas: s.zmp_meas,
+        com: s.com,
+        zmp_margin_m: s.zmp_margin_m,
+        steps_done: s.steps_done,
+        last_fault: (!s.last_fault().is_empty()).then(|| s.last_fault().to_string()),
+    }
+}
+
+/// The simulator's ground truth as its record.
+#[must_use]
+pub fn sim_state(s: &SimState) -> SimStateRecord {
+    SimStateRecord {
+        seq: s.seq,
+        t_ns: s.t_ns,
+        zmp: s.zmp,
+        com: s.com,
+        pelvis: s.pelvis,
+        zmp_margin_m: s.zmp_margin_m,
+        penetration_m: s.penetration_m,
+        max_penetration_m: s.max_penetration_m,
+        // Validated at the boundary: 0 or 1.
+        fallen: s.fallen != 0,
+        fall: (!s.fall().is_empty()).then(|| s.fall().to_string()),
+    }
+}
+
+/// A walk request as its record: a parameter the request leaves out is NaN.
+#[must_use]
+pub fn walk(w: &WalkRequest) -> WalkRecord {
+    let p = |param| w.param(param).unwrap_or(f64::NAN);
+    WalkRecord {
+        seq: w.seq,
+        t_ns: w.t_ns,
+        action: match w.kind() {
+            Ok(WalkKind::Stop) => WalkAction::Stop,
+            Ok(WalkKind::EmergencyStop) => WalkAction::EmergencyStop,
+            Ok(WalkKind::SetParams) => WalkAction::SetParams,
+            Ok(WalkKind::ClearFault) => WalkAction::ClearFault,
+            _ => WalkAction::Walk,
+        },
+        params: WalkParamsRecord {
+            step_length_m: p(WalkParam::StepLengthM),
+            step_width_m: p(WalkParam::StepWidthM),
+            step_height_m: p(WalkParam::StepHeightM),
+            pelvis_height_m: p(WalkParam::PelvisHeightM),
+            pelvis_lateral_m: p(WalkParam::PelvisLateralM),
+            ssp_s: p(WalkParam::SspS),
+            dsp_s: p(WalkParam::DspS),
+            turn_rad: p(WalkParam::TurnRad),
+        },
+        steps: w.steps,
+    }
+}
+
+/// The walk request of a record: every parameter that is not NaN is given.
+#[must_use]
+pub fn walk_request(r: &WalkRecord) -> WalkRequest {
+    let kind = match r.action {
+        WalkAction::Walk => WalkKind::Walk,
+        WalkAction::Stop => WalkKind::Stop,
+        WalkAction::EmergencyStop => WalkKind::EmergencyStop,
+        WalkAction::SetParams => WalkKind::SetParams,
+        WalkAction::ClearFault => WalkKind::ClearFault,
+    };
+    let p = &r.params;
+    let values = [
+        (WalkParam::StepLengthM, p.step_length_m),
+        (WalkParam::StepWidthM, p.step_width_m),
+        (WalkParam::StepHeightM, p.step_height_m),
+        (WalkParam::PelvisHeightM, p.pelvis_height_m),
+        (WalkParam::PelvisLateralM, p.pelvis_lateral_m),
+        (WalkParam::SspS, p.ssp_s),
+        (WalkParam::DspS, p.dsp_s),
+        (WalkParam::TurnRad, p.turn_rad),
+    ];
+    let mut req = WalkRequest::new(r.seq, r.t_ns, kind);
+    req.steps = r.steps;
+    values.into_iter().filter(|(_, v)| !v.is_nan()).fold(req, |req, (param, v)| req.with_param(param, v))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_request_kind_and_parameter_comes_back() {
+        for &kind in WalkKind::ALL {
+            for param in WalkParam::ALL {
+                let (lo, hi) = param.range();
+                let mut req = WalkRequest::new(3, 99, kind).with_param(param, lo + 0.3 * (hi - lo));
+                req.steps = 4;
+                // NaN (not given) is not equal to itself: compare the text.
+                assert_eq!(format!("{:?}", walk_request(&walk(&req))), format!("{req:?}"));
+            }
+        }
+        let none = WalkRequest::walk(1, 2, 0);
+        assert_eq!(format!("{:?}", walk_request(&walk(&none))), format!("{none:?}"), "none given");
+    }
+
+    #[test]
+    fn frames_and_joint_states_come_back_as_the_core_reads_them() {
+        let mut f = SensorFrame { seq: 7, t_ns: 123, source: 3, ..SensorFrame::default() };
+        f.ft_left = [1.0, -0.0, 3.5, 1e-300, -2.0, 0.1];
+        f.gyro_rate = [0.1 + 0.2, -0.3, 0.0];
+        assert_eq!(sensor_frame(&sensor(&f)), f);
+        let mut j = JointState {
+            seq: 5,
+            t_ns: 9,
+            actuation_period_s: 0.005 + 1e-12,
+            buffer_fill: 3,
+            ..JointState::default()
+        };
+        j.q[4] = 0.123_456_789_012_345_67;
+        j.state = [6; 14];
+        j.fault_code[2] = 0x8130;
+        let back = joint_state_message(&joint_state(&j)).expect("all fields");
+        assert_eq!(
+            (back.q, back.actuation_period_s, back.state, back.fault_code),
+            (j.q, j.actuation_period_s, j.state, j.fault_code)
+        );
+        let old = JointStateRecord { actuation_period_s: None, ..joint_state(&j) };
+        assert!(joint_state_message(&old).is_none(), "an older record lacks what the core reads");
+    }
+}

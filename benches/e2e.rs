@@ -147,6 +147,8 @@ fn main() {
         }
         std::thread::sleep(Duration::from_micros(200));
     }
+    // Each daemon's loop lateness since its start, as `loch-ctrl status --json` reports it.
+    let loops = loch_ctrl::ops::loop_health(&node).expect("loop health");
     let memory: Vec<(String, u64, u64)> = daemons
         .pids()
         .iter()
@@ -177,6 +179,18 @@ fn main() {
         let p50 = percentile(&mut v, 0.5) * 1e6;
         let p99 = percentile(&mut v, 0.99) * 1e6;
         println!("  {name:44} {p50:10.0} / {p99:10.0}");
+    }
+    println!("loop lateness since start (p50 / p99 / p99.9 / max, µs):");
+    for (name, l) in &loops {
+        let us = |s: f64| s * 1e6;
+        println!(
+            "  {name:14} {:8.0} / {:8.0} / {:8.0} / {:8.0}  ({} iterations)",
+            us(l.late_p50_s),
+            us(l.late_p99_s),
+            us(l.late_p999_s),
+            us(l.late_max_s),
+            l.iterations
+        );
     }
     println!("resident memory (VmRSS now / VmHWM peak, MiB):");
     for (name, rss, hwm) in memory {

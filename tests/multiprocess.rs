@@ -472,8 +472,20 @@ fn sim_up_walk_and_down() {
     s.wait_for(Duration::from_secs(60), "two steps and standing", |st| {
         st["state"] == "standing" && st["steps_done"] == 2
     });
+    // Every daemon reports its loop's lateness in the status.
+    let st = s.status().expect("status");
+    for daemon in ["loch-sensor", "loch-planner", "loch-can", "loch-sim"] {
+        let l = &st["loops"][daemon];
+        assert!(l["iterations"].as_u64().is_some_and(|n| n > 100), "{daemon}: {st}");
+        let f = |k: &str| l[k].as_f64().unwrap_or_else(|| panic!("{daemon}: no {k}: {l}"));
+        let (p50, p99, p999, max) = (f("late_p50_s"), f("late_p99_s"), f("late_p999_s"), f("late_max_s"));
+        assert!(p50 <= p99 && p99 <= p999 && p999 <= max && max.is_finite(), "{daemon}: {l}");
+    }
     let out = s.ctrl_ok(&["sim", "down"]);
-    assert!(out.contains("stopped 4 process(es)"), "{out}");
+    // Each stopped on SIGTERM, none had to be killed (the planner once missed the signal).
+    assert!(out.contains("stopped 4 process(es)") && !out.contains("killed"), "{out}");
+    let planner_log = std::fs::read_to_string(s.dir.join("ipc/sim-up/loch-planner.log")).unwrap_or_default();
+    assert!(planner_log.contains("termination requested: safe stop, then exit"), "{planner_log}");
     // The actuation stopped before the simulated robot: it quick-stopped the running drives.
     let can_log = std::fs::read_to_string(s.dir.join("ipc/sim-up/loch-can.log")).unwrap_or_default();
     assert!(can_log.contains("14 of 14 in quick stop active"), "{can_log}");

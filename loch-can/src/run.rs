@@ -112,6 +112,8 @@ fn serve<B: crate::CanBus>(
 ) -> anyhow::Result<()> {
     let mut commands = node.subscriber::<JointCommand>(COMMAND_SERVICE)?;
     let mut states = node.publisher::<JointState>(JOINT_STATE_SERVICE)?;
+    let mut health = node.publisher::<loch_msg::LoopHealth>(loch_msg::HEALTH_SERVICE)?;
+    let mut lateness = loch_msg::LoopReport::new(loch_msg::Daemon::Can);
     // The operator's clear-fault (`loch-ctrl clear-fault`) also clears the drives: a quick
     // stop latched when the commands stopped, and CiA 402 faults. Nothing else re-enables them.
     let mut walks = node.subscriber::<WalkRequest>(WALK_SERVICE)?;
@@ -195,7 +197,11 @@ fn serve<B: crate::CanBus>(
                 error!("drive fault flagged for the planner's safe stop: {}", joints.join("; "));
             }
         }
+        if let Some(h) = lateness.due(monotonic_ns()) {
+            health.publish_copy(&h)?;
+        }
         pacer.wait_for(Duration::from_secs_f64(period));
+        lateness.record(pacer.late_ns());
     }
     notify.stopping();
     shut_down(&mut core, &mut pacer, &mut states);

@@ -217,12 +217,60 @@ pub struct StatusJson {
     pub deadline_misses: u64,
     /// Why the last safe stop or refusal happened ("" if none).
     pub last_fault: String,
+    /// Each running daemon's loop lateness since its start, by name (`loch-planner`, ...).
+    pub loops: std::collections::BTreeMap<String, LoopJson>,
+}
+
+/// A daemon's loop lateness in `loch-ctrl status --json` (see `loch_msg::LoopHealth`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LoopJson {
+    /// Iterations measured.
+    pub iterations: u64,
+    /// Median lateness (s).
+    pub late_p50_s: f64,
+    /// 99th percentile (s).
+    pub late_p99_s: f64,
+    /// 99.9th percentile (s).
+    pub late_p999_s: f64,
+    /// Largest (s).
+    pub late_max_s: f64,
+}
+
+/// How long `loch-ctrl status` waits for the daemons' loop lateness (each publishes it every
+/// `loch_msg::HEALTH_PERIOD_NS`).
+const HEALTH_WAIT: Duration = Duration::from_millis(150);
+
+/// The latest loop lateness of each daemon that reports one within [`HEALTH_WAIT`] (returns
+/// as soon as all four have).
+pub fn loop_health(node: &loch_msg::IpcNode) -> anyhow::Result<std::collections::BTreeMap<String, LoopJson>> {
+    let mut sub = node.subscriber::<loch_msg::LoopHealth>(loch_msg::HEALTH_SERVICE)?;
+    let mut out = std::collections::BTreeMap::new();
+    let start = Instant::now();
+    while out.len() < loch_msg::Daemon::ALL.len() && start.elapsed() < HEALTH_WAIT {
+        sub.try_recv_all(|h| {
+            if let Ok(d) = h.daemon() {
+                out.insert(
+                    d.name().to_string(),
+                    LoopJson {
+                        iterations: h.iterations,
+                        late_p50_s: h.late_p50_s,
+                        late_p99_s: h.late_p99_s,
+                        late_p999_s: h.late_p999_s,
+                        late_max_s: h.late_max_s,
+                    },
+                );
+            }
+        })?;
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    Ok(out)
 }
 
 /// `loch-ctrl status`.
 pub fn status(ipc: &IpcArgs, json: bool) -> anyhow::Result<String> {
     let node = node(ipc)?;
     let s = latest_status(&node)?;
+    let loops = loop_health(&node)?;
     let out = StatusJson {
         state: s.state().map_or("?", |x| x.name()).to_string(),
         phase: s.phase,
@@ -234,12 +282,27 @@ pub fn status(ipc: &IpcArgs, json: bool) -> anyhow::Result<String> {
         period_jitter_s: s.period_jitter_s,
         deadline_misses: s.deadline_misses,
         last_fault: s.last_fault().to_string(),
+        loops,
     };
     if json {
         return Ok(serde_json::to_string(&out)?);
     }
+    let loops: String = out
+        .loops
+        .iter()
+        .map(|(name, l)| {
+            format!(
+                "\n  {name:12} late p50 {:.3} ms, p99 {:.3} ms, p99.9 {:.3} ms, max {:.3} ms over {} iterations",
+                l.late_p50_s * 1e3,
+                l.late_p99_s * 1e3,
+                l.late_p999_s * 1e3,
+                l.late_max_s * 1e3,
+                l.iterations
+            )
+        })
+        .collect();
     Ok(format!(
-        "{} phase {} on the {} foot, {} steps done, ZMP margin {:.4} m, buffer {} at {:.5} s, jitter {:.6} s{}",
+        "{} phase {} on the {} foot, {} steps done, ZMP margin {:.4} m, buffer {} at {:.5} s, jitter {:.6} s{}{loops}",
         out.state,
         out.phase,
         out.support,

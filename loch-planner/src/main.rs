@@ -69,6 +69,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut walks = node.subscriber::<WalkRequest>(WALK_SERVICE)?;
     let mut commands = node.publisher::<JointCommand>(COMMAND_SERVICE)?;
     let mut status = node.publisher::<PlannerStatus>(STATUS_SERVICE)?;
+    let mut health = node.publisher::<loch_msg::LoopHealth>(loch_msg::HEALTH_SERVICE)?;
+    let mut lateness = loch_msg::LoopReport::new(loch_msg::Daemon::Planner);
 
     let period_s = loaded.config.timing.control_period_s();
     let mut core = PlannerCore::from_config(loaded.model.clone(), &loaded.config, period_s, monotonic_ns())
@@ -106,6 +108,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut last_joints: Option<JointState> = None;
     let mut waiting_logged = Instant::now() - Duration::from_secs(10);
     let mut shutdown_at: Option<f64> = None;
+    let mut terminate = false;
     let mut deadline_misses = 0u64;
     let mut jitter_s = 0.0f64;
     let mut last_tick: Option<Instant> = None;
@@ -114,7 +117,9 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut timer_ticks = 0u64;
     let mut timer_log = loch_msg::CountLog::default();
     loop {
-        if shutdown_at.is_none() && node.wait(Duration::ZERO).is_err() {
+        // A termination signal is reported once: it is kept here, wherever it was seen.
+        terminate |= node.wait(Duration::ZERO).is_err();
+        if shutdown_at.is_none() && terminate {
             warn!("termination requested: safe stop, then exit");
             core.shut_down();
             shutdown_at = Some(seconds(monotonic_ns()));
@@ -153,6 +158,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
             } else {
                 arrivals.wait(due - now)?;
                 if node.wait(Duration::ZERO).is_err() {
+                    terminate = true;
                     break;
                 }
             }
@@ -174,6 +180,18 @@ fn run(args: &Args) -> anyhow::Result<()> {
         }
         let woke = Instant::now();
         let wake_ns = monotonic_ns();
+        // Lateness: a tick on a frame began this long after the frame was sensed; one on the
+        // timer, after the timer was due.
+        for (frame, _) in &due_frames {
+            lateness.record(wake_ns.saturating_sub(frame.t_ns));
+        }
+        if due_frames.is_empty() && shutdown_at.is_none() {
+            lateness
+                .record(u64::try_from(woke.saturating_duration_since(due).as_nanos()).unwrap_or(u64::MAX));
+        }
+        if let Some(h) = lateness.due(wake_ns) {
+            health.publish_copy(&h)?;
+        }
         // Each tick's time: now for the newest slot's, and for a tick caught up as many
         // periods before it as its slot is before the newest.
         let newest_slot = due_frames.last().map_or(0, |d| d.1);

@@ -98,6 +98,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut notify = loch_msg::Notifier::from_env();
     notify.ready();
     let mut pacer = loch_msg::Pacer::new(period, 100);
+    let mut health = node.publisher::<loch_msg::LoopHealth>(loch_msg::HEALTH_SERVICE)?;
+    let mut lateness = loch_msg::LoopReport::new(loch_msg::Daemon::Sensor);
     let mut refused = 0u64;
     let mut last_frame = Instant::now();
     let mut silent_logged = false;
@@ -107,6 +109,10 @@ fn run(args: &Args) -> anyhow::Result<()> {
         match source.read(now_s) {
             Ok(Some(frame)) => {
                 frames.publish_copy(&frame)?;
+                // Woken by the frame's arrival: late by the time since it was sensed.
+                if source.arrivals().is_some() {
+                    lateness.record(monotonic_ns().saturating_sub(frame.t_ns));
+                }
                 last_frame = Instant::now();
                 if silent_logged {
                     info!("the {} source sends again", source.name());
@@ -137,7 +143,11 @@ fn run(args: &Args) -> anyhow::Result<()> {
             }
             None => {
                 pacer.wait();
+                lateness.record(pacer.late_ns());
             }
+        }
+        if let Some(h) = lateness.due(monotonic_ns()) {
+            health.publish_copy(&h)?;
         }
     }
     notify.stopping();

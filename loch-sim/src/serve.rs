@@ -126,6 +126,8 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let mut fall_logged = false;
     let mut refusals = loch_msg::Refusals::default();
     let mut pacer = loch_msg::Pacer::new(period, 100);
+    let mut health = node.publisher::<loch_msg::LoopHealth>(loch_msg::HEALTH_SERVICE)?;
+    let mut lateness = loch_msg::LoopReport::new(loch_msg::Daemon::Sim);
     while node.wait(Duration::ZERO).is_ok() {
         notify.watchdog();
         if let Some(s) = status.try_latest_or(|seq, e| refusals.log("planner status", seq, e))? {
@@ -172,7 +174,11 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                 fall_logged = true;
             }
         }
+        if let Some(h) = lateness.due(monotonic_ns()) {
+            health.publish_copy(&h)?;
+        }
         pacer.wait();
+        lateness.record(pacer.late_ns());
     }
     notify.stopping();
     info!("stopped");

@@ -181,6 +181,20 @@ code_enum! {
 /// stopping (phase "0" of Table I), 1..=4 are the phases of the walking cycle.
 pub const MAX_PHASE: u8 = 4;
 
+code_enum! {
+    /// The daemon a [`LoopHealth`](crate::LoopHealth) is from.
+    Daemon, "daemon" {
+        /// loch-sensor.
+        Sensor = 1 => "loch-sensor",
+        /// loch-planner.
+        Planner = 2 => "loch-planner",
+        /// loch-can.
+        Can = 3 => "loch-can",
+        /// loch-sim (the simulated robot).
+        Sim = 4 => "loch-sim",
+    }
+}
+
 /// Flag bits of `SensorFrame::flags`: which sensors were read fresh for this frame.
 ///
 /// A sensor whose bit is clear must not be used (its values are the last good ones or zero).

@@ -5,6 +5,7 @@ mod codes;
 mod config;
 mod error;
 mod ipc;
+mod lateness;
 mod messages;
 mod names;
 pub mod realtime;
@@ -14,8 +15,8 @@ pub mod text;
 mod validate;
 
 pub use codes::{
-    DriveStateCode, InvalidCode, MAX_PHASE, PlannerState, SensorSource, Side, SimCommandKind, WalkKind,
-    bus_flags, can_flags, command_flags, sensor_flags,
+    Daemon, DriveStateCode, InvalidCode, MAX_PHASE, PlannerState, SensorSource, Side, SimCommandKind,
+    WalkKind, bus_flags, can_flags, command_flags, sensor_flags,
 };
 pub use config::{
     DEFAULT_PREFIX, DEFAULT_ROOT, IpcConfig, MAX_PREFIX_LEN, MAX_ROOT_LEN, PREFIX_ENV, ROOT_ENV, ROOT_MODE,
@@ -26,15 +27,16 @@ pub use ipc::{
     Arrivals, CleanupReport, Drained, IpcNode, IsolatedIpc, NodeCounts, Publisher, PublisherId, RecvCounters,
     Refusals, Rejected, Subscriber, cleanup_dead_nodes, list_nodes, open_node, remove_leftovers,
 };
+pub use lateness::{HEALTH_PERIOD_NS, Lateness, LoopReport};
 pub use messages::{
     CAN_MAX_CLASSIC_DATA, CAN_MAX_DATA, CAN_MAX_EXTENDED_ID, CAN_MAX_STANDARD_ID, CanFrameMsg,
-    FAULT_TEXT_LEN, JOINTS, JointCommand, JointState, Message, PlannerStatus, Qos, SensorFrame, SimCommand,
-    SimState, WalkParam, WalkRequest,
+    FAULT_TEXT_LEN, JOINTS, JointCommand, JointState, LoopHealth, Message, PlannerStatus, Qos, SensorFrame,
+    SimCommand, SimState, WalkParam, WalkRequest,
 };
 pub use names::{
-    ARRIVAL_SUFFIX, BusNameError, CAN_SERVICE_PREFIX, COMMAND_SERVICE, JOINT_STATE_SERVICE, MAX_BUS_NAME_LEN,
-    SENSOR_SERVICE, SIM_CONTROL_SERVICE, SIM_SENSOR_SERVICE, SIM_STATE_SERVICE, STATUS_SERVICE, WALK_SERVICE,
-    arrival_service, can_service_name,
+    ARRIVAL_SUFFIX, BusNameError, CAN_SERVICE_PREFIX, COMMAND_SERVICE, HEALTH_SERVICE, JOINT_STATE_SERVICE,
+    MAX_BUS_NAME_LEN, SENSOR_SERVICE, SIM_CONTROL_SERVICE, SIM_SENSOR_SERVICE, SIM_STATE_SERVICE,
+    STATUS_SERVICE, WALK_SERVICE, arrival_service, can_service_name,
 };
 pub use runtime::{CountLog, Pacer, init_logging, monotonic_ns, nanos, next_on_grid, seconds, start_daemon};
 pub use service::Notifier;

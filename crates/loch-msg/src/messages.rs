@@ -7,7 +7,7 @@
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::codes::{
-    DriveStateCode, MAX_PHASE, PlannerState, SensorSource, Side, SimCommandKind, WalkKind, bus_flags,
+    Daemon, DriveStateCode, MAX_PHASE, PlannerState, SensorSource, Side, SimCommandKind, WalkKind, bus_flags,
     can_flags, command_flags, sensor_flags,
 };
 use crate::error::{MsgError, Problem};
@@ -1021,6 +1021,96 @@ impl SimCommand {
     }
 }
 
+// ---------------------------------------------------------------------------------------------
+// LoopHealth
+// ---------------------------------------------------------------------------------------------
+
+/// How late a daemon's loop runs, since its start: published by each daemon on `loch/health`
+/// ten times a second, read by `loch-ctrl status` and the benchmarks.
+///
+/// An iteration's lateness is how long after it was due it began: for a loop on its own
+/// timer, its wake-up after the deadline; for a loop woken by a sensor frame (loch-planner,
+/// `loch-sensor --source sim`), its start after the frame was sensed (`SensorFrame::t_ns`).
+/// `late_p50_s`, `late_p99_s`, `late_p999_s`: the lateness that half, 99 % and 99.9 % of the
+/// `iterations` stayed within (s, to within 1/8 of the value); `late_max_s`: the latest (s).
+/// `daemon`: a [`Daemon`] code.
+///
+/// 64 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("loch::LoopHealth.v1")]
+pub struct LoopHealth {
+    /// The publisher's sequence number.
+    pub seq: u64,
+    /// The publisher's monotonic timestamp (ns).
+    pub t_ns: u64,
+    /// Iterations measured since the start.
+    pub iterations: u64,
+    /// Median lateness (s).
+    pub late_p50_s: f64,
+    /// 99th percentile of the lateness (s).
+    pub late_p99_s: f64,
+    /// 99.9th percentile of the lateness (s).
+    pub late_p999_s: f64,
+    /// Largest lateness (s).
+    pub late_max_s: f64,
+    /// A [`Daemon`] code.
+    pub daemon: u8,
+    /// Always zero.
+    pub reserved: [u8; 7],
+}
+
+impl_message!(
+    LoopHealth,
+    "loch::LoopHealth.v1",
+    // History 1: `loch-ctrl status` gets each daemon's latest at once. A publisher per daemon.
+    Qos { history: 1, buffer: 16, max_publishers: 8, max_subscribers: 8, max_nodes: 16 }
+);
+
+impl Default for LoopHealth {
+    fn default() -> Self {
+        Self {
+            seq: 0,
+            t_ns: 0,
+            iterations: 0,
+            late_p50_s: 0.0,
+            late_p99_s: 0.0,
+            late_p999_s: 0.0,
+            late_max_s: 0.0,
+            daemon: 0,
+            reserved: [0; 7],
+        }
+    }
+}
+
+impl LoopHealth {
+    const CHECK: Checker = Checker { message: "LoopHealth" };
+
+    /// Checks: every lateness finite, within 0..=1 h and in order (p50 <= p99 <= p99.9 <=
+    /// max), a known daemon, reserved bytes zero.
+    ///
+    /// # Errors
+    /// The first bad field.
+    pub fn validate(&self) -> Result<(), MsgError> {
+        let c = Self::CHECK;
+        const HOUR_S: f64 = 3600.0;
+        c.range("late_p50_s", None, self.late_p50_s, 0.0, HOUR_S)?;
+        c.range("late_p99_s", None, self.late_p99_s, self.late_p50_s, HOUR_S)?;
+        c.range("late_p999_s", None, self.late_p999_s, self.late_p99_s, HOUR_S)?;
+        c.range("late_max_s", None, self.late_max_s, self.late_p999_s, HOUR_S)?;
+        c.code::<Daemon>("daemon", None, self.daemon)?;
+        c.zeros("reserved", &self.reserved, 0)
+    }
+
+    /// The daemon it is from.
+    ///
+    /// # Errors
+    /// An unknown code.
+    pub fn daemon(&self) -> Result<Daemon, crate::InvalidCode> {
+        Daemon::try_from(self.daemon)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1070,6 +1160,7 @@ mod tests {
         assert_eq!(size_of::<CanFrameMsg>(), 88);
         assert_eq!(size_of::<SimState>(), 8 + 8 + 16 + 24 + 24 + 8 * 3 + 1 + 7 + 64);
         assert_eq!(size_of::<SimState>(), 176);
+        assert_eq!(size_of::<LoopHealth>(), 64);
         assert_eq!(size_of::<SimCommand>(), 8 + 8 + 1 + 1 + 2 + 4);
         assert_eq!(align_of::<SensorFrame>(), 8);
         assert_eq!(align_of::<CanFrameMsg>(), 8);

@@ -11,6 +11,8 @@ pub const JOINT_STATE_SERVICE: &str = "loch/joint_state";
 pub const WALK_SERVICE: &str = "loch/walk";
 /// [`PlannerStatus`](crate::PlannerStatus) from loch-planner.
 pub const STATUS_SERVICE: &str = "loch/status";
+/// [`LoopHealth`](crate::LoopHealth): each daemon's loop lateness, ten times a second.
+pub const HEALTH_SERVICE: &str = "loch/health";
 /// Raw [`SensorFrame`](crate::SensorFrame)s of the simulated robot from `loch-sim run`, read
 /// by `loch-sensor --source sim` as it would read a sensor hub.
 pub const SIM_SENSOR_SERVICE: &str = "loch/sim/sensor";

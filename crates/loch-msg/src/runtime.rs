@@ -79,6 +79,8 @@ pub struct Pacer {
     dropped: u64,
     /// `next` at construction, and the monotonic clock's reading then (ns).
     origin: (std::time::Instant, u64),
+    /// How late the last wait returned after its deadline (ns).
+    late_ns: u64,
 }
 
 impl Pacer {
@@ -86,7 +88,15 @@ impl Pacer {
     #[must_use]
     pub fn new(period: std::time::Duration, catch_up: u32) -> Self {
         let now = std::time::Instant::now();
-        Self { period, catch_up, grid: false, next: now, dropped: 0, origin: (now, crate::monotonic_ns()) }
+        Self {
+            period,
+            catch_up,
+            grid: false,
+            next: now,
+            dropped: 0,
+            origin: (now, crate::monotonic_ns()),
+            late_ns: 0,
+        }
     }
 
     /// A timer of `period` that keeps its grid: woken late, it drops the missed periods and
@@ -112,6 +122,13 @@ impl Pacer {
         self.origin.1.saturating_add(u64::try_from(since).unwrap_or(u64::MAX))
     }
 
+    /// How late the last [`wait`](Self::wait) returned after the deadline it waited for (ns):
+    /// the loop's lateness for [`crate::LoopReport::record`].
+    #[must_use]
+    pub fn late_ns(&self) -> u64 {
+        self.late_ns
+    }
+
     /// Sleeps until the next period is due. Returns `false` when it was due already (the loop
     /// ran late: a missed deadline).
     pub fn wait(&mut self) -> bool {
@@ -124,15 +141,25 @@ impl Pacer {
         self.period = period;
         self.next += self.period;
         let now = std::time::Instant::now();
+        let late_since = |due: std::time::Instant| {
+            u64::try_from(std::time::Instant::now().saturating_duration_since(due).as_nanos())
+                .unwrap_or(u64::MAX)
+        };
         if self.next > now {
             std::thread::sleep(self.next - now);
+            self.late_ns = late_since(self.next);
             return true;
         }
+        self.late_ns = late_since(self.next);
         if self.grid {
+            // The deadline waited for has passed: the loop runs at the next one on the grid,
+            // as late as that is after the one it missed.
+            let missed = self.next;
             let (next, dropped) = next_on_grid(self.next, now, period);
             self.next = next;
             self.dropped = self.dropped.saturating_add(dropped);
             std::thread::sleep(self.next.saturating_duration_since(now));
+            self.late_ns = late_since(missed);
             return false;
         }
         if now - self.next > self.period * self.catch_up {

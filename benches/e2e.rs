@@ -8,7 +8,9 @@
 //!   cycle's SYNC follows its RPDO1s). Every time is its publisher's stamp on the one
 //!   monotonic clock, so this process's own lateness does not count. The part beyond the wait
 //!   for the actuation period is the sample-to-command time plus the time the cycle takes to
-//!   put its frames on the bus (the first RPDO1 to the SYNC);
+//!   put its frames on the bus (the first RPDO1 to the SYNC). A command whose knee target
+//!   repeats the one before is not timed: on the bus it cannot be told from it;
+//! - each daemon's loop lateness since its start, as it publishes it on `loch/health`;
 //! - resident memory of each daemon (VmRSS, and the peak VmHWM) after the walk.
 //!
 //! Run with `cargo bench --bench e2e`; it builds the release binaries first.
@@ -83,6 +85,7 @@ fn main() {
     let mut sensed_ns: BTreeMap<u64, u64> = BTreeMap::new();
     // Commands seen, waiting for their frames: (tick time, sensed at, target counts).
     let mut pending: VecDeque<(u64, u64, i32)> = VecDeque::new();
+    let (mut last_command_target, mut last_frame_target) = (None, None);
     let mut sample_to_command = Vec::new();
     let mut command_to_frames = Vec::new();
     let mut end_to_end = Vec::new();
@@ -101,7 +104,11 @@ fn main() {
                 if let (Some(&t), Ok(counts)) =
                     (sensed_ns.get(&c.sensor_seq), joint.transmission.to_counts(c.q[JOINT]))
                 {
-                    pending.push_back((c.t_ns, t, counts));
+                    // A target that repeats the one before cannot be told apart on the bus:
+                    // only the command that changes it is timed.
+                    if last_command_target.replace(counts) != Some(counts) {
+                        pending.push_back((c.t_ns, t, counts));
+                    }
                 }
             })
             .expect("commands");
@@ -116,7 +123,9 @@ fn main() {
                 }
                 let Ok((n, pdo)) = loch_can::cia402::decode_rpdo1(&frame, &setup.pdo) else { return };
                 first_rpdo_ns.get_or_insert(m.t_ns);
-                if n != joint.node {
+                if n != joint.node
+                    || last_frame_target.replace(pdo.target_position) == Some(pdo.target_position)
+                {
                     return;
                 }
                 // The oldest pending command with this target, once it is on the bus.
@@ -168,7 +177,7 @@ fn main() {
     let n = end_to_end.len();
     let emission_p50 = percentile(&mut emission.clone(), 0.5);
     let beyond: Vec<f64> = sample_to_command.iter().map(|a| a + emission_p50).collect();
-    println!("e2e latency over {n} commands of a 6-step walk (p50 / p99, µs):");
+    println!("e2e latency over {n} commands of a 6-step walk that moved the knee (p50 / p99, µs):");
     for (name, mut v) in [
         ("sensor sample -> command", sample_to_command),
         ("command -> its CAN frame (buffer wait)", command_to_frames),

@@ -63,6 +63,7 @@ fn simulate(seconds: u64, with_can: bool) -> Vec<Msg> {
                 sensor_seq: tick,
                 joint_seq: Some(cycle.saturating_sub(1)),
                 walks_served: Some(1),
+                walk_t_ns: Some(500_000),
                 core_t0_ns: Some(1_000_000),
                 flags: 0,
                 q,

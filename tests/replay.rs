@@ -113,6 +113,20 @@ fn a_missing_sensor_frame_is_named_not_a_divergence() {
         err.contains("sensor frame 300 of command 300") && err.contains(&format!("{} command(s)", all - 299)),
         "{err}"
     );
+    // A walk request the planner never served in place of the one it did (the recorder got
+    // a request the planner did not): named, not replayed as if it were the same.
+    let other = dir.join("other-walk.mcap");
+    rewritten("flat.mcap", &other, |r| match r {
+        loch_trace::Record::Walk(w) => {
+            Some(loch_trace::Record::Walk(loch_trace::WalkRecord { t_ns: w.t_ns + 1, ..w }))
+        }
+        r => Some(r),
+    });
+    let out = Command::new(loch_sim()).args(["replay", "--json"]).arg(&other).output().expect("runs");
+    assert_eq!(out.status.code(), Some(1));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    assert_eq!(r["missing"]["what"], "walk request", "{r}");
+    assert!(r["first_divergence_t_s"].is_null(), "{r}");
     // A trace from before commands said what their tick read: reported as such, nothing
     // compared.
     let old = dir.join("old.mcap");

@@ -249,20 +249,23 @@ fn processes(args: &DemoArgs, loaded: &loch_config::Loaded, opts: &RunOptions) -
                 return;
             }
             if s.state() != Ok(PlannerState::Standing) {
-                min_margin = min_margin.min(s.zmp_margin_m);
-                let e =
-                    ((s.zmp_ref[0] - s.zmp_meas[0]).powi(2) + (s.zmp_ref[1] - s.zmp_meas[1]).powi(2)).sqrt();
-                max_error = max_error.max(e);
+                // Only what the planner could compute (no measured ZMP while no foot is loaded).
+                if let Some(m) = s.zmp_margin() {
+                    min_margin = min_margin.min(m);
+                }
+                if let (Some(r), Some(m)) = (s.zmp_ref_w(), s.zmp_meas_w()) {
+                    max_error = max_error.max(((r[0] - m[0]).powi(2) + (r[1] - m[1]).powi(2)).sqrt());
+                }
             }
             if last != Some((s.phase, s.steps_done)) {
                 last = Some((s.phase, s.steps_done));
                 let line = format!(
-                    "{:8}  phase {}  step {}/{}  margin {:+.4} m",
+                    "{:8}  phase {}  step {}/{}  margin {}",
                     s.state().map_or("?", |x| x.name()),
                     s.phase,
                     s.steps_done,
                     args.steps,
-                    s.zmp_margin_m
+                    s.zmp_margin().map_or("unknown".to_string(), |m| format!("{m:+.4} m"))
                 );
                 let mut err = std::io::stderr();
                 let _ = if tty { write!(err, "\r{line}") } else { writeln!(err, "{line}") };

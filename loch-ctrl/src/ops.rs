@@ -205,8 +205,8 @@ pub struct StatusJson {
     pub support: String,
     /// Steps done in this walk.
     pub steps_done: u32,
-    /// ZMP margin to the support polygon (m).
-    pub zmp_margin_m: f64,
+    /// ZMP margin to the support polygon (m); null while unknown (no foot carries load).
+    pub zmp_margin_m: Option<f64>,
     /// Commands waiting in the actuation's adaptive buffer.
     pub buffer_fill: u32,
     /// The actuation's current period (s).
@@ -276,7 +276,7 @@ pub fn status(ipc: &IpcArgs, json: bool) -> anyhow::Result<String> {
         phase: s.phase,
         support: loch_msg::Side::try_from(s.support).map_or("?", |x| x.name()).to_string(),
         steps_done: s.steps_done,
-        zmp_margin_m: s.zmp_margin_m,
+        zmp_margin_m: s.zmp_margin(),
         buffer_fill: s.buffer_fill,
         actuation_period_s: s.actuation_period_s,
         period_jitter_s: s.period_jitter_s,
@@ -302,12 +302,12 @@ pub fn status(ipc: &IpcArgs, json: bool) -> anyhow::Result<String> {
         })
         .collect();
     Ok(format!(
-        "{} phase {} on the {} foot, {} steps done, ZMP margin {:.4} m, buffer {} at {:.5} s, jitter {:.6} s{}{loops}",
+        "{} phase {} on the {} foot, {} steps done, ZMP margin {}, buffer {} at {:.5} s, jitter {:.6} s{}{loops}",
         out.state,
         out.phase,
         out.support,
         out.steps_done,
-        out.zmp_margin_m,
+        out.zmp_margin_m.map_or("unknown".to_string(), |m| format!("{m:.4} m")),
         out.buffer_fill,
         out.actuation_period_s,
         out.period_jitter_s,

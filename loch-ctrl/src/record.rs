@@ -117,13 +117,15 @@ pub fn record_until(
                 }
                 n.messages += 1;
             };
-        sensors.try_recv_all(|f| {
-            put(&mut w, Topic::Sensor, &loch_trace::Record::Sensor(records::sensor(&f)), f.t_ns, &mut n);
-            n.sensor += 1;
-        })?;
+        // The commands first: the inputs a command names were published before it, so they
+        // are read in this pass or an earlier one, and a recording stopped here has them all.
         commands.try_recv_all(|c| {
             put(&mut w, Topic::Command, &loch_trace::Record::Command(records::command(&c)), c.t_ns, &mut n);
             n.commands += 1;
+        })?;
+        sensors.try_recv_all(|f| {
+            put(&mut w, Topic::Sensor, &loch_trace::Record::Sensor(records::sensor(&f)), f.t_ns, &mut n);
+            n.sensor += 1;
         })?;
         states.try_recv_all(|j| {
             let rec = loch_trace::Record::JointState(records::joint_state(&j));

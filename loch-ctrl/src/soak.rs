@@ -86,6 +86,12 @@ pub struct SoakReport {
     pub trace_gaps: BTreeMap<String, u64>,
     /// Messages read back from the trace.
     pub trace_read_back: u64,
+    /// The deepest any foot went into the floor (m, the simulator's ground truth).
+    pub max_penetration_m: f64,
+    /// Each daemon's loop lateness since its start, at the end of the walk.
+    pub loops: BTreeMap<String, crate::ops::LoopJson>,
+    /// The trace replayed through the planning core: every command bit for bit.
+    pub replay: Option<loch_sim::trace::ReplayReport>,
     /// The samples.
     pub samples: Vec<Sample>,
 }
@@ -210,6 +216,7 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<String> {
     let mut underruns_at_start = None;
     let mut misses_at_start = None;
     let mut max_jitter = 0.0f64;
+    let mut max_penetration_m = 0.0f64;
     let mut next_sample = Instant::now() + SAMPLE_EVERY;
     while walk_start.elapsed() < duration {
         if let Some(s) = status.try_latest()? {
@@ -229,11 +236,16 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<String> {
             underruns_at_start.get_or_insert(j.buffer_underruns);
             last_joints = Some(j);
         }
-        if let Some(t) = truth.try_latest()?
-            && t.fallen == 1
-        {
-            failures.push(format!("fell after {:.1} s: {}", walk_start.elapsed().as_secs_f64(), t.fall()));
-            break;
+        if let Some(t) = truth.try_latest()? {
+            max_penetration_m = max_penetration_m.max(t.max_penetration_m);
+            if t.fallen == 1 {
+                failures.push(format!(
+                    "fell after {:.1} s: {}",
+                    walk_start.elapsed().as_secs_f64(),
+                    t.fall()
+                ));
+                break;
+            }
         }
         if Instant::now() >= next_sample {
             next_sample += SAMPLE_EVERY;
@@ -263,6 +275,10 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<String> {
         std::thread::sleep(Duration::from_millis(20));
     }
     let walked_s = walk_start.elapsed().as_secs_f64();
+    let loops = crate::ops::loop_health(&node).unwrap_or_else(|e| {
+        failures.push(format!("no loop lateness from the daemons: {e:#}"));
+        BTreeMap::new()
+    });
     let _ = crate::ops::request(&node, &WalkRequest::new(2, monotonic_ns(), WalkKind::Stop));
     std::thread::sleep(Duration::from_secs(3));
     let peaks: BTreeMap<String, u64> =
@@ -278,6 +294,25 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<String> {
     let _ = std::fs::remove_dir_all(&root);
 
     let (trace_gaps, read_back) = trace_gaps(&args.out.join("trace.mcap"))?;
+    // The whole recording, run again through the planning core.
+    let replay = match loch_sim::trace::replay(&args.out.join("trace.mcap"), None, None) {
+        Ok(r) => {
+            if let Some(m) = &r.missing {
+                failures.push(format!("the trace does not replay: {m}"));
+            }
+            if let Some(t) = r.first_divergence_t_s {
+                failures.push(format!(
+                    "the replay differs from {t:.6} s on by up to {} rad",
+                    r.max_deviation_rad
+                ));
+            }
+            Some(r)
+        }
+        Err(e) => {
+            failures.push(format!("the trace does not replay: {e}"));
+            None
+        }
+    };
     let last = samples.last().cloned();
     let baseline = samples.iter().find(|s| s.t_s >= WARM_UP_S).or(samples.first()).cloned();
     let mut memory_kib = BTreeMap::new();
@@ -318,6 +353,9 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<String> {
         trace_missed_live: recorded.lost,
         trace_gaps,
         trace_read_back: read_back,
+        max_penetration_m,
+        loops,
+        replay,
         samples,
     };
     let json = serde_json::to_string_pretty(&report)?;

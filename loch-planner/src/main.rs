@@ -116,7 +116,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut refusals = loch_msg::Refusals::default();
     let mut timer_ticks = 0u64;
     let mut timer_log = loch_msg::CountLog::default();
-    loop {
+    'ticks: loop {
         // A termination signal is reported once: it is kept here, wherever it was seen.
         terminate |= node.wait(Duration::ZERO).is_err();
         if shutdown_at.is_none() && terminate {
@@ -158,8 +158,9 @@ fn run(args: &Args) -> anyhow::Result<()> {
             } else {
                 arrivals.wait(due - now)?;
                 if node.wait(Duration::ZERO).is_err() {
+                    // Straight to the safe stop, without a tick in between.
                     terminate = true;
-                    break;
+                    continue 'ticks;
                 }
             }
         }
@@ -189,18 +190,15 @@ fn run(args: &Args) -> anyhow::Result<()> {
             lateness
                 .record(u64::try_from(woke.saturating_duration_since(due).as_nanos()).unwrap_or(u64::MAX));
         }
-        if let Some(h) = lateness.due(wake_ns) {
-            health.publish_copy(&h)?;
-        }
         // Each tick's time: now for the newest slot's, and for a tick caught up as many
         // periods before it as its slot is before the newest.
         let newest_slot = due_frames.last().map_or(0, |d| d.1);
         let tick_ns_of = |d: &(SensorFrame, u64)| TickGrid::stamp(wake_ns, newest_slot, d.1);
-        let first_tick_s = seconds(due_frames.first().map_or(wake_ns, tick_ns_of));
+        let first_tick_ns = due_frames.first().map_or(wake_ns, tick_ns_of);
         if let Some(j) = joints.try_latest_or(|seq, e| refusals.log("joint state", seq, e))? {
             last_joints = Some(j);
         }
-        let drained = walks.try_recv_all(|req| match core.handle(first_tick_s, &req) {
+        let drained = walks.try_recv_all(|req| match core.handle(first_tick_ns, &req) {
             Ok(()) => info!("walk request {} ({}): accepted", req.seq, req.kind().map_or("?", |k| k.name())),
             Err(e) => warn!("walk request {} refused: {e}", req.seq),
         })?;
@@ -224,7 +222,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
                 if triggered && wake_ns.saturating_sub(frame.t_ns) > period_ns {
                     deadline_misses += 1;
                 }
-                let (cmd, mut st) = core.step(seconds(tick_ns), Some(&frame), last_joints.as_ref());
+                let (cmd, mut st) = core.step(tick_ns, Some(&frame), last_joints.as_ref());
                 st.deadline_misses = deadline_misses;
                 st.period_jitter_s = jitter_s;
                 commands.publish_copy(&cmd)?;
@@ -238,6 +236,10 @@ fn run(args: &Args) -> anyhow::Result<()> {
                     last_state = Some(state);
                 }
             }
+        }
+        // The loop's lateness, after the ticks (never between a wake-up and its command).
+        if let Some(h) = lateness.due(wake_ns) {
+            health.publish_copy(&h)?;
         }
         // Timing: the period's deviation.
         if let Some(prev) = last_tick {

@@ -210,11 +210,11 @@ pub fn run(
         // The core takes requests once it has ticked.
         if !started && k > 0 && t >= opts.settle_s {
             let req = opts.walk_request(t_ns);
-            core.handle(t, &req)?;
+            core.handle(t_ns, &req)?;
             started = true;
             request = Some(req);
         }
-        let (command, planner_status) = core.step(t, Some(&frame), Some(&joint_state));
+        let (command, planner_status) = core.step(t_ns, Some(&frame), Some(&joint_state));
         let out = *core.last_output().ok_or_else(|| SimError::Setup("the core did not tick".into()))?;
         let (sensor, joints) = (loch_core::sensor_sample(&frame), loch_core::joint_feedback(&joint_state));
         // The drives take the command `delay` periods old (the standing posture at first).

@@ -62,6 +62,7 @@ pub fn command(c: &JointCommand) -> CommandRecord {
         sensor_seq: c.sensor_seq,
         joint_seq: Some(c.joint_seq),
         walks_served: Some(c.walks_served),
+        walk_t_ns: Some(c.walk_t_ns),
         core_t0_ns: Some(c.core_t0_ns),
         flags: c.flags,
         q: c.q,
@@ -117,10 +118,11 @@ pub fn status(s: &PlannerStatus) -> StatusRecord {
             Ok(loch_msg::Side::Right) => Support::Right,
             Err(_) => Support::None,
         },
-        zmp_ref: s.zmp_ref,
-        zmp_meas: s.zmp_meas,
-        com: s.com,
-        zmp_margin_m: s.zmp_margin_m,
+        // Unknown: NaN, `null` in the trace.
+        zmp_ref: s.zmp_ref_w().unwrap_or([f64::NAN; 2]),
+        zmp_meas: s.zmp_meas_w().unwrap_or([f64::NAN; 2]),
+        com: s.com_w().unwrap_or([f64::NAN; 3]),
+        zmp_margin_m: s.zmp_margin().unwrap_or(f64::NAN),
         steps_done: s.steps_done,
         last_fault: (!s.last_fault().is_empty()).then(|| s.last_fault().to_string()),
     }

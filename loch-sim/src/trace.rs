@@ -275,17 +275,21 @@ fn replay_inputs(
     for (expected_seq, (k, c)) in (1..).zip(inputs.commands.iter().enumerate()) {
         let t_s = seconds(c.t_ns);
         let missing = |what, seq| MissingInput { what, seq, command_seq: c.seq, t_s };
-        let (Some(joint_seq), Some(walks_served), Some(t0_ns)) = (c.joint_seq, c.walks_served, c.core_t0_ns)
+        let (Some(joint_seq), Some(walks_served), Some(walk_t_ns), Some(t0_ns)) =
+            (c.joint_seq, c.walks_served, c.walk_t_ns, c.core_t0_ns)
         else {
             return Ok(report.unchecked(inputs, k, missing("what the tick read", c.seq)));
         };
+        // A core made at another time: the planner restarted (its commands start again at 1).
+        if core.as_ref().is_some_and(|core| core.t0_ns() != t0_ns) {
+            return Ok(report.unchecked(inputs, k, missing("command", 1)));
+        }
         if c.seq != expected_seq {
             let what = if expected_seq == 1 { "the planner's first ticks" } else { "command" };
             return Ok(report.unchecked(inputs, k, missing(what, expected_seq)));
         }
         let core = match &mut core {
-            Some(core) if core.t0_ns() == t0_ns => core,
-            Some(_) => return Ok(report.unchecked(inputs, k, missing("command", 1))),
+            Some(core) => core,
             None => {
                 let made = PlannerCore::from_config(model.clone(), config, period_s, t0_ns)?;
                 core.insert(match parameter_sets.clone() {
@@ -298,12 +302,19 @@ fn replay_inputs(
             core.shut_down();
             shut_down = true;
         }
+        let mut last_served = None;
         while core.walks_served() < walks_served {
             let Some(req) = walks.next() else {
                 return Ok(report.unchecked(inputs, k, missing("walk request", core.walks_served() + 1)));
             };
             // A refusal is the planner's answer, the same on replay.
-            let _ = core.handle(t_s, req);
+            let _ = core.handle(c.t_ns, req);
+            last_served = Some(req.t_ns);
+        }
+        // The recorder's requests in the order the planner served them, or the replay would
+        // serve others (one the planner never got, two that came in the other order).
+        if last_served.is_some_and(|t| t != walk_t_ns) {
+            return Ok(report.unchecked(inputs, k, missing("walk request", walks_served)));
         }
         let Some(Some(frame)) = inputs.sensors.get(&c.sensor_seq) else {
             return Ok(report.unchecked(inputs, k, missing("sensor frame", c.sensor_seq)));
@@ -311,7 +322,7 @@ fn replay_inputs(
         let Some(Some(joints)) = inputs.joints.get(&joint_seq) else {
             return Ok(report.unchecked(inputs, k, missing("joint state", joint_seq)));
         };
-        let (out, _) = core.step(t_s, Some(frame), Some(joints));
+        let (out, _) = core.step(c.t_ns, Some(frame), Some(joints));
         report.commands_compared += 1;
         let dev = out.q.iter().zip(c.q.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         let differs = out.q.iter().zip(c.q.iter()).any(|(a, b)| a.to_bits() != b.to_bits());

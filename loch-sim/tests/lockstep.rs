@@ -139,3 +139,35 @@ fn sweep_behind_the_buffer() {
         }
     }
 }
+
+/// The planner's status holds its ZMPs and centre of mass in {W}, as its documentation says:
+/// in a lockstep walk they stay close to the simulated robot's ground truth in {W} at every
+/// tick, over steps that move the plan frame 0.15 m each (in the plan frame they would be off
+/// by whole step lengths). The measured ZMP is unknown (not 0) while no foot carries load.
+#[test]
+fn the_status_is_in_the_world_frame() {
+    let opts = options("flat", ControlConfig::default(), LandingConfig::default(), true);
+    let model = loch_model::nominal().expect("model");
+    let (mut com_err, mut zmp_err, mut walking_ticks, mut frames_apart) = (0.0f64, 0.0f64, 0, 0.0f64);
+    let s = run(&model, &opts, |log| {
+        let st = &log.status;
+        assert!(st.validate().is_ok(), "{:?}", st.validate());
+        if st.state() != Ok(loch_msg::PlannerState::Walking) {
+            return;
+        }
+        walking_ticks += 1;
+        let com = st.com_w().expect("the planned COM is always known");
+        let truth = log.truth.com_w_m;
+        com_err = com_err.max((nalgebra::Vector3::from(com) - truth).norm());
+        frames_apart = frames_apart.max((nalgebra::Vector3::from(com) - log.output.status.com_m).norm());
+        if let (Some(z), true) = (st.zmp_meas_w(), log.truth.zmp_w_m.x.is_finite()) {
+            zmp_err = zmp_err.max((nalgebra::Vector2::from(z) - log.truth.zmp_w_m).norm());
+        }
+    })
+    .expect("runs");
+    eprintln!("status against the ground truth: COM within {com_err:.4} m, ZMP within {zmp_err:.4} m");
+    assert!(!s.fell && s.steps_completed == 6 && walking_ticks > 500, "{s:?}");
+    assert!(com_err < 0.03, "the status COM is {com_err} m from the true one");
+    assert!(frames_apart > 0.3, "the plan frame moved with the steps: {frames_apart} m");
+    assert!(zmp_err < 0.05, "the status ZMP is {zmp_err} m from the true one");
+}

@@ -67,6 +67,9 @@ pub struct ControlStatus {
     pub zmp_meas_m: Vector2<f64>,
     /// Planned centre of mass in the plan frame (m).
     pub com_m: Vector3<f64>,
+    /// The plan frame in {W} this tick: the ZMPs and the centre of mass above in {W} are
+    /// `w_from_plan` times them.
+    pub w_from_plan: Isometry3<f64>,
     /// Signed distance of the measured ZMP to the support polygon's edge (m); NaN if unknown.
     pub zmp_margin_m: f64,
     /// Balance controller output (m).
@@ -157,6 +160,7 @@ impl Controller {
             zmp_ref_m: Vector2::zeros(),
             zmp_meas_m: Vector2::new(f64::NAN, f64::NAN),
             com_m: Vector3::zeros(),
+            w_from_plan: sample.w_from_plan,
             zmp_margin_m: f64::NAN,
             balance_offset_m: Vector2::zeros(),
             landing_rad: [0.0; 2],
@@ -458,6 +462,7 @@ impl Controller {
             zmp_ref_m: zmp_ref,
             zmp_meas_m: zmp_meas,
             com_m: com.coords,
+            w_from_plan: s.w_from_plan,
             zmp_margin_m: margin,
             balance_offset_m: offset,
             landing_rad: correction,

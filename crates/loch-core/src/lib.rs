@@ -9,9 +9,9 @@ use loch_model::RobotModel;
 use loch_model::{JOINT_COUNT, JointVector};
 use loch_msg::{
     JointCommand, JointState, PlannerState, PlannerStatus, SensorFrame, WalkKind, WalkParam, WalkRequest,
-    command_flags,
+    command_flags, status_known,
 };
-use nalgebra::Vector6;
+use nalgebra::{Point3, Vector3, Vector6};
 
 pub use loch_msg::{nanos, seconds};
 
@@ -29,6 +29,9 @@ pub enum RequestError {
     /// state, so it cannot know whether the robot stands.
     #[error("the planner has not ticked yet (no sensor frame and joint state so far): try again")]
     NotReady,
+    /// After SIGTERM: the planner holds the safe stop until it exits.
+    #[error("the planner is shutting down: it holds the safe stop until it exits")]
+    ShuttingDown,
     /// Refused as not stable, with the nearest allowed parameters that are.
     #[error("{reason}; {hint}")]
     Unstable {
@@ -58,6 +61,8 @@ pub struct PlannerCore {
     last_request: (u64, bool),
     /// Requests served (accepted or refused): every command says how many came before it.
     walks_served: u64,
+    /// The `t_ns` of the last request served (0: none yet).
+    last_walk_t_ns: u64,
     /// When the core was made (ns).
     t0_ns: u64,
     /// Whether the core has ticked (it takes walk requests only after its first tick).
@@ -74,6 +79,7 @@ impl PlannerCore {
     pub fn new(controller: Controller, params: WalkParams, t0_s: f64) -> Self {
         Self {
             walks_served: 0,
+            last_walk_t_ns: 0,
             t0_ns: nanos(t0_s),
             ticked: false,
             shutting_down: false,
@@ -138,8 +144,9 @@ impl PlannerCore {
         self.last_output.as_ref()
     }
 
-    /// The safe stop of a shutdown (SIGTERM): the joints hold, and every command from now on
-    /// carries [`command_flags::SHUTDOWN`], so a replay knows the stop was not a request.
+    /// The safe stop of a shutdown (SIGTERM): the joints hold, every request from now on is
+    /// refused, and every command carries [`command_flags::SHUTDOWN`], so a replay knows the
+    /// stop was not a request.
     pub fn shut_down(&mut self) {
         self.controller.emergency_stop();
         self.shutting_down = true;
@@ -189,10 +196,17 @@ impl PlannerCore {
         self.sets.choose(&p)
     }
 
-    /// Serves one walk request at `now_s`.
-    pub fn handle(&mut self, now_s: f64, req: &WalkRequest) -> Result<(), RequestError> {
+    /// Serves one walk request at `now_ns` (the caller's clock, as the ticks').
+    pub fn handle(&mut self, now_ns: u64, req: &WalkRequest) -> Result<(), RequestError> {
         self.walks_served += 1;
-        let result = if self.ticked { self.handle_inner(now_s, req) } else { Err(RequestError::NotReady) };
+        self.last_walk_t_ns = req.t_ns;
+        let result = if self.shutting_down {
+            Err(RequestError::ShuttingDown)
+        } else if self.ticked {
+            self.handle_inner(seconds(now_ns), req)
+        } else {
+            Err(RequestError::NotReady)
+        };
         self.refusal = result.as_ref().err().map(|e| e.to_string());
         self.last_request = (req.t_ns, result.is_err());
         result
@@ -251,15 +265,17 @@ impl PlannerCore {
         })
     }
 
-    /// One control tick at `now_s` with the newest sensor frame and joint state (None: none
+    /// One control tick at `now_ns` (the caller's clock; the command and the status carry it
+    /// unchanged) with the newest sensor frame and joint state (None: none
     /// has arrived: the tick sees stale data and goes to the safe stop, which is what must
     /// happen when a peer is gone).
     pub fn step(
         &mut self,
-        now_s: f64,
+        now_ns: u64,
         sensor: Option<&SensorFrame>,
         joints: Option<&JointState>,
     ) -> (JointCommand, PlannerStatus) {
+        let now_s = seconds(now_ns);
         let sample = match sensor {
             Some(f) => sensor_sample(f),
             None => stale_sample(),
@@ -295,34 +311,55 @@ impl PlannerCore {
         self.status_seq += 1;
         let command = JointCommand {
             seq: self.command_seq,
-            t_ns: nanos(now_s),
+            t_ns: now_ns,
             q: out.q.into(),
             sensor_seq: sensor.map_or(0, |f| f.seq),
             joint_seq: joints.map_or(0, |j| j.seq),
             walks_served: self.walks_served,
+            walk_t_ns: self.last_walk_t_ns,
             core_t0_ns: self.t0_ns,
             flags: if self.shutting_down { command_flags::SHUTDOWN } else { 0 },
             ..JointCommand::default()
         };
-        let status = self.status_message(now_s, &out, sensor.map_or(0, |f| f.seq), joints);
+        let status = self.status_message(now_ns, &out, sensor.map_or(0, |f| f.seq), joints);
         (command, status)
     }
 
     fn status_message(
         &self,
-        now_s: f64,
+        now_ns: u64,
         out: &ControlOutput,
         sensor_seq: u64,
         joints: Option<&JointState>,
     ) -> PlannerStatus {
         let st = &out.status;
+        // The controller's estimates are in the plan frame; the status carries them in {W}.
+        // One that could not be computed is 0 with its `known` bit clear.
+        let mut known = 0;
+        let mut in_w = |v: Vector3<f64>, bit: u8| {
+            let p = st.w_from_plan * Point3::from(v);
+            if p.iter().all(|x| x.is_finite()) {
+                known |= bit;
+                p.coords
+            } else {
+                Vector3::zeros()
+            }
+        };
+        let zmp_ref = in_w(Vector3::new(st.zmp_ref_m.x, st.zmp_ref_m.y, 0.0), status_known::ZMP_REF);
+        let zmp_meas = in_w(Vector3::new(st.zmp_meas_m.x, st.zmp_meas_m.y, 0.0), status_known::ZMP_MEAS);
+        let com = in_w(st.com_m, status_known::COM);
+        let margin = st.zmp_margin_m.is_finite().then_some(st.zmp_margin_m);
+        if margin.is_some() {
+            known |= status_known::ZMP_MARGIN;
+        }
         let mut s = PlannerStatus {
             seq: self.status_seq,
-            t_ns: nanos(now_s),
-            zmp_ref: finite2(st.zmp_ref_m.x, st.zmp_ref_m.y),
-            zmp_meas: finite2(st.zmp_meas_m.x, st.zmp_meas_m.y),
-            com: [st.com_m.x, st.com_m.y, st.com_m.z].map(|v| if v.is_finite() { v } else { 0.0 }),
-            zmp_margin_m: if st.zmp_margin_m.is_finite() { st.zmp_margin_m } else { 0.0 },
+            t_ns: now_ns,
+            zmp_ref: [zmp_ref.x, zmp_ref.y],
+            zmp_meas: [zmp_meas.x, zmp_meas.y],
+            com: com.into(),
+            zmp_margin_m: margin.unwrap_or(0.0),
+            known,
             actuation_period_s: joints.map_or(0.0, |j| j.actuation_period_s),
             sensor_seq_used: sensor_seq,
             steps_done: st.steps_done,
@@ -352,10 +389,6 @@ impl PlannerCore {
     pub fn fault(&self) -> Option<Fault> {
         self.controller.status().fault
     }
-}
-
-fn finite2(x: f64, y: f64) -> [f64; 2] {
-    if x.is_finite() && y.is_finite() { [x, y] } else { [0.0, 0.0] }
 }
 
 /// A sensor frame as the controller takes it.

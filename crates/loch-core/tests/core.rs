@@ -36,7 +36,7 @@ fn standing_inputs(core: &PlannerCore, t: f64) -> (SensorFrame, JointState) {
 /// The core after its first tick at `t` (it takes requests only from then on).
 fn ticked(mut c: PlannerCore, t: f64) -> PlannerCore {
     let (f, j) = standing_inputs(&c, t);
-    c.step(t, Some(&f), Some(&j));
+    c.step(nanos(t), Some(&f), Some(&j));
     c
 }
 
@@ -44,22 +44,28 @@ fn ticked(mut c: PlannerCore, t: f64) -> PlannerCore {
 fn requests_wait_for_the_first_tick_and_commands_say_what_they_read() {
     let mut c = core();
     let early = WalkRequest::walk(1, nanos(0.05), 2);
-    assert!(matches!(c.handle(0.05, &early), Err(RequestError::NotReady)));
+    assert!(matches!(c.handle(nanos(0.05), &early), Err(RequestError::NotReady)));
     let (f, mut j) = standing_inputs(&c, 0.1);
     j.seq = 17;
-    let (cmd, status) = c.step(0.1, Some(&f), Some(&j));
+    let (cmd, status) = c.step(nanos(0.1), Some(&f), Some(&j));
     assert_eq!(status.state(), Ok(PlannerState::Standing), "the early walk was not taken");
     assert_eq!((cmd.sensor_seq, cmd.joint_seq, cmd.walks_served, cmd.core_t0_ns), (1, 17, 1, 0));
+    assert_eq!((cmd.t_ns, cmd.walk_t_ns), (nanos(0.1), nanos(0.05)), "the tick's time unchanged");
     assert_eq!(cmd.flags, 0);
-    c.handle(0.1, &WalkRequest::walk(2, nanos(0.1), 2)).expect("taken after the first tick");
-    let (cmd, status) = c.step(0.105, Some(&f), Some(&j));
+    c.handle(nanos(0.1), &WalkRequest::walk(2, nanos(0.1), 2)).expect("taken after the first tick");
+    let (cmd, status) = c.step(nanos(0.105), Some(&f), Some(&j));
     assert_eq!((cmd.walks_served, status.state()), (2, Ok(PlannerState::Walking)));
     // The safe stop of a shutdown is no request: the commands say so.
     c.shut_down();
-    let (cmd, status) = c.step(0.11, Some(&f), Some(&j));
+    let (cmd, status) = c.step(nanos(0.11), Some(&f), Some(&j));
     assert_eq!(status.state(), Ok(PlannerState::Fault));
     assert_eq!((cmd.walks_served, cmd.flags), (2, loch_msg::command_flags::SHUTDOWN));
     assert!(cmd.validate().is_ok());
+    // Nothing lifts it before the exit, a clear-fault neither (counted all the same).
+    let clear = WalkRequest::new(3, nanos(0.111), WalkKind::ClearFault);
+    assert!(matches!(c.handle(nanos(0.115), &clear), Err(RequestError::ShuttingDown)));
+    let (cmd, status) = c.step(nanos(0.115), Some(&f), Some(&j));
+    assert_eq!((status.state(), cmd.walks_served, cmd.walk_t_ns), (Ok(PlannerState::Fault), 3, nanos(0.111)));
 }
 
 #[test]
@@ -67,11 +73,11 @@ fn walk_request_refusal_and_sets() {
     let mut c = ticked(core(), 0.095);
     // Out of range: refused with the reason, still standing.
     let bad = WalkRequest::walk(1, nanos(0.1), 2).with_param(WalkParam::StepLengthM, 0.9);
-    let err = c.handle(0.1, &bad).expect_err("refused").to_string();
+    let err = c.handle(nanos(0.1), &bad).expect_err("refused").to_string();
     assert!(err.contains("step_length_m = 0.9"), "{err}");
     assert!(c.last_refusal().expect("kept").contains("step_length_m"));
     let (f, j) = standing_inputs(&c, 0.1);
-    let (_, status) = c.step(0.1, Some(&f), Some(&j));
+    let (_, status) = c.step(nanos(0.1), Some(&f), Some(&j));
     assert_eq!(status.state(), Ok(PlannerState::Standing));
     assert!(status.last_fault().contains("step_length_m"), "the refusal is in the status");
     // With parameter sets, a request takes the nearest set's pelvis parameters.
@@ -89,9 +95,9 @@ fn walk_request_refusal_and_sets() {
     let req = WalkRequest::walk(2, nanos(0.1), 4).with_param(WalkParam::StepLengthM, 0.18);
     let p = c.request_params(&req);
     assert_eq!((p.step_length_m, p.pelvis_height_m, p.pelvis_lateral_m), (0.18, 0.66, 0.016));
-    c.handle(0.1, &req).expect("accepted");
+    c.handle(nanos(0.1), &req).expect("accepted");
     let (f, j) = standing_inputs(&c, 0.105);
-    let (cmd, status) = c.step(0.105, Some(&f), Some(&j));
+    let (cmd, status) = c.step(nanos(0.105), Some(&f), Some(&j));
     assert_eq!(status.state(), Ok(PlannerState::Walking));
     assert!(cmd.q.iter().all(|v| v.is_finite()));
     assert_eq!(cmd.sensor_seq, 1);
@@ -101,13 +107,13 @@ fn walk_request_refusal_and_sets() {
 fn missing_peer_is_a_safe_stop() {
     let mut c = core();
     let (f, _) = standing_inputs(&c, 0.1);
-    let (_, status) = c.step(0.1, Some(&f), None);
+    let (_, status) = c.step(nanos(0.1), Some(&f), None);
     assert_eq!(status.state(), Ok(PlannerState::Fault));
     assert!(status.last_fault().contains("joint state"), "{}", status.last_fault());
     // Clear the fault once the peer is back.
-    c.handle(0.2, &WalkRequest::new(3, nanos(0.2), WalkKind::ClearFault)).expect("cleared");
+    c.handle(nanos(0.2), &WalkRequest::new(3, nanos(0.2), WalkKind::ClearFault)).expect("cleared");
     let (f, j) = standing_inputs(&c, 0.205);
-    let (_, status) = c.step(0.205, Some(&f), Some(&j));
+    let (_, status) = c.step(nanos(0.205), Some(&f), Some(&j));
     assert_eq!(status.state(), Ok(PlannerState::Standing));
 }
 
@@ -122,10 +128,10 @@ fn the_first_commands_start_from_where_the_drives_are() {
     // While a drive has not reported, nothing is taken from the joint state.
     let mut unknown = j;
     unknown.state[5] = loch_msg::DriveStateCode::Unknown as u8;
-    let (cmd, _) = c.step(0.1, Some(&f), Some(&unknown));
+    let (cmd, _) = c.step(nanos(0.1), Some(&f), Some(&unknown));
     assert!((cmd.q[3] - standing[3]).abs() < 0.01, "no position known yet: {}", cmd.q[3]);
     let mut c = core();
-    let (cmd, _) = c.step(0.1, Some(&f), Some(&j));
+    let (cmd, _) = c.step(nanos(0.1), Some(&f), Some(&j));
     let step = c.controller().model().limits[3].velocity_rad_s * 0.005;
     assert!((cmd.q[3] - reported).abs() <= step + 1e-12, "from the drive: {} vs {reported}", cmd.q[3]);
     // ... and on to the standing posture at the velocity limit.
@@ -134,7 +140,7 @@ fn the_first_commands_start_from_where_the_drives_are() {
         let t = 0.1 + 0.005 * f64::from(k);
         let (f, mut j) = standing_inputs(&c, t);
         j.q[3] = q;
-        let (cmd, _) = c.step(t, Some(&f), Some(&j));
+        let (cmd, _) = c.step(nanos(t), Some(&f), Some(&j));
         assert!((cmd.q[3] - q).abs() <= step + 1e-12);
         q = cmd.q[3];
     }
@@ -193,21 +199,21 @@ fn unstable_walks_are_refused_with_the_nearest_allowed_set() {
     };
     for l in [0.10, 0.30] {
         let mut c = new_core();
-        c.handle(0.1, &walk(l, 0.9, 0.7)).unwrap_or_else(|e| panic!("the paper's {l} m walk: {e}"));
+        c.handle(nanos(0.1), &walk(l, 0.9, 0.7)).unwrap_or_else(|e| panic!("the paper's {l} m walk: {e}"));
         let (f, j) = standing_inputs(&c, 0.1);
-        let (_, status) = c.step(0.1, Some(&f), Some(&j));
+        let (_, status) = c.step(nanos(0.1), Some(&f), Some(&j));
         assert_eq!(status.state(), Ok(PlannerState::Walking));
         assert_eq!((status.request_t_ns, status.request_refused), (nanos(0.1), 0));
     }
     for (l, ssp, dsp) in [(0.29, 0.5, 0.1), (0.25, 1.2, 0.4)] {
         let mut c = new_core();
-        let err = c.handle(0.1, &walk(l, ssp, dsp)).expect_err("unstable").to_string();
+        let err = c.handle(nanos(0.1), &walk(l, ssp, dsp)).expect_err("unstable").to_string();
         assert!(
             err.starts_with("ZMP margin -") && err.contains("is below [walk] min_zmp_margin_m = 0.01 m in ")
         );
         assert!(err.contains("--ssp 0.9 --dsp 0.7 (or add --from-sets configs/gait_sets.toml)"), "{err}");
         let (f, j) = standing_inputs(&c, 0.1);
-        let (_, status) = c.step(0.1, Some(&f), Some(&j));
+        let (_, status) = c.step(nanos(0.1), Some(&f), Some(&j));
         assert_eq!(status.state(), Ok(PlannerState::Standing));
         assert_eq!((status.request_t_ns, status.request_refused), (nanos(0.1), 1));
         assert_eq!(status.last_fault(), err, "the status says the same, whole");
@@ -223,6 +229,6 @@ fn unstable_walks_are_refused_with_the_nearest_allowed_set() {
         for (param, v) in WalkParam::ALL.iter().zip(chosen.values()) {
             req = req.with_param(*param, v);
         }
-        c.handle(0.2, &req).expect("the nearest allowed set");
+        c.handle(nanos(0.2), &req).expect("the nearest allowed set");
     }
 }

@@ -228,6 +228,22 @@ pub mod command_flags {
     pub const KNOWN: u32 = HOLD | SENSOR_STALE | SHUTDOWN;
 }
 
+/// Flag bits of `PlannerStatus::known`: which of its estimates could be computed this tick. A
+/// value whose bit is clear is 0 on the wire and means "unknown" (e.g. the measured ZMP while
+/// no foot carries load), never a position.
+pub mod status_known {
+    /// `zmp_ref` holds the desired ZMP.
+    pub const ZMP_REF: u8 = 1 << 0;
+    /// `zmp_meas` holds the measured ZMP.
+    pub const ZMP_MEAS: u8 = 1 << 1;
+    /// `com` holds the planned centre of mass.
+    pub const COM: u8 = 1 << 2;
+    /// `zmp_margin_m` holds the measured ZMP's margin.
+    pub const ZMP_MARGIN: u8 = 1 << 3;
+    /// Every bit with a meaning; `validate` refuses the others.
+    pub const KNOWN: u8 = ZMP_REF | ZMP_MEAS | COM | ZMP_MARGIN;
+}
+
 /// Flag bits of `JointState::bus_flags`.
 pub mod bus_flags {
     /// The CAN controller is bus-off.

@@ -7,7 +7,7 @@ use crate::messages::LoopHealth;
 
 /// Sub-buckets per power of two: a quantile is read to within 1/8 (12.5 %) of its value.
 const SUB: u64 = 8;
-/// Powers of two covered above the first eight nanoseconds: up to 2^40 ns (18 minutes).
+/// Powers of two covered above the first eight nanoseconds: up to 2^41 ns (37 minutes).
 const OCTAVES: usize = 38;
 /// Buckets: 0..8 ns one each, then eight per octave.
 const BUCKETS: usize = SUB as usize * (OCTAVES + 1);
@@ -87,7 +87,8 @@ impl Lateness {
     /// The [`LoopHealth`] of `daemon` at `t_ns`, number `seq`.
     #[must_use]
     pub fn health(&self, daemon: Daemon, seq: u64, t_ns: u64) -> LoopHealth {
-        let s = |ns: u64| ns as f64 / 1e9;
+        // Within what the message carries (an hour): a stall beyond says "an hour or more".
+        let s = |ns: u64| (ns as f64 / 1e9).min(LATENESS_LIMIT_S);
         LoopHealth {
             seq,
             t_ns,
@@ -110,6 +111,9 @@ pub struct LoopReport {
     seq: u64,
     next_ns: u64,
 }
+
+/// The largest lateness a [`LoopHealth`] carries (s); a longer one is reported as this.
+pub const LATENESS_LIMIT_S: f64 = 3600.0;
 
 /// How often a daemon publishes its [`LoopHealth`] (ns): often enough that `loch-ctrl
 /// status` has every daemon's within a tenth of a second.

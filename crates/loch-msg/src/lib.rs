@@ -16,7 +16,7 @@ mod validate;
 
 pub use codes::{
     Daemon, DriveStateCode, InvalidCode, MAX_PHASE, PlannerState, SensorSource, Side, SimCommandKind,
-    WalkKind, bus_flags, can_flags, command_flags, sensor_flags,
+    WalkKind, bus_flags, can_flags, command_flags, sensor_flags, status_known,
 };
 pub use config::{
     DEFAULT_PREFIX, DEFAULT_ROOT, IpcConfig, MAX_PREFIX_LEN, MAX_ROOT_LEN, PREFIX_ENV, ROOT_ENV, ROOT_MODE,

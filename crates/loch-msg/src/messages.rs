@@ -8,7 +8,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 use crate::codes::{
     Daemon, DriveStateCode, MAX_PHASE, PlannerState, SensorSource, Side, SimCommandKind, WalkKind, bus_flags,
-    can_flags, command_flags, sensor_flags,
+    can_flags, command_flags, sensor_flags, status_known,
 };
 use crate::error::{MsgError, Problem};
 use crate::text;
@@ -212,12 +212,13 @@ impl SensorFrame {
 ///   13 waist_pitch), already through the joint position and velocity limits.
 /// - `sensor_seq`, `joint_seq`: the `seq` of the [`SensorFrame`] and of the [`JointState`]
 ///   the tick used; `walks_served`: how many [`WalkRequest`]s the planning core had served
-///   before the tick; `core_t0_ns`: when the core was made (its standing plan starts there).
+///   before the tick, `walk_t_ns` the last one's `t_ns` (0: none); `core_t0_ns`: when the core
+///   was made (its standing plan starts there).
 ///   With the tick time `t_ns` that is everything the tick read: a replay runs the same core
 ///   on the same inputs and compares the command bit for bit.
 /// - `flags`: [`command_flags`].
 ///
-/// 168 bytes.
+/// 176 bytes.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
 #[type_name("loch::JointCommand.v2")]
@@ -235,6 +236,8 @@ pub struct JointCommand {
     /// Walk requests the planning core had served before the tick (each request on
     /// `loch/walk` that passed the boundary, accepted or refused).
     pub walks_served: u64,
+    /// The `t_ns` of the last walk request served (0: none yet).
+    pub walk_t_ns: u64,
     /// When the planning core was made, on the planner's clock (ns).
     pub core_t0_ns: u64,
     /// [`command_flags`].
@@ -260,6 +263,7 @@ impl Default for JointCommand {
             sensor_seq: 0,
             joint_seq: 0,
             walks_served: 0,
+            walk_t_ns: 0,
             core_t0_ns: 0,
             flags: 0,
             reserved: [0; 4],
@@ -559,9 +563,10 @@ impl WalkRequest {
 ///
 /// - `state`: a [`PlannerState`] code; `phase`: 0 (standing, start, stop) or 1..=4 (Table I);
 ///   `support`: the base foot, a [`Side`] code; `steps_done`: steps since the walk started.
-/// - `zmp_ref`, `zmp_meas`: reference and measured ZMP, x, y in {W} (m); `com`: centre of mass
-///   in {W} (m); `zmp_margin_m`: distance of the measured ZMP to the support polygon's edge
-///   (m), positive inside.
+/// - `zmp_ref`, `zmp_meas`: desired and measured ZMP, x, y in {W} (m); `com`: the planned
+///   centre of mass in {W} (m); `zmp_margin_m`: distance of the measured ZMP to the support
+///   polygon's edge (m), positive inside. `known`: [`status_known`] bits, which of these four
+///   could be computed; one that could not is 0 with its bit clear.
 /// - `buffer_fill`, `actuation_period_s`: the actuation as last seen in `loch/joint_state`.
 /// - `last_fault`: the last fault as UTF-8 text, NUL-padded ([`set_last_fault`](Self::set_last_fault),
 ///   [`last_fault`](Self::last_fault)).
@@ -575,7 +580,7 @@ impl WalkRequest {
 /// 520 bytes.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("loch::PlannerStatus.v2")]
+#[type_name("loch::PlannerStatus.v3")]
 pub struct PlannerStatus {
     /// The publisher's sequence number.
     pub seq: u64,
@@ -609,8 +614,10 @@ pub struct PlannerStatus {
     pub support: u8,
     /// 1 when the last walk request served was refused, else 0.
     pub request_refused: u8,
+    /// [`status_known`] bits: which of the ZMPs, the centre of mass and the margin are known.
+    pub known: u8,
     /// Always zero.
-    pub reserved: [u8; 4],
+    pub reserved: [u8; 3],
     /// The `t_ns` of the last walk request served; 0 for none.
     pub request_t_ns: u64,
     /// The last fault, UTF-8, NUL-padded.
@@ -619,7 +626,7 @@ pub struct PlannerStatus {
 
 impl_message!(
     PlannerStatus,
-    "loch::PlannerStatus.v2",
+    "loch::PlannerStatus.v3",
     Qos { history: 1, buffer: 128, max_publishers: 2, max_subscribers: 8, max_nodes: 16 }
 );
 
@@ -643,7 +650,8 @@ impl Default for PlannerStatus {
             phase: 0,
             support: 0,
             request_refused: 0,
-            reserved: [0; 4],
+            known: 0,
+            reserved: [0; 3],
             request_t_ns: 0,
             last_fault: [0; FAULT_TEXT_LEN],
         }
@@ -651,6 +659,30 @@ impl Default for PlannerStatus {
 }
 
 impl PlannerStatus {
+    /// The desired ZMP in {W} (m), if known.
+    #[must_use]
+    pub fn zmp_ref_w(&self) -> Option<[f64; 2]> {
+        (self.known & status_known::ZMP_REF != 0).then_some(self.zmp_ref)
+    }
+
+    /// The measured ZMP in {W} (m), if known (not while no foot carries load).
+    #[must_use]
+    pub fn zmp_meas_w(&self) -> Option<[f64; 2]> {
+        (self.known & status_known::ZMP_MEAS != 0).then_some(self.zmp_meas)
+    }
+
+    /// The planned centre of mass in {W} (m), if known.
+    #[must_use]
+    pub fn com_w(&self) -> Option<[f64; 3]> {
+        (self.known & status_known::COM != 0).then_some(self.com)
+    }
+
+    /// The measured ZMP's margin to the support polygon's edge (m), if known.
+    #[must_use]
+    pub fn zmp_margin(&self) -> Option<f64> {
+        (self.known & status_known::ZMP_MARGIN != 0).then_some(self.zmp_margin_m)
+    }
+
     const CHECK: Checker = Checker { message: "PlannerStatus" };
 
     /// Stores `text` in `last_fault` (cut at a character boundary to [`FAULT_TEXT_LEN`] bytes, NUL-padded).
@@ -695,6 +727,7 @@ impl PlannerStatus {
         if self.request_refused > 1 {
             return Err(c.err("request_refused", None, Problem::InvalidCode(self.request_refused)));
         }
+        c.flags("known", u32::from(self.known), u32::from(status_known::KNOWN))?;
         if let Err(at) = text::read_text(&self.last_fault) {
             return Err(c.err("last_fault", None, Problem::BadText { at: index(at) }));
         }
@@ -1093,7 +1126,7 @@ impl LoopHealth {
     /// The first bad field.
     pub fn validate(&self) -> Result<(), MsgError> {
         let c = Self::CHECK;
-        const HOUR_S: f64 = 3600.0;
+        const HOUR_S: f64 = crate::lateness::LATENESS_LIMIT_S;
         c.range("late_p50_s", None, self.late_p50_s, 0.0, HOUR_S)?;
         c.range("late_p99_s", None, self.late_p99_s, self.late_p50_s, HOUR_S)?;
         c.range("late_p999_s", None, self.late_p999_s, self.late_p99_s, HOUR_S)?;
@@ -1153,7 +1186,7 @@ mod tests {
     fn sizes_have_no_implicit_padding() {
         use core::mem::{align_of, size_of};
         assert_eq!(size_of::<SensorFrame>(), 232);
-        assert_eq!(size_of::<JointCommand>(), 168);
+        assert_eq!(size_of::<JointCommand>(), 176);
         assert_eq!(size_of::<JointState>(), 192);
         assert_eq!(size_of::<WalkRequest>(), 88);
         assert_eq!(size_of::<PlannerStatus>(), 520);

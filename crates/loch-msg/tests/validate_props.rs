@@ -66,10 +66,10 @@ proptest! {
     #[test]
     fn joint_command(
         seq in any::<u64>(), t_ns in any::<u64>(), q in f64s::<JOINTS>(), sensor_seq in any::<u64>(),
-        joint_seq in any::<u64>(), walks_served in any::<u64>(), core_t0_ns in any::<u64>(),
+        joint_seq in any::<u64>(), walks_served in any::<u64>(), walk_t_ns in any::<u64>(), core_t0_ns in any::<u64>(),
         flags in any::<u32>(), reserved in bytes::<4>(),
     ) {
-        let m = JointCommand { seq, t_ns, q, sensor_seq, joint_seq, walks_served, core_t0_ns, flags, reserved };
+        let m = JointCommand { seq, t_ns, q, sensor_seq, joint_seq, walks_served, walk_t_ns, core_t0_ns, flags, reserved };
         if m.validate().is_ok() {
             prop_assert!(all_finite(&q));
         }
@@ -108,7 +108,7 @@ proptest! {
     fn planner_status(
         seq in any::<u64>(), t_ns in any::<u64>(), zmp_ref in f64s::<2>(), zmp_meas in f64s::<2>(),
         com in f64s::<3>(), scalars in f64s::<3>(), counters in any::<(u64, u64, u32, u32)>(),
-        state in code(), phase in code(), support in code(), reserved in bytes::<4>(),
+        state in code(), phase in code(), support in code(), known in any::<u8>(), reserved in bytes::<3>(),
         request in any::<(u64, u8)>(),
         last_fault in prop_oneof![bytes::<{ loch_msg::FAULT_TEXT_LEN }>(), "[ -~é]{0,400}".prop_map(|s| {
             let mut m = PlannerStatus::default();
@@ -120,7 +120,7 @@ proptest! {
             seq, t_ns, zmp_ref, zmp_meas, com,
             zmp_margin_m: scalars[0], actuation_period_s: scalars[1], period_jitter_s: scalars[2],
             deadline_misses: counters.0, sensor_seq_used: counters.1, steps_done: counters.2,
-            buffer_fill: counters.3, state, phase, support, reserved, last_fault,
+            buffer_fill: counters.3, state, phase, support, known, reserved, last_fault,
             request_t_ns: request.0, request_refused: request.1,
         };
         let _ = m.last_fault();
@@ -128,6 +128,7 @@ proptest! {
             let all: Vec<f64> = [&zmp_ref[..], &zmp_meas, &com, &scalars].concat();
             prop_assert!(all_finite(&all));
             prop_assert!(loch_msg::text::read_text(&m.last_fault).is_ok());
+            prop_assert_eq!(known & !loch_msg::status_known::KNOWN, 0);
         }
     }
 

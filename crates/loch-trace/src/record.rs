@@ -94,6 +94,9 @@ pub struct CommandRecord {
     /// Walk requests the planning core had served before the tick.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub walks_served: Option<u64>,
+    /// The `t_ns` of the last of them (0: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub walk_t_ns: Option<u64>,
     /// When the planning core was made, on the planner's clock (ns).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub core_t0_ns: Option<u64>,

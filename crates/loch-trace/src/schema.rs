@@ -39,6 +39,7 @@ pub const COMMAND: &str = r#"{
     "sensor_seq": { "type": "integer", "minimum": 0, "description": "seq of the sensor frame the command was computed from" },
     "joint_seq": { "type": "integer", "minimum": 0, "description": "seq of the joint state the command was computed from (absent in traces made before it was recorded)" },
     "walks_served": { "type": "integer", "minimum": 0, "description": "Walk requests the planning core had served before the tick (absent in traces made before it was recorded)" },
+    "walk_t_ns": { "type": "integer", "minimum": 0, "description": "t_ns of the last walk request served, 0 for none (absent in traces made before it was recorded)" },
     "core_t0_ns": { "type": "integer", "minimum": 0, "description": "When the planning core was made, on the planner's clock (ns; absent in traces made before it was recorded)" },
     "flags": { "type": "integer", "minimum": 0, "description": "command_flags: 1 hold, 2 sensor stale, 4 shutdown" },
     "q": { "type": "array", "items": { "type": "number" }, "minItems": 14, "maxItems": 14, "description": "Joint positions (rad)" }

@@ -104,6 +104,7 @@ pub fn command(n: &mut Numbers, seq: u64, t_ns: u64, sensor_seq: u64) -> Command
         sensor_seq,
         joint_seq: read.then_some(seq / 2),
         walks_served: read.then_some(seq / 100),
+        walk_t_ns: read.then_some(seq / 100 * 7),
         core_t0_ns: read.then_some(1_000),
         flags: if seq.is_multiple_of(10) { 4 } else { 0 },
         q: n.array(),

@@ -240,7 +240,7 @@ pub struct LoopJson {
 /// `loch_msg::HEALTH_PERIOD_NS`).
 const HEALTH_WAIT: Duration = Duration::from_millis(150);
 
-/// The latest loop lateness of each daemon that reports one within [`HEALTH_WAIT`] (returns
+/// The latest loop lateness of each daemon that reports one within 0.15 s (returns
 /// as soon as all four have).
 pub fn loop_health(node: &loch_msg::IpcNode) -> anyhow::Result<std::collections::BTreeMap<String, LoopJson>> {
     let mut sub = node.subscriber::<loch_msg::LoopHealth>(loch_msg::HEALTH_SERVICE)?;

@@ -9,7 +9,7 @@ use crate::topic::RecordKind;
 use serde::{Deserialize, Serialize};
 
 /// The number of walking joints (the order is the project's joint order, index 0..13).
-pub const JOINT_COUNT: usize = 14;
+pub const JOINT_COUNT: usize = loch_msg::JOINTS;
 
 /// The most data bytes of a CAN FD frame.
 pub const MAX_CAN_DATA: usize = 64;

@@ -10,11 +10,21 @@ pub const MESSAGE_ENCODING: &str = "json";
 /// The MCAP schema encoding of every LOCH schema.
 pub const SCHEMA_ENCODING: &str = "jsonschema";
 
-/// The prefix of the raw CAN channels: `loch/can/<bus>`.
-pub const CAN_PREFIX: &str = "loch/can/";
+/// The prefix of the raw CAN channels: `loch/can/<bus>` (the service names of loch-msg).
+pub const CAN_PREFIX: &str = loch_msg::CAN_SERVICE_PREFIX;
 
 /// The longest CAN bus name, in bytes.
-pub const MAX_BUS_NAME_LEN: usize = 32;
+pub const MAX_BUS_NAME_LEN: usize = loch_msg::MAX_BUS_NAME_LEN;
+
+/// The channels named after a fixed service, with the service's name from loch-msg.
+const NAMED: [(&str, Topic); 6] = [
+    (loch_msg::SENSOR_SERVICE, Topic::Sensor),
+    (loch_msg::COMMAND_SERVICE, Topic::Command),
+    (loch_msg::JOINT_STATE_SERVICE, Topic::JointState),
+    (loch_msg::WALK_SERVICE, Topic::Walk),
+    (loch_msg::STATUS_SERVICE, Topic::Status),
+    (loch_msg::SIM_STATE_SERVICE, Topic::SimState),
+];
 
 /// What a message is: one per record type and schema.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -105,13 +115,11 @@ impl BusName {
     /// Checks and stores a bus name.
     ///
     /// # Errors
-    /// [`TopicError::BadBusName`] when empty, too long or with a character outside
-    /// `[A-Za-z0-9_-]`.
+    /// [`TopicError::BadBusName`] for a name the bus services refuse
+    /// ([`loch_msg::can_service_name`]: empty, too long, a character other than ASCII letters,
+    /// digits, `_`, `-`, `.`).
     pub fn new(name: &str) -> Result<Self, TopicError> {
-        let ok = !name.is_empty()
-            && name.len() <= MAX_BUS_NAME_LEN
-            && name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
-        if !ok {
+        if loch_msg::can_service_name(name).is_err() {
             return Err(TopicError::BadBusName { name: name.chars().take(64).collect() });
         }
         let mut bytes = [0u8; MAX_BUS_NAME_LEN];
@@ -172,28 +180,18 @@ impl Topic {
     #[must_use]
     pub fn channel(&self) -> Cow<'static, str> {
         match self {
-            Topic::Sensor => Cow::Borrowed("loch/sensor"),
-            Topic::Command => Cow::Borrowed("loch/command"),
-            Topic::JointState => Cow::Borrowed("loch/joint_state"),
-            Topic::Walk => Cow::Borrowed("loch/walk"),
-            Topic::Status => Cow::Borrowed("loch/status"),
-            Topic::SimState => Cow::Borrowed("loch/sim/state"),
             Topic::Can(bus) => Cow::Owned(format!("{CAN_PREFIX}{bus}")),
+            fixed => Cow::Borrowed(NAMED.iter().find(|(_, t)| t == fixed).map_or("", |(name, _)| name)),
         }
     }
 
     /// The topic of a channel name; `None` for a channel that is not a LOCH topic.
     #[must_use]
     pub fn from_channel(name: &str) -> Option<Topic> {
-        Some(match name {
-            "loch/sensor" => Topic::Sensor,
-            "loch/command" => Topic::Command,
-            "loch/joint_state" => Topic::JointState,
-            "loch/walk" => Topic::Walk,
-            "loch/status" => Topic::Status,
-            "loch/sim/state" => Topic::SimState,
-            other => Topic::Can(BusName::new(other.strip_prefix(CAN_PREFIX)?).ok()?),
-        })
+        match NAMED.iter().find(|(n, _)| *n == name) {
+            Some((_, topic)) => Some(*topic),
+            None => Some(Topic::Can(BusName::new(name.strip_prefix(CAN_PREFIX)?).ok()?)),
+        }
     }
 
     /// The kind of record this topic carries.
@@ -280,6 +278,14 @@ mod tests {
         assert!(BusName::new("can0!").is_err());
         assert!(BusName::new("ä").is_err());
         assert_eq!(BusName::new(&"b".repeat(32)).unwrap().as_str(), "b".repeat(32));
+        // The rule of the bus services themselves: a name loch-can runs on can be traced.
+        for name in ["can0", "left_leg", "sim-0", "leg.l"] {
+            assert_eq!(BusName::new(name).is_ok(), loch_msg::can_service_name(name).is_ok(), "{name}");
+            assert_eq!(
+                Topic::from_channel(&format!("loch/can/{name}")).map(|t| t.channel()),
+                Some(format!("loch/can/{name}").into())
+            );
+        }
     }
 
     #[test]

@@ -381,7 +381,9 @@ impl JointState {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(u8)]
 pub enum WalkParam {
-    /// Step length l_s (m) (negative: backwards).
+    /// Step length l_s (m), forward: 0 steps in place. Walking backwards is not supported
+    /// (the planner's range starts at 0, `loch_gait::WalkParams::ranges`), so a negative
+    /// length is refused here, at the edge.
     StepLengthM = 0,
     /// Step width w_s (m).
     StepWidthM = 1,
@@ -437,7 +439,7 @@ impl WalkParam {
     #[must_use]
     pub const fn range(self) -> (f64, f64) {
         match self {
-            Self::StepLengthM => (-1.0, 1.0),
+            Self::StepLengthM => (0.0, 1.0),
             Self::StepWidthM => (0.0, 1.0),
             Self::StepHeightM => (0.0, 0.5),
             Self::PelvisHeightM => (0.0, 2.0),
@@ -1329,6 +1331,11 @@ mod tests {
         assert_eq!(field_of(r.validate()), ("params", Some(5)));
         let r = WalkRequest::new(1, 2, WalkKind::SetParams).with_param(WalkParam::TurnRad, 4.0);
         assert_eq!(field_of(r.validate()), ("params", Some(7)));
+        // A negative step length: no walking backwards, on the wire as in the planner.
+        let r = WalkRequest::walk(1, 2, 0).with_param(WalkParam::StepLengthM, -0.1);
+        let e = r.validate().expect_err("backwards");
+        assert_eq!((e.field, e.index), ("params", Some(0)));
+        assert!(e.to_string().contains("-0.1"), "{e}");
         // A value without its mask bit.
         let mut r = WalkRequest::walk(1, 2, 0);
         r.params[1] = 0.2;

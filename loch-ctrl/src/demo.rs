@@ -99,13 +99,11 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
         // Physics in this process: the twin that links it runs the demo instead.
         return Err(loch_sim::twin::hand_over().into());
     }
-    // The trace carries the robot and the configuration as they ran, for replay.
-    let walk = loch_config::WalkSection { params, ..loaded.config.walk };
-    let effective = loch_config::LochConfig { walk, control, landing, planner, ..loaded.config.clone() };
+    // The trace carries the robot and the configuration of the core as it ran, for replay.
     let mut recorder = loch_sim::trace::Recorder::create(
         &args.out.join("trace.mcap"),
         &loaded.urdf,
-        &toml::to_string(&effective)?,
+        &toml::to_string(&opts.core_config(&loaded.config))?,
     )?;
     let mut record_error = None;
     let tty = std::io::stderr().is_terminal();
@@ -199,27 +197,11 @@ fn processes(args: &DemoArgs, loaded: &loch_config::Loaded, opts: &RunOptions) -
     let root = std::env::temp_dir().join(format!("loch-demo-{}", std::process::id()));
     let ipc = IpcConfig::new(prefix.clone(), root.clone())?;
     let spec = crate::sim::Spec::in_dir(&args.floor, args.engine, &args.out, ipc.clone(), false)?;
-    // Record every topic, in a thread of its own, from before the daemons start: the trace
-    // holds the planner's every tick and replays bit for bit. The simulated robot publishes
-    // its ground truth: record it too.
+    // Every topic recorded, in a thread of its own, from before the daemons start.
     let stop = Arc::new(AtomicBool::new(false));
-    let options = crate::record::RecordOptions { seconds: None, sim_state: true };
-    let recorder = crate::record::start_recording(
-        &ipc,
-        args.out.join("trace.mcap"),
-        urdf.clone(),
-        toml_text.clone(),
-        options,
-        stop.clone(),
-    )?;
-    let daemons = match crate::sim::start(&spec) {
-        Ok(d) => d,
-        Err(e) => {
-            stop.store(true, Ordering::Relaxed);
-            let _ = recorder.join();
-            return Err(e);
-        }
-    };
+    let trace = args.out.join("trace.mcap");
+    let (daemons, recorder) =
+        crate::record::start_recorded(&spec, trace, urdf.clone(), toml_text.clone(), &stop)?;
     let node = crate::ops::node_for(&ipc)?;
     std::thread::sleep(Duration::from_millis(300));
     let t0 = monotonic_ns();

@@ -164,7 +164,7 @@ pub fn record_until(
 ///
 /// # Errors
 /// The recorder's, when it stopped before its subscribers were open.
-pub fn start_recording(
+fn start_recording(
     ipc: &IpcConfig,
     out: PathBuf,
     urdf: String,
@@ -188,6 +188,31 @@ pub fn start_recording(
         };
     }
     Ok(handle)
+}
+
+/// The simulated robot of `spec` started with every topic recorded into `trace` (its ground
+/// truth too) from before the daemons start, so the trace holds the planner's every tick and
+/// replays bit for bit. `stop` ends the recording; a robot that does not come up stops it.
+///
+/// # Errors
+/// The recorder's or [`crate::sim::start`]'s.
+pub fn start_recorded(
+    spec: &crate::sim::Spec,
+    trace: PathBuf,
+    urdf: String,
+    config_toml: String,
+    stop: &Arc<AtomicBool>,
+) -> anyhow::Result<(crate::sim::Daemons, std::thread::JoinHandle<anyhow::Result<Recorded>>)> {
+    let options = RecordOptions { seconds: None, sim_state: true };
+    let recorder = start_recording(&spec.ipc, trace, urdf, config_toml, options, stop.clone())?;
+    match crate::sim::start(spec) {
+        Ok(daemons) => Ok((daemons, recorder)),
+        Err(e) => {
+            stop.store(true, Ordering::Relaxed);
+            let _ = recorder.join();
+            Err(e)
+        }
+    }
 }
 
 /// `loch-ctrl record`.

@@ -176,24 +176,14 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<String> {
     let ipc = IpcConfig::new(prefix, root.clone())?;
     let spec = crate::sim::Spec::in_dir("flat", loch_sim::Engine::Kinematic, &args.out, ipc.clone(), false)?;
     let stop = Arc::new(AtomicBool::new(false));
-    // The simulated robot publishes its ground truth: record it too, from before the daemons
-    // start.
-    let recorder = crate::record::start_recording(
-        &ipc,
+    // Every topic recorded (the ground truth too) from before the daemons start.
+    let (daemons, recorder) = crate::record::start_recorded(
+        &spec,
         args.out.join("trace.mcap"),
         std::fs::read_to_string(args.out.join("loch.urdf"))?,
         std::fs::read_to_string(&config_file)?,
-        crate::record::RecordOptions { seconds: None, sim_state: true },
-        stop.clone(),
+        &stop,
     )?;
-    let daemons = match crate::sim::start(&spec) {
-        Ok(d) => d,
-        Err(e) => {
-            stop.store(true, Ordering::Relaxed);
-            let _ = recorder.join();
-            return Err(e);
-        }
-    };
     let pids = daemons.pids();
     let jitter: Vec<_> = (0..args.jitter_threads)
         .map(|k| {

@@ -108,7 +108,6 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut last_joints: Option<JointState> = None;
     let mut waiting_logged = Instant::now() - Duration::from_secs(10);
     let mut shutdown_at: Option<f64> = None;
-    let mut terminate = false;
     let mut deadline_misses = 0u64;
     let mut jitter_s = 0.0f64;
     let mut last_tick: Option<Instant> = None;
@@ -117,9 +116,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut timer_ticks = 0u64;
     let mut timer_log = loch_msg::CountLog::default();
     'ticks: loop {
-        // A termination signal is reported once: it is kept here, wherever it was seen.
-        terminate |= node.wait(Duration::ZERO).is_err();
-        if shutdown_at.is_none() && terminate {
+        if shutdown_at.is_none() && node.wait(Duration::ZERO).is_err() {
             warn!("termination requested: safe stop, then exit");
             core.shut_down();
             shutdown_at = Some(seconds(monotonic_ns()));
@@ -158,8 +155,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
             } else {
                 arrivals.wait(due - now)?;
                 if node.wait(Duration::ZERO).is_err() {
-                    // Straight to the safe stop, without a tick in between.
-                    terminate = true;
+                    // Straight to the safe stop (the node keeps reporting the request),
+                    // without a tick in between.
                     continue 'ticks;
                 }
             }

@@ -105,5 +105,5 @@ fn replay(file: &std::path::Path, json: bool, parameter_sets: Option<&std::path:
             r.commands_unchecked
         );
     }
-    if r.complete() && r.first_divergence_t_s.is_none() { ExitCode::SUCCESS } else { ExitCode::FAILURE }
+    if r.identical() { ExitCode::SUCCESS } else { ExitCode::FAILURE }
 }

@@ -204,7 +204,7 @@ pub fn run(
         let (sample, feedback, truth) = robot.sense(t, dt, &view);
         // What the daemons would publish: the frame and the joint state (the commands in
         // flight as the actuation buffer's fill), read by the same core as the daemon's.
-        let frame = sensor_frame(k + 1, t_ns, &sample);
+        let frame = loch_core::sensor_frame(k + 1, t_ns, &sample, loch_msg::SensorSource::Sim);
         let joint_state = joint_state(k + 1, t_ns, &feedback, opts.actuation_delay_periods, dt);
         let mut request = None;
         // The core takes requests once it has ticked.
@@ -300,22 +300,6 @@ pub fn run(
         buffer_underruns: 0,
         cycles: k,
     })
-}
-
-/// The sensor frame `seq` of a simulated sample, sensed at `t_ns`.
-fn sensor_frame(seq: u64, t_ns: u64, s: &loch_control::SensorSample) -> SensorFrame {
-    SensorFrame {
-        seq,
-        t_ns,
-        ft_left: s.ft[0].into(),
-        ft_right: s.ft[1].into(),
-        sole_left: s.sole_n[0],
-        sole_right: s.sole_n[1],
-        gyro_rpy: s.gyro_rpy_rad,
-        gyro_rate: s.gyro_rate_rad_s,
-        source: loch_msg::SensorSource::Sim.code(),
-        ..SensorFrame::default()
-    }
 }
 
 /// The joint state `seq` of the simulated drives at `t_ns`, `fill` commands in flight at

@@ -15,7 +15,7 @@ use crate::robot::{SimConfig, Truth};
 use loch_can::{CanBus, CanSetup, DriveBank, DriveParams, JOINTS};
 use loch_control::SensorSample;
 use loch_model::{JointVector, Side};
-use loch_msg::{SensorFrame, SensorSource, SimCommand, SimCommandKind, SimState, nanos, sensor_flags};
+use loch_msg::{SensorFrame, SensorSource, SimCommand, SimCommandKind, SimState, nanos};
 
 /// Most robot steps taken in one [`SimCore::step`] after a stall; past that the clock starts
 /// again from now.
@@ -206,19 +206,8 @@ impl<B: CanBus> SimCore<B> {
     }
 
     fn output(&mut self, now_s: f64, s: &SensorSample, truth: &Truth) -> SimOutput {
-        let sensors = self.sensors_on.then(|| SensorFrame {
-            seq: 0,
-            t_ns: nanos(now_s),
-            ft_left: s.ft[0].into(),
-            ft_right: s.ft[1].into(),
-            sole_left: s.sole_n[0],
-            sole_right: s.sole_n[1],
-            gyro_rpy: s.gyro_rpy_rad,
-            gyro_rate: s.gyro_rate_rad_s,
-            source: SensorSource::Sim as u8,
-            flags: sensor_flags::ALL_VALID,
-            ..SensorFrame::default()
-        });
+        // The frame's seq is the publisher's to set.
+        let sensors = self.sensors_on.then(|| loch_core::sensor_frame(0, nanos(now_s), s, SensorSource::Sim));
         self.state_seq += 1;
         let p = truth.w_from_pv.translation;
         let margin = truth.zmp_margin_m;

@@ -121,15 +121,39 @@ impl Recorder {
     }
 }
 
+/// What a recorded command needed that the trace does not hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Missing {
+    /// The sensor frame it names.
+    #[serde(rename = "sensor frame")]
+    SensorFrame,
+    /// The joint state it names.
+    #[serde(rename = "joint state")]
+    JointState,
+    /// A walk request it had served (or the trace's request is not the one it served).
+    #[serde(rename = "walk request")]
+    WalkRequest,
+    /// A command before it (a gap in the commands' `seq`).
+    #[serde(rename = "command")]
+    Command,
+    /// The planner's first ticks: the recording began after them.
+    #[serde(rename = "the planner's first ticks")]
+    FirstTicks,
+    /// The planner restarted before it: a core made at another time.
+    #[serde(rename = "planner restart")]
+    Restart,
+    /// What its tick read: a trace made before commands recorded it.
+    #[serde(rename = "what the tick read")]
+    TickInputs,
+}
+
 /// An input of a recorded command that the trace does not hold.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct MissingInput {
-    /// What is missing: "sensor frame", "joint state", "walk request", "command" (a gap in the
-    /// commands' `seq`), "what the tick read" (a trace from before commands recorded it), or
-    /// "the planner's first ticks" (the recording began after them).
-    pub what: &'static str,
-    /// Its `seq` (for a walk request: how many the planner had served; for the first ticks:
-    /// the first command's `seq`).
+    /// What is missing.
+    pub what: Missing,
+    /// Its `seq` (for a walk request: how many the planner had served; for a gap: the first
+    /// command missing).
     pub seq: u64,
     /// The recorded command that needed it.
     pub command_seq: u64,
@@ -139,23 +163,30 @@ pub struct MissingInput {
 
 impl std::fmt::Display for MissingInput {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let (c, t) = (self.command_seq, self.t_s);
+        let (n, c, t) = (self.seq, self.command_seq, self.t_s);
         match self.what {
-            "the planner's first ticks" => write!(
+            Missing::FirstTicks => write!(
                 f,
                 "the recording began after the planner's first ticks: its first command is seq {c} (at {t:.6} s)"
             ),
-            "what the tick read" => write!(
+            Missing::TickInputs => write!(
                 f,
                 "command {c} (at {t:.6} s) does not say what its tick read (a trace made before commands recorded it)"
             ),
-            "command" if self.seq == 1 => write!(f, "the planner restarted before command {c} (at {t:.6} s)"),
-            "walk request" => write!(
-                f,
-                "walk request number {} that command {c} (at {t:.6} s) had served is not in the trace",
-                self.seq
-            ),
-            what => write!(f, "{what} {} of command {c} (at {t:.6} s) is not in the trace", self.seq),
+            Missing::Restart => write!(f, "the planner restarted before command {c} (at {t:.6} s)"),
+            Missing::WalkRequest => {
+                write!(
+                    f,
+                    "walk request number {n} that command {c} (at {t:.6} s) had served is not in the trace"
+                )
+            }
+            Missing::SensorFrame => {
+                write!(f, "sensor frame {n} of command {c} (at {t:.6} s) is not in the trace")
+            }
+            Missing::JointState => {
+                write!(f, "joint state {n} of command {c} (at {t:.6} s) is not in the trace")
+            }
+            Missing::Command => write!(f, "command {n} before command {c} (at {t:.6} s) is not in the trace"),
         }
     }
 }
@@ -177,10 +208,18 @@ pub struct ReplayReport {
 }
 
 impl ReplayReport {
-    /// Every recorded command was recomputed (whether it matched is the deviation's to say).
+    /// Every recorded command was recomputed and is the same, bit for bit.
     #[must_use]
-    pub fn complete(&self) -> bool {
-        self.missing.is_none()
+    pub fn identical(&self) -> bool {
+        self.missing.is_none() && self.first_divergence_t_s.is_none()
+    }
+
+    /// The report when the `k`-th command's input is missing: it and the ones after it are
+    /// not checked.
+    fn unchecked(mut self, inputs: &Inputs, k: usize, missing: MissingInput) -> Self {
+        self.commands_unchecked = (inputs.commands.len() - k) as u64;
+        self.missing = Some(missing);
+        self
     }
 }
 
@@ -278,14 +317,14 @@ fn replay_inputs(
         let (Some(joint_seq), Some(walks_served), Some(walk_t_ns), Some(t0_ns)) =
             (c.joint_seq, c.walks_served, c.walk_t_ns, c.core_t0_ns)
         else {
-            return Ok(report.unchecked(inputs, k, missing("what the tick read", c.seq)));
+            return Ok(report.unchecked(inputs, k, missing(Missing::TickInputs, c.seq)));
         };
         // A core made at another time: the planner restarted (its commands start again at 1).
         if core.as_ref().is_some_and(|core| core.t0_ns() != t0_ns) {
-            return Ok(report.unchecked(inputs, k, missing("command", 1)));
+            return Ok(report.unchecked(inputs, k, missing(Missing::Restart, 1)));
         }
         if c.seq != expected_seq {
-            let what = if expected_seq == 1 { "the planner's first ticks" } else { "command" };
+            let what = if expected_seq == 1 { Missing::FirstTicks } else { Missing::Command };
             return Ok(report.unchecked(inputs, k, missing(what, expected_seq)));
         }
         let core = match &mut core {
@@ -305,7 +344,11 @@ fn replay_inputs(
         let mut last_served = None;
         while core.walks_served() < walks_served {
             let Some(req) = walks.next() else {
-                return Ok(report.unchecked(inputs, k, missing("walk request", core.walks_served() + 1)));
+                return Ok(report.unchecked(
+                    inputs,
+                    k,
+                    missing(Missing::WalkRequest, core.walks_served() + 1),
+                ));
             };
             // A refusal is the planner's answer, the same on replay.
             let _ = core.handle(c.t_ns, req);
@@ -314,13 +357,13 @@ fn replay_inputs(
         // The recorder's requests in the order the planner served them, or the replay would
         // serve others (one the planner never got, two that came in the other order).
         if last_served.is_some_and(|t| t != walk_t_ns) {
-            return Ok(report.unchecked(inputs, k, missing("walk request", walks_served)));
+            return Ok(report.unchecked(inputs, k, missing(Missing::WalkRequest, walks_served)));
         }
         let Some(Some(frame)) = inputs.sensors.get(&c.sensor_seq) else {
-            return Ok(report.unchecked(inputs, k, missing("sensor frame", c.sensor_seq)));
+            return Ok(report.unchecked(inputs, k, missing(Missing::SensorFrame, c.sensor_seq)));
         };
         let Some(Some(joints)) = inputs.joints.get(&joint_seq) else {
-            return Ok(report.unchecked(inputs, k, missing("joint state", joint_seq)));
+            return Ok(report.unchecked(inputs, k, missing(Missing::JointState, joint_seq)));
         };
         let (out, _) = core.step(c.t_ns, Some(frame), Some(joints));
         report.commands_compared += 1;
@@ -333,16 +376,6 @@ fn replay_inputs(
         }
     }
     Ok(report)
-}
-
-impl ReplayReport {
-    /// The report when the `k`-th command's input is missing: it and the ones after it are
-    /// not checked.
-    fn unchecked(mut self, inputs: &Inputs, k: usize, missing: MissingInput) -> Self {
-        self.commands_unchecked = (inputs.commands.len() - k) as u64;
-        self.missing = Some(missing);
-        self
-    }
 }
 
 #[cfg(test)]

@@ -65,11 +65,10 @@ pub struct PlannerCore {
     last_walk_t_ns: u64,
     /// When the core was made (ns).
     t0_ns: u64,
-    /// Whether the core has ticked (it takes walk requests only after its first tick).
-    ticked: bool,
     /// Stopped safely for a shutdown, not on a request.
     shutting_down: bool,
-    /// The last tick's output (the lockstep run reads all of it).
+    /// The last tick's output (the lockstep run reads all of it); None before the first tick,
+    /// when the core takes no walk request yet.
     last_output: Option<ControlOutput>,
 }
 
@@ -81,7 +80,6 @@ impl PlannerCore {
             walks_served: 0,
             last_walk_t_ns: 0,
             t0_ns: nanos(t0_s),
-            ticked: false,
             shutting_down: false,
             last_output: None,
             controller,
@@ -202,7 +200,7 @@ impl PlannerCore {
         self.last_walk_t_ns = req.t_ns;
         let result = if self.shutting_down {
             Err(RequestError::ShuttingDown)
-        } else if self.ticked {
+        } else if self.last_output.is_some() {
             self.handle_inner(seconds(now_ns), req)
         } else {
             Err(RequestError::NotReady)
@@ -300,7 +298,6 @@ impl PlannerCore {
             },
         };
         let out = self.controller.tick(now_s, &sample, &feedback);
-        self.ticked = true;
         self.last_output = Some(out);
         if let Some(f) = out.status.fault {
             self.last_fault_text.get_or_insert_with(|| f.to_string());
@@ -400,6 +397,25 @@ pub fn sensor_sample(f: &SensorFrame) -> SensorSample {
         sole_n: [f.sole_left, f.sole_right],
         gyro_rpy_rad: f.gyro_rpy,
         gyro_rate_rad_s: f.gyro_rate,
+    }
+}
+
+/// The frame `seq` that carries a complete sample (every sensor read), sensed at `t_ns` by
+/// `source`: the inverse of [`sensor_sample`].
+#[must_use]
+pub fn sensor_frame(seq: u64, t_ns: u64, s: &SensorSample, source: loch_msg::SensorSource) -> SensorFrame {
+    SensorFrame {
+        seq,
+        t_ns,
+        ft_left: s.ft[0].into(),
+        ft_right: s.ft[1].into(),
+        sole_left: s.sole_n[0],
+        sole_right: s.sole_n[1],
+        gyro_rpy: s.gyro_rpy_rad,
+        gyro_rate: s.gyro_rate_rad_s,
+        source: source.code(),
+        flags: loch_msg::sensor_flags::ALL_VALID,
+        ..SensorFrame::default()
     }
 }
 

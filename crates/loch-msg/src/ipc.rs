@@ -25,6 +25,8 @@ use crate::messages::Message;
 pub struct IpcNode {
     node: Node<ipc::Service>,
     config: IpcConfig,
+    /// A termination request once seen: iceoryx2 reports it to one `wait` only.
+    terminating: std::sync::atomic::AtomicBool,
 }
 
 /// Opens the node `name` (e.g. `"loch-planner"`) under `config`.
@@ -55,7 +57,7 @@ pub fn open_node(config: &IpcConfig, name: &str) -> Result<IpcNode, IpcSetupErro
             }
         })?;
     config.secure_shm(true)?;
-    Ok(IpcNode { node, config: config.clone() })
+    Ok(IpcNode { node, config: config.clone(), terminating: std::sync::atomic::AtomicBool::new(false) })
 }
 
 impl IpcNode {
@@ -89,12 +91,22 @@ impl IpcNode {
 
     /// Sleeps for `cycle` unless a termination signal (SIGINT, SIGTERM) has arrived: the
     /// loop condition of an iceoryx2 `main` (`while node.wait(cycle).is_ok()`).
-    /// `Duration::ZERO` only checks.
+    /// `Duration::ZERO` only checks. A termination request, once seen, is reported by every
+    /// later call too (iceoryx2 reports it once), so a loop that checks in two places cannot
+    /// miss it.
     ///
     /// # Errors
     /// iceoryx2's [`NodeWaitFailure`] (interrupt or termination request).
     pub fn wait(&self, cycle: Duration) -> Result<(), NodeWaitFailure> {
-        self.node.wait(cycle)
+        use std::sync::atomic::Ordering;
+        if self.terminating.load(Ordering::Relaxed) {
+            return Err(NodeWaitFailure::TerminationRequest);
+        }
+        let result = self.node.wait(cycle);
+        if result == Err(NodeWaitFailure::TerminationRequest) {
+            self.terminating.store(true, Ordering::Relaxed);
+        }
+        result
     }
 
     /// The underlying iceoryx2 node, for what the wrappers do not cover (events, other

@@ -10,6 +10,9 @@
 //!   for the actuation period is the sample-to-command time plus the time the cycle takes to
 //!   put its frames on the bus (the first RPDO1 to the SYNC). A command whose knee target
 //!   repeats the one before is not timed: on the bus it cannot be told from it;
+//! - the SYNC period over the walk, from loch-can's stamps of the SYNC frames it sent: mean,
+//!   standard deviation, p99 and largest interval, and the intervals shorter than 0.9 of a
+//!   period (none, with the cycles on a fixed grid);
 //! - each daemon's loop lateness since its start, as it publishes it on `loch/health`;
 //! - resident memory of each daemon (VmRSS, and the peak VmHWM) after the walk.
 //!
@@ -68,6 +71,11 @@ fn main() {
         detach: false,
         bin_dir: release_dir(),
     };
+    let period_s = loch_config::load(Some(&spec.config_file))
+        .expect("the simulator's configuration")
+        .config
+        .timing
+        .control_period_s();
     let daemons = loch_ctrl::sim::start(&spec).expect("the simulated robot comes up");
     let setup = CanConfig::default().validate().expect("the CAN config");
     let can_cfg: CanConfig =
@@ -91,6 +99,7 @@ fn main() {
     let mut end_to_end = Vec::new();
     let mut emission = Vec::new();
     let mut first_rpdo_ns = None;
+    let mut sync_ns: Vec<u64> = Vec::new();
     let start = Instant::now();
     let mut walking = false;
     while start.elapsed() < Duration::from_secs(60) {
@@ -116,6 +125,9 @@ fn main() {
             .try_recv_all(|m| {
                 let Some(frame) = ipc_bus::from_msg(&m) else { return };
                 if frame.id().raw() == u32::from(loch_can::cia301::COB_SYNC) {
+                    if walking {
+                        sync_ns.push(m.t_ns);
+                    }
                     if let Some(first) = first_rpdo_ns.take() {
                         emission.push((m.t_ns.saturating_sub(first)) as f64 * 1e-9);
                     }
@@ -189,6 +201,23 @@ fn main() {
         let p99 = percentile(&mut v, 0.99) * 1e6;
         println!("  {name:44} {p50:10.0} / {p99:10.0}");
     }
+    let mut intervals: Vec<f64> =
+        sync_ns.windows(2).map(|w| w[1].saturating_sub(w[0]) as f64 * 1e-9).collect();
+    let mean = intervals.iter().sum::<f64>() / intervals.len().max(1) as f64;
+    let sd =
+        (intervals.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / intervals.len().max(1) as f64).sqrt();
+    let short = intervals.iter().filter(|&&x| x < 0.9 * period_s).count();
+    let (p99, max) = (percentile(&mut intervals, 0.99), intervals.last().copied().unwrap_or(f64::NAN));
+    println!(
+        "SYNC period over the walk ({} intervals, nominal {:.1} ms): mean {:.3} ms, standard deviation {:.0} µs, \
+         p99 {:.3} ms, largest {:.3} ms, {short} shorter than 0.9 of a period",
+        intervals.len(),
+        period_s * 1e3,
+        mean * 1e3,
+        sd * 1e6,
+        p99 * 1e3,
+        max * 1e3
+    );
     println!("loop lateness since start (p50 / p99 / p99.9 / max, µs):");
     for (name, l) in &loops {
         let us = |s: f64| s * 1e6;

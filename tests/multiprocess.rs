@@ -326,14 +326,14 @@ fn actuation_killed_mid_walk_safe_stop_then_restart() {
     // The drives lose the master's heartbeat, quick-stop and switch off.
     s.wait_log(
         "loch-sim",
-        "the master's heartbeat stopped: 14 of 14 drive(s) reacted as 0x6007 = 3 sets (quick stop, then switch on disabled)",
+        "the master is lost (its SYNC or heartbeat stopped): 14 of 14 drive(s) reacted as 0x6007 = 3 sets (quick stop, then switch on disabled)",
         Duration::from_secs(5),
     );
     s.wait_fault("joint state invalid or stale");
     s.wait_log("loch-planner", "safe stop: joint state", Duration::from_secs(5));
     assert!(s.alive("loch-sensor") && s.alive("loch-sim") && s.alive("loch-planner"), "{}", s.logs());
     s.spawn_daemon("loch-can");
-    s.wait_log("loch-sim", "the master's heartbeat is back", Duration::from_secs(10));
+    s.wait_log("loch-sim", "the master is back (SYNC and heartbeat)", Duration::from_secs(10));
     s.recover();
     s.no_panics();
 }
@@ -377,7 +377,7 @@ fn a_silent_can_node_is_a_safe_stop() {
     s.ctrl_ok(&["sim", "fault", "drive-silent", "--joint", "3"]);
     // The first sign is the missing position report (then the heartbeat).
     s.wait_fault("drive fault on joint `l_knee`");
-    s.wait_log("loch-can", "safe stop: l_knee (no position report", Duration::from_secs(5));
+    s.wait_log("loch-can", "safe stop: l_knee (node 4: no position report", Duration::from_secs(5));
     s.wait_log("loch-sim", "went silent", Duration::from_secs(5));
     // A bad fault command is refused by loch-ctrl before it is sent.
     let out = s.ctrl(&["sim", "fault", "drive-silent", "--joint", "14"]);

@@ -76,7 +76,7 @@ fn master_cycle(bencher: Bencher) {
     master.request_enable();
     let mut t = 0.0;
     let targets = [0.0; JOINTS];
-    for _ in 0..50 {
+    for _ in 0..(2 * master.startup_cycles() + 50) {
         master.cycle(t, Some(&targets), std::slice::from_mut(&mut m));
         bank.step(t, &mut d);
         t += 0.005;

@@ -19,6 +19,17 @@ use std::fmt;
 use std::io;
 use std::time::Duration;
 
+/// Which way a logged frame went, from the logging side: ` T` (sent) or ` R` (received) at
+/// the end of the line, as python-can's candump reader and writer have it (can-utils' tools
+/// ignore it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Direction {
+    /// Sent (queued for the bus).
+    Sent,
+    /// Received.
+    Received,
+}
+
 /// One candump log line (without the newline), formatted by `Display`.
 #[derive(Debug, Clone, Copy)]
 pub struct CandumpLine<'a> {
@@ -28,6 +39,21 @@ pub struct CandumpLine<'a> {
     pub iface: &'a str,
     /// The frame.
     pub frame: &'a CanFrame,
+    /// Its direction, when known.
+    pub dir: Option<Direction>,
+}
+
+/// A candump line read back ([`parse_line`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CandumpEntry<'a> {
+    /// Time stamp.
+    pub timestamp: Duration,
+    /// Interface name.
+    pub iface: &'a str,
+    /// The frame.
+    pub frame: CanFrame,
+    /// Its direction, when the line says it.
+    pub dir: Option<Direction>,
 }
 
 impl fmt::Display for CandumpLine<'_> {
@@ -48,7 +74,11 @@ impl fmt::Display for CandumpLine<'_> {
         for b in self.frame.data() {
             write!(f, "{b:02X}")?;
         }
-        Ok(())
+        match self.dir {
+            Some(Direction::Sent) => f.write_str(" T"),
+            Some(Direction::Received) => f.write_str(" R"),
+            None => Ok(()),
+        }
     }
 }
 
@@ -68,8 +98,14 @@ impl<W: io::Write> CandumpWriter<W> {
     ///
     /// # Errors
     /// The writer's I/O error.
-    pub fn write(&mut self, timestamp: Duration, iface: &str, frame: &CanFrame) -> io::Result<()> {
-        writeln!(self.out, "{}", CandumpLine { timestamp, iface, frame })
+    pub fn write(
+        &mut self,
+        timestamp: Duration,
+        iface: &str,
+        frame: &CanFrame,
+        dir: Option<Direction>,
+    ) -> io::Result<()> {
+        writeln!(self.out, "{}", CandumpLine { timestamp, iface, frame, dir })
     }
 
     /// Flushes the underlying writer.
@@ -134,8 +170,8 @@ impl<B: CanBus, W: io::Write> LoggingBus<B, W> {
         (self.bus, self.writer.into_inner())
     }
 
-    fn log(&mut self, frame: &CanFrame) {
-        if self.writer.write(self.now, &self.iface, frame).is_err() {
+    fn log(&mut self, frame: &CanFrame, dir: Direction) {
+        if self.writer.write(self.now, &self.iface, frame, Some(dir)).is_err() {
             self.log_errors += 1;
         }
     }
@@ -145,7 +181,7 @@ impl<B: CanBus, W: io::Write> CanBus for LoggingBus<B, W> {
     fn try_send(&mut self, frame: &CanFrame) -> Result<SendStatus, BusError> {
         let status = self.bus.try_send(frame)?;
         if status == SendStatus::Sent {
-            self.log(frame);
+            self.log(frame, Direction::Sent);
         }
         Ok(status)
     }
@@ -153,13 +189,167 @@ impl<B: CanBus, W: io::Write> CanBus for LoggingBus<B, W> {
     fn try_recv(&mut self) -> Result<Option<CanFrame>, BusError> {
         let frame = self.bus.try_recv()?;
         if let Some(f) = &frame {
-            self.log(f);
+            self.log(f, Direction::Received);
         }
         Ok(frame)
     }
 
     fn supports_fd(&self) -> bool {
         self.bus.supports_fd()
+    }
+}
+
+/// A frame on its way to the candump file: when it went out or came in (real time, since the
+/// Unix epoch), on which bus, which way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Tapped {
+    /// Real time (since the Unix epoch) it was queued or read.
+    pub at: Duration,
+    /// Index of its bus (config order).
+    pub bus: u8,
+    /// Which way.
+    pub dir: Direction,
+    /// The frame.
+    pub frame: CanFrame,
+}
+
+/// A [`CanBus`] that copies every frame it sends (when queued) and receives into a bounded
+/// channel, for a [`CandumpRecorder`] thread to write: nothing in the cycle writes a file,
+/// allocates or blocks. A full channel drops the copy and counts it. Without a recorder it
+/// only passes frames through.
+#[derive(Debug)]
+pub struct TapBus<B> {
+    bus: B,
+    index: u8,
+    tap: Option<TapSender>,
+}
+
+/// One end of a [`CandumpRecorder`]'s channel ([`CandumpRecorder::sender`]).
+#[derive(Debug, Clone)]
+pub struct TapSender {
+    tx: std::sync::mpsc::SyncSender<Tapped>,
+    dropped: std::sync::Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl<B: CanBus> TapBus<B> {
+    /// Wraps bus number `index` (config order); `tap` `None` logs nothing.
+    pub fn new(bus: B, index: usize, tap: Option<TapSender>) -> Self {
+        Self { bus, index: u8::try_from(index).unwrap_or(u8::MAX), tap }
+    }
+
+    fn copy(&self, frame: &CanFrame, dir: Direction) {
+        let Some(tap) = &self.tap else { return };
+        let at = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+        if tap.tx.try_send(Tapped { at, bus: self.index, dir, frame: *frame }).is_err() {
+            tap.dropped.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+}
+
+impl<B: CanBus> CanBus for TapBus<B> {
+    fn try_send(&mut self, frame: &CanFrame) -> Result<SendStatus, BusError> {
+        let status = self.bus.try_send(frame)?;
+        if status == SendStatus::Sent {
+            self.copy(frame, Direction::Sent);
+        }
+        Ok(status)
+    }
+
+    fn try_recv(&mut self) -> Result<Option<CanFrame>, BusError> {
+        let frame = self.bus.try_recv()?;
+        if let Some(f) = &frame {
+            self.copy(f, Direction::Received);
+        }
+        Ok(frame)
+    }
+
+    fn supports_fd(&self) -> bool {
+        self.bus.supports_fd()
+    }
+}
+
+/// Frames the channel between the cycle and the candump file holds: about 1.3 s of the
+/// busiest configuration at 200 Hz (two buses, 30 frames each per cycle), allocated once.
+pub const TAP_CAPACITY: usize = 16_384;
+
+/// How often the recorder thread empties the channel into the file.
+const RECORDER_PERIOD: Duration = Duration::from_millis(20);
+
+/// What a [`CandumpRecorder`] wrote.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RecorderReport {
+    /// Lines written.
+    pub written: u64,
+    /// Frames dropped because the channel was full (the file is missing them).
+    pub dropped: u64,
+}
+
+/// Writes the frames of [`TapBus`]es to a candump file from its own thread, which polls the
+/// channel (it never makes a sender wait or wake it). [`finish`](Self::finish) once every
+/// sender is gone writes the rest and closes the file.
+#[derive(Debug)]
+pub struct CandumpRecorder {
+    sender: Option<TapSender>,
+    thread: Option<std::thread::JoinHandle<io::Result<u64>>>,
+}
+
+impl CandumpRecorder {
+    /// Creates (truncates) `path` and starts the writer; `ifaces` names the buses by index.
+    ///
+    /// # Errors
+    /// The file cannot be created; the thread cannot be started.
+    pub fn create(path: &std::path::Path, ifaces: Vec<String>) -> io::Result<Self> {
+        let file = std::fs::File::create(path)?;
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Tapped>(TAP_CAPACITY);
+        let dropped = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let thread = std::thread::Builder::new().name("candump".into()).spawn(move || {
+            let mut out = CandumpWriter::new(io::BufWriter::new(file));
+            let mut written = 0u64;
+            loop {
+                let mut disconnected = false;
+                loop {
+                    match rx.try_recv() {
+                        Ok(t) => {
+                            let iface = ifaces.get(usize::from(t.bus)).map_or("?", String::as_str);
+                            out.write(t.at, iface, &t.frame, Some(t.dir))?;
+                            written += 1;
+                        }
+                        Err(std::sync::mpsc::TryRecvError::Empty) => break,
+                        Err(std::sync::mpsc::TryRecvError::Disconnected) => {
+                            disconnected = true;
+                            break;
+                        }
+                    }
+                }
+                out.flush()?;
+                if disconnected {
+                    return Ok(written);
+                }
+                std::thread::sleep(RECORDER_PERIOD);
+            }
+        })?;
+        Ok(Self { sender: Some(TapSender { tx, dropped }), thread: Some(thread) })
+    }
+
+    /// A sender for a [`TapBus`].
+    #[must_use]
+    pub fn sender(&self) -> Option<TapSender> {
+        self.sender.clone()
+    }
+
+    /// Waits for every sender to be dropped, writes what is left, closes the file.
+    ///
+    /// # Errors
+    /// A write error of the file (the lines up to it are in the file).
+    pub fn finish(mut self) -> io::Result<RecorderReport> {
+        let counter = self.sender.take().map(|s| s.dropped);
+        let written = match self.thread.take().map(std::thread::JoinHandle::join) {
+            Some(Ok(result)) => result?,
+            Some(Err(_)) => return Err(io::Error::other("the candump writer thread panicked")),
+            None => 0,
+        };
+        let dropped = counter.map_or(0, |c| c.load(std::sync::atomic::Ordering::Relaxed));
+        Ok(RecorderReport { written, dropped })
     }
 }
 
@@ -199,16 +389,23 @@ fn hex_u32(s: &str) -> Option<u32> {
     s.bytes().try_fold(0u32, |acc, c| Some((acc << 4) | u32::from(hex_digit(c)?)))
 }
 
-/// Reads one candump line back into time stamp, interface and frame. Never panics.
+/// Reads one candump line back into time stamp, interface, frame and (when the line ends in
+/// ` T` or ` R`) direction. Never panics.
 ///
 /// # Errors
 /// [`CandumpParseError`].
-pub fn parse_line(line: &str) -> Result<(Duration, &str, CanFrame), CandumpParseError> {
+pub fn parse_line(line: &str) -> Result<CandumpEntry<'_>, CandumpParseError> {
     let line = line.trim_end_matches(['\n', '\r']);
     let rest = line.strip_prefix('(').ok_or(CandumpParseError::Shape)?;
     let (ts, rest) = rest.split_once(") ").ok_or(CandumpParseError::Shape)?;
     let (iface, frame) = rest.split_once(' ').ok_or(CandumpParseError::Shape)?;
-    if iface.is_empty() || frame.contains(' ') {
+    let (frame, dir) = match frame.split_once(' ') {
+        None => (frame, None),
+        Some((frame, "T")) => (frame, Some(Direction::Sent)),
+        Some((frame, "R")) => (frame, Some(Direction::Received)),
+        Some(_) => return Err(CandumpParseError::Shape),
+    };
+    if iface.is_empty() {
         return Err(CandumpParseError::Shape);
     }
     let (secs, micros) = ts.split_once('.').ok_or(CandumpParseError::Timestamp)?;
@@ -255,7 +452,7 @@ pub fn parse_line(line: &str) -> Result<(Duration, &str, CanFrame), CandumpParse
     let data = data.get(..bytes.len() / 2).ok_or(CandumpParseError::Data)?;
     let frame = if fd { CanFrame::new_fd(id, data, brs) } else { CanFrame::new(id, data) }
         .map_err(|_| CandumpParseError::Data)?;
-    Ok((timestamp, iface, frame))
+    Ok(CandumpEntry { timestamp, iface, frame, dir })
 }
 
 #[cfg(test)]
@@ -264,7 +461,7 @@ mod tests {
     use crate::loopback::Loopback;
 
     fn line(ts_us: u64, iface: &str, frame: &CanFrame) -> String {
-        CandumpLine { timestamp: Duration::from_micros(ts_us), iface, frame }.to_string()
+        CandumpLine { timestamp: Duration::from_micros(ts_us), iface, frame, dir: None }.to_string()
     }
 
     #[test]
@@ -285,7 +482,17 @@ mod tests {
     fn parse_round_trips_and_refuses_garbage() {
         let fd = CanFrame::new_fd(CanId::standard(0x181).unwrap(), &[1, 2, 3, 4, 5, 6], true).unwrap();
         let text = line(12_345_678, "can0", &fd);
-        assert_eq!(parse_line(&text), Ok((Duration::from_micros(12_345_678), "can0", fd)));
+        let entry = CandumpEntry {
+            timestamp: Duration::from_micros(12_345_678),
+            iface: "can0",
+            frame: fd,
+            dir: None,
+        };
+        assert_eq!(parse_line(&text), Ok(entry));
+        let sent = format!("{text} T");
+        assert_eq!(parse_line(&sent), Ok(CandumpEntry { dir: Some(Direction::Sent), ..entry }));
+        assert_eq!(parse_line(&format!("{text} R")).map(|e| e.dir), Ok(Some(Direction::Received)));
+        assert_eq!(parse_line(&format!("{text} X")), Err(CandumpParseError::Shape));
         assert_eq!(parse_line("(1.000000) can0 123#R"), Err(CandumpParseError::Unsupported));
         assert_eq!(
             parse_line("(1.000000) can0 20000080#0000000000000000"),
@@ -312,6 +519,9 @@ mod tests {
         assert_eq!(logged.try_recv(), Ok(Some(g)));
         assert_eq!(logged.try_recv(), Ok(None));
         let (_, out) = logged.into_parts();
-        assert_eq!(String::from_utf8(out).unwrap(), "(1.500000) can0 201#0F00\n(1.500000) can0 181#3702\n");
+        assert_eq!(
+            String::from_utf8(out).unwrap(),
+            "(1.500000) can0 201#0F00 T\n(1.500000) can0 181#3702 R\n"
+        );
     }
 }

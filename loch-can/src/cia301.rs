@@ -29,6 +29,10 @@ pub const COB_HEARTBEAT: u16 = 0x700;
 pub const OD_HEARTBEAT_CONSUMER: u16 = 0x1016;
 /// EMCY error code: heartbeat (or life guarding) error, a monitored node fell silent.
 pub const EMCY_HEARTBEAT_ERROR: u16 = 0x8130;
+/// EMCY error code: PDO not processed due to a length error.
+pub const EMCY_PDO_LENGTH: u16 = 0x8210;
+/// EMCY error code (CiA 402): sync controller, here the SYNC supervised by 0x1006 stopped.
+pub const EMCY_SYNC_LOST: u16 = 0x8700;
 /// Error register bit 0: generic error (set with any other).
 pub const ERROR_REGISTER_GENERIC: u8 = 0x01;
 /// Error register bit 4: communication error.
@@ -537,6 +541,15 @@ pub const SDO_ABORT_RANGE: u32 = 0x0609_0030;
 pub const SDO_ABORT_COMMAND: u32 = 0x0504_0001;
 /// Abort code: SDO protocol timed out.
 pub const SDO_ABORT_TIMEOUT: u32 = 0x0504_0000;
+/// SDO abort code: sub-index does not exist.
+pub const SDO_ABORT_NO_SUB: u32 = 0x0609_0011;
+/// SDO abort code: data cannot be stored because of the present device state (e.g. a PDO's
+/// mapping written while the PDO is valid).
+pub const SDO_ABORT_DEVICE_STATE: u32 = 0x0800_0022;
+/// SDO abort code: the object cannot be mapped to the PDO.
+pub const SDO_ABORT_NOT_MAPPABLE: u32 = 0x0604_0041;
+/// SDO abort code: the mapped objects would exceed the PDO's length.
+pub const SDO_ABORT_PDO_LENGTH: u32 = 0x0604_0042;
 
 fn sdo_frame(id: CanId, cs: u8, addr: OdAddress, payload: [u8; 4]) -> CanFrame {
     let [i0, i1] = addr.index.to_le_bytes();

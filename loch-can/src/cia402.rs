@@ -4,6 +4,7 @@
 
 use crate::bus::{CanFrame, CanId};
 use crate::cia301::{COB_RPDO1, COB_TPDO1, Cob, DecodeError, NodeId};
+use crate::pdo::{MappedObject, PdoMapping};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -28,6 +29,9 @@ pub const OD_MODES_OF_OPERATION_DISPLAY: u16 = 0x6061;
 pub const OD_POSITION_ACTUAL: u16 = 0x6064;
 /// Object 0x607A: target position (i32, counts).
 pub const OD_TARGET_POSITION: u16 = 0x607A;
+/// Object 0x60C2: interpolation time period, :1 the value (u8), :2 the index (i8): the period
+/// is `value * 10^index` s (5 ms: 5 and -3).
+pub const OD_INTERPOLATION_PERIOD: u16 = 0x60C2;
 /// Modes of operation value for cyclic synchronous position (CSP).
 pub const MODE_CSP: i8 = 8;
 /// Device type (object 0x1000) of a CiA 402 servo drive: profile 402 (0x0192), servo (0x02).
@@ -322,6 +326,28 @@ pub enum TxObject {
     PositionActual,
 }
 
+impl RxObject {
+    /// Its place in the object dictionary, as a mapping entry names it.
+    #[must_use]
+    pub const fn mapped(self) -> MappedObject {
+        match self {
+            Self::Controlword => MappedObject::new(OD_CONTROLWORD, 0, 16),
+            Self::TargetPosition => MappedObject::new(OD_TARGET_POSITION, 0, 32),
+        }
+    }
+}
+
+impl TxObject {
+    /// Its place in the object dictionary, as a mapping entry names it.
+    #[must_use]
+    pub const fn mapped(self) -> MappedObject {
+        match self {
+            Self::Statusword => MappedObject::new(OD_STATUSWORD, 0, 16),
+            Self::PositionActual => MappedObject::new(OD_POSITION_ACTUAL, 0, 32),
+        }
+    }
+}
+
 const fn rx_size(o: RxObject) -> usize {
     match o {
         RxObject::Controlword => 2,
@@ -337,8 +363,8 @@ const fn tx_size(o: TxObject) -> usize {
 }
 
 /// The order of the objects in RPDO1 and TPDO1, as mapped in the drives (objects 0x1600 and
-/// 0x1A00). Each PDO is 6 bytes, little-endian. The master does not write the mapping: it must
-/// match the drives' configuration.
+/// 0x1A00). Each PDO is 6 bytes, little-endian. The master writes this mapping into every
+/// drive at start-up and reads it back ([`crate::pdo`]), whatever the drive's factory mapping.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PdoLayout {
@@ -365,6 +391,18 @@ impl PdoLayout {
     #[must_use]
     pub fn is_valid(&self) -> bool {
         self.rpdo1[0] != self.rpdo1[1] && self.tpdo1[0] != self.tpdo1[1]
+    }
+
+    /// RPDO1's mapping (0x1600), as the master writes it.
+    #[must_use]
+    pub fn rpdo1_mapping(&self) -> PdoMapping {
+        PdoMapping::of(&self.rpdo1.map(RxObject::mapped))
+    }
+
+    /// TPDO1's mapping (0x1A00), as the master writes it.
+    #[must_use]
+    pub fn tpdo1_mapping(&self) -> PdoMapping {
+        PdoMapping::of(&self.tpdo1.map(TxObject::mapped))
     }
 
     /// Length of RPDO1 in bytes.

@@ -28,6 +28,9 @@ pub const DEFAULT_MASTER_HEARTBEAT_MS: u16 = 50;
 pub const DEFAULT_MASTER_TIMEOUT_MS: u16 = 250;
 /// Default time to hold the last target without fresh commands before quick stop (s).
 pub const DEFAULT_HOLD_TIMEOUT_S: f64 = 0.1;
+/// Default wait for a drive's boot-up message (or any heartbeat) before the master asks for
+/// one with an NMT reset communication, and flags the drive (s).
+pub const DEFAULT_BOOT_TIMEOUT_S: f64 = 1.0;
 /// Default SDO reply timeout (s).
 pub const DEFAULT_SDO_TIMEOUT_S: f64 = 0.05;
 /// Default SDO retries after the first try.
@@ -132,6 +135,11 @@ pub struct CanConfig {
     /// Without fresh targets, hold the last one this long, then quick stop (s), >= 0.
     #[serde(default = "d_hold")]
     pub hold_timeout_s: f64,
+    /// How long the master waits for a drive's boot-up message (or, for a drive already up, any
+    /// heartbeat) before its first SDO (s), > 0. Past it the drive is flagged (`no_boot_up`)
+    /// and asked again with an NMT reset communication, once per timeout.
+    #[serde(default = "d_boot_timeout")]
+    pub boot_timeout_s: f64,
     /// SDO reply timeout (s), > 0.
     #[serde(default = "d_sdo_timeout")]
     pub sdo_timeout_s: f64,
@@ -157,9 +165,14 @@ pub struct CanConfig {
     /// bounded. It should exceed the band's middle times the period.
     #[serde(default = "d_max_age")]
     pub max_command_age_s: f64,
-    /// Object order in RPDO1 and TPDO1.
+    /// Object order in RPDO1 and TPDO1, written into every drive at start-up.
     #[serde(default)]
     pub pdo: PdoLayout,
+    /// A candump log (`candump -l` format, with ` T` / ` R` for sent / received) of every
+    /// frame `loch-can run` sends and receives on every bus; relative paths from the working
+    /// directory. `loch-can run --candump FILE` overrides it. Off when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub candump: Option<PathBuf>,
     /// The buses, 1..=4 (`[[bus]]` tables).
     #[serde(rename = "bus")]
     pub buses: Vec<BusConfig>,
@@ -188,6 +201,9 @@ fn d_master_timeout() -> u16 {
 }
 fn d_hold() -> f64 {
     DEFAULT_HOLD_TIMEOUT_S
+}
+fn d_boot_timeout() -> f64 {
+    DEFAULT_BOOT_TIMEOUT_S
 }
 fn d_sdo_timeout() -> f64 {
     DEFAULT_SDO_TIMEOUT_S
@@ -259,6 +275,7 @@ impl CanConfig {
             vendor_id: None,
             product_code: None,
             hold_timeout_s: DEFAULT_HOLD_TIMEOUT_S,
+            boot_timeout_s: DEFAULT_BOOT_TIMEOUT_S,
             sdo_timeout_s: DEFAULT_SDO_TIMEOUT_S,
             sdo_retries: DEFAULT_SDO_RETRIES,
             pdo_timeout_s: DEFAULT_PDO_TIMEOUT_S,
@@ -266,6 +283,7 @@ impl CanConfig {
             buffer_high_fill: DEFAULT_BUFFER_HIGH_FILL,
             max_command_age_s: DEFAULT_MAX_COMMAND_AGE_S,
             pdo: PdoLayout::default(),
+            candump: None,
             buses,
             joints,
         }
@@ -391,6 +409,7 @@ impl CanConfig {
                 "must be finite and >= 0",
             ));
         }
+        positive_finite("boot_timeout_s", self.boot_timeout_s)?;
         positive_finite("sdo_timeout_s", self.sdo_timeout_s)?;
         positive_finite("pdo_timeout_s", self.pdo_timeout_s)?;
         positive_finite("max_command_age_s", self.max_command_age_s)?;
@@ -521,6 +540,8 @@ impl CanConfig {
             vendor_id: self.vendor_id,
             product_code: self.product_code,
             hold_timeout_s: self.hold_timeout_s,
+            boot_timeout_s: self.boot_timeout_s,
+            cycle_period_s: 1.0 / crate::busload::DEFAULT_RATE_HZ,
             sdo_timeout_s: self.sdo_timeout_s,
             sdo_retries: self.sdo_retries,
             pdo_timeout_s: self.pdo_timeout_s,
@@ -593,6 +614,12 @@ pub struct CanSetup {
     pub product_code: Option<u32>,
     /// See [`CanConfig::hold_timeout_s`].
     pub hold_timeout_s: f64,
+    /// See [`CanConfig::boot_timeout_s`].
+    pub boot_timeout_s: f64,
+    /// The control cycle (s): the SYNC period, written into every drive as its interpolation
+    /// period (0x60C2) and communication cycle period (0x1006). The default control rate's
+    /// until [`with_cycle_period_s`](Self::with_cycle_period_s) sets the configured one.
+    pub cycle_period_s: f64,
     /// See [`CanConfig::sdo_timeout_s`].
     pub sdo_timeout_s: f64,
     /// See [`CanConfig::sdo_retries`].
@@ -601,6 +628,57 @@ pub struct CanSetup {
     pub pdo_timeout_s: f64,
     /// See [`CanConfig::max_load`].
     pub max_load: f64,
+}
+
+impl CanSetup {
+    /// The setup with the control cycle `period_s` (from the LOCH configuration's control
+    /// rate).
+    ///
+    /// # Errors
+    /// [`ConfigError::Invalid`] for a period that is not finite, outside 0.1..=100 ms, or not
+    /// a whole number of microseconds (0x1006 is in µs).
+    pub fn with_cycle_period_s(self, period_s: f64) -> Result<Self, ConfigError> {
+        let invalid = |reason: &str| ConfigError::Invalid {
+            file: None,
+            field: "control period (1 / [timing] control_rate_hz)".into(),
+            value: format!("{period_s} s"),
+            reason: reason.to_owned(),
+        };
+        if !(period_s.is_finite() && (1e-4..=0.1).contains(&period_s)) {
+            return Err(invalid("must be 0.1..=100 ms for the drives' 0x60C2 and 0x1006"));
+        }
+        let us = period_s * 1e6;
+        if (us - us.round()).abs() > 1e-6 {
+            return Err(invalid("must be a whole number of microseconds (0x1006)"));
+        }
+        Ok(Self { cycle_period_s: period_s, ..self })
+    }
+
+    /// The cycle in microseconds, as 0x1006 holds it.
+    #[must_use]
+    pub fn cycle_period_us(&self) -> u32 {
+        // In range by construction (at most 100 ms).
+        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+        let us = (self.cycle_period_s * 1e6).round().clamp(0.0, f64::from(u32::MAX)) as u32;
+        us
+    }
+
+    /// The cycle as 0x60C2 holds it: `(value, index)` with `value * 10^index` s, the index as
+    /// large as gives the period to the microsecond (5 ms: `(5, -3)`).
+    #[must_use]
+    pub fn interpolation_period(&self) -> (u8, i8) {
+        let us = self.cycle_period_us();
+        for (index, unit_us) in [(-3i8, 1000u32), (-4, 100), (-5, 10), (-6, 1)] {
+            if us.is_multiple_of(unit_us)
+                && let Ok(value) = u8::try_from(us / unit_us)
+            {
+                return (value, index);
+            }
+        }
+        // A period in whole microseconds above 255 µs that no unit divides within 255 (e.g.
+        // 3333 µs): the nearest in units of 100 µs.
+        (u8::try_from(us.saturating_add(50) / 100).unwrap_or(u8::MAX), -4)
+    }
 }
 
 /// A config that could not be read, parsed or accepted. Set-up error: carries the file, the
@@ -717,6 +795,7 @@ mod tests {
             buffer_low_fill: 2,
             buffer_high_fill: 4,
             max_command_age_s: 0.08,
+            boot_timeout_s: 0.5,
             vendor_id: Some(crate::drive::EMULATED_IDENTITY.0),
             product_code: Some(crate::drive::EMULATED_IDENTITY.1),
             ..CanConfig::loch(BusSplit::OneBus, false)

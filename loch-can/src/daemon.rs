@@ -65,15 +65,18 @@ pub struct ActuationCore<B: CanBus> {
     last_q: [f64; JOINTS],
 }
 
-impl ActuationCore<Loopback> {
+impl<B: CanBus> ActuationCore<B> {
     /// A core whose buses are loopbacks answered by 14 emulated CiA 402 drives that track their
-    /// targets with the time constant `drive_lag_s`, starting at `start_q` (rad).
+    /// targets with the time constant `drive_lag_s`, starting at `start_q` (rad). The master's
+    /// end of bus `b` is `wrap(b, end)` (e.g. a [`crate::candump::TapBus`]; `|_, end| end`
+    /// for none).
     pub fn loopback(
         setup: CanSetup,
         limits: [JointLimit; JOINTS],
         start_q: [f64; JOINTS],
         drive_lag_s: f64,
         buffer: AdaptiveConfig,
+        mut wrap: impl FnMut(usize, Loopback) -> B,
     ) -> Result<Self, DaemonError> {
         let mut buses = Vec::new();
         let mut drives = Vec::new();
@@ -84,7 +87,7 @@ impl ActuationCore<Loopback> {
         }
         for b in 0..setup.bus_count {
             let (m, d) = if setup.buses[b].fd { Loopback::pair(512) } else { Loopback::pair_classic(512) };
-            buses.push(m);
+            buses.push(wrap(b, m));
             let params = DriveParams { lag_tau_s: drive_lag_s, ..DriveParams::default() };
             let bank = DriveBank::for_bus(&setup, b, params, |j| {
                 setup.joints[j].transmission.to_counts(start_q[j]).unwrap_or(0)
@@ -150,6 +153,12 @@ impl<B: CanBus> ActuationCore<B> {
     #[must_use]
     pub fn rejected(&self) -> u64 {
         self.rejected
+    }
+
+    /// The master.
+    #[must_use]
+    pub const fn master(&self) -> &Master {
+        &self.master
     }
 
     /// The master (for requests: enable, quick stop, fault reset).

@@ -13,30 +13,37 @@
 //! reset clears it) or to go silent (a cut cable: it neither receives nor sends). Time is
 //! injected.
 
-use crate::bus::{BusError, CanBus, CanFrame, SendStatus};
+use crate::bus::{BusError, CanBus, CanFrame, CanId, SendStatus};
 use crate::cia301::{
-    Cob, EMCY_HEARTBEAT_ERROR, ERROR_REGISTER_COMMUNICATION, ERROR_REGISTER_GENERIC, Emcy, IDENTITY_PRODUCT,
-    IDENTITY_VENDOR, NmtCommand, NmtState, NodeId, OD_DEVICE_TYPE, OD_HEARTBEAT_CONSUMER,
-    OD_HEARTBEAT_PRODUCER, OD_IDENTITY, SDO_ABORT_LENGTH, SDO_ABORT_NO_OBJECT, SDO_ABORT_RANGE,
-    SDO_ABORT_READ_ONLY, SdoData, SdoRequest, SdoResponse, decode_nmt, decode_sdo_request, encode_emcy,
-    encode_heartbeat, encode_sdo_response,
+    COB_RPDO1, COB_TPDO1, Cob, EMCY_HEARTBEAT_ERROR, EMCY_PDO_LENGTH, EMCY_SYNC_LOST,
+    ERROR_REGISTER_COMMUNICATION, ERROR_REGISTER_GENERIC, Emcy, IDENTITY_PRODUCT, IDENTITY_VENDOR,
+    NmtCommand, NmtState, NodeId, OD_DEVICE_TYPE, OD_HEARTBEAT_CONSUMER, OD_HEARTBEAT_PRODUCER, OD_IDENTITY,
+    OdAddress, SDO_ABORT_DEVICE_STATE, SDO_ABORT_LENGTH, SDO_ABORT_NO_OBJECT, SDO_ABORT_NO_SUB,
+    SDO_ABORT_NOT_MAPPABLE, SDO_ABORT_PDO_LENGTH, SDO_ABORT_RANGE, SDO_ABORT_READ_ONLY, SdoData, SdoRequest,
+    SdoResponse, decode_nmt, decode_sdo_request, encode_emcy, encode_heartbeat, encode_sdo_response,
 };
 use crate::cia402::{
     ABORT_CONNECTION_DISABLE_VOLTAGE, ABORT_CONNECTION_FAULT, ABORT_CONNECTION_QUICK_STOP,
     CONTROLWORD_FAULT_RESET, Command, DEVICE_TYPE_SERVO, DriveState, MODE_CSP, OD_ABORT_CONNECTION,
-    OD_CONTROLWORD, OD_MODES_OF_OPERATION, OD_MODES_OF_OPERATION_DISPLAY, OD_POSITION_ACTUAL, OD_STATUSWORD,
-    OD_TARGET_POSITION, PdoLayout, Rpdo1, STATUSWORD_FOLLOWING, STATUSWORD_REMOTE, Tpdo1, decode_rpdo1,
-    encode_tpdo1,
+    OD_CONTROLWORD, OD_INTERPOLATION_PERIOD, OD_MODES_OF_OPERATION, OD_MODES_OF_OPERATION_DISPLAY,
+    OD_POSITION_ACTUAL, OD_STATUSWORD, OD_TARGET_POSITION, PdoLayout, Rpdo1, RxObject, STATUSWORD_FOLLOWING,
+    STATUSWORD_REMOTE, TxObject,
 };
 use crate::config::CanSetup;
+use crate::pdo::{
+    COB_ID_INVALID, MappedObject, OD_COMM_CYCLE_PERIOD, OD_RPDO1_COMM, OD_RPDO1_MAPPING, OD_TPDO1_COMM,
+    OD_TPDO1_MAPPING, PdoMapping, SUB_COB_ID, SUB_EVENT_TIMER, SUB_INHIBIT_TIME, SUB_TRANSMISSION_TYPE,
+    TRANSMISSION_EVENT_PROFILE, TRANSMISSION_EVENT_VENDOR, TRANSMISSION_SYNC_EVERY, TRANSMISSION_SYNC_MAX,
+};
 
 /// Parameters of an emulated drive.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DriveParams {
     /// Time constant of the first-order lag from target to position (s); 0 follows at once.
     pub lag_tau_s: f64,
-    /// PDO layout (must match the master's).
-    pub pdo: PdoLayout,
+    /// The PDO set-up it leaves the factory with (and returns to on a reset communication);
+    /// the master maps the PDOs its configuration names over it.
+    pub factory: FactoryPdo,
     /// Send TPDO1 as a CAN FD frame with bit rate switch.
     pub fd: bool,
     /// Position at power-on (counts).
@@ -48,17 +55,97 @@ pub struct DriveParams {
     pub fault_reaction_s: f64,
     /// Vendor ID and product code (0x1018:1, :2).
     pub identity: (u32, u32),
+    /// SYNC supervision: with a communication cycle period (0x1006) written, once operational
+    /// and past its first SYNC, a drive that sees no SYNC for this many periods reports EMCY
+    /// 0x8700 and reacts as 0x6007 says (the tolerance is the vendor's; 20 periods rides out
+    /// the host stalls measured on a machine without a real-time kernel, about 7 periods).
+    pub sync_loss_periods: f64,
+}
+
+/// A drive's PDO set-up as it leaves the factory: each PDO's mapping and transmission type,
+/// valid on the predefined COB-IDs. [`FactoryPdo::default`] is a common one that LOCH cannot
+/// use as it is: RPDO1 carries the controlword only and acts on arrival (type 255), TPDO1 the
+/// statusword and the mode display (0x6061) and goes out on change (type 255).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FactoryPdo {
+    /// RPDO1 mapping (0x1600).
+    pub rpdo1: PdoMapping,
+    /// RPDO1 transmission type (0x1400:2).
+    pub rpdo1_type: u8,
+    /// TPDO1 mapping (0x1A00).
+    pub tpdo1: PdoMapping,
+    /// TPDO1 transmission type (0x1800:2).
+    pub tpdo1_type: u8,
+}
+
+impl Default for FactoryPdo {
+    fn default() -> Self {
+        Self {
+            rpdo1: PdoMapping::of(&[RxObject::Controlword.mapped()]),
+            rpdo1_type: TRANSMISSION_EVENT_PROFILE,
+            tpdo1: PdoMapping::of(&[
+                TxObject::Statusword.mapped(),
+                MappedObject::new(OD_MODES_OF_OPERATION_DISPLAY, 0, 8),
+            ]),
+            tpdo1_type: TRANSMISSION_EVENT_PROFILE,
+        }
+    }
+}
+
+impl FactoryPdo {
+    /// A factory set-up that already is `layout`, synchronous (what the master would write).
+    #[must_use]
+    pub fn of(layout: &PdoLayout) -> Self {
+        Self {
+            rpdo1: layout.rpdo1_mapping(),
+            rpdo1_type: TRANSMISSION_SYNC_EVERY,
+            tpdo1: layout.tpdo1_mapping(),
+            tpdo1_type: TRANSMISSION_SYNC_EVERY,
+        }
+    }
+}
+
+/// Default SYNC supervision tolerance of the emulated drives (periods).
+pub const DEFAULT_SYNC_LOSS_PERIODS: f64 = 20.0;
+
+/// One PDO's communication parameters and mapping, as the object dictionary holds them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct PdoObjects {
+    /// COB-ID (bit 31: invalid).
+    cob: u32,
+    /// Transmission type.
+    kind: u8,
+    /// Inhibit time (100 µs; TPDO).
+    inhibit: u16,
+    /// Event timer (ms; TPDO).
+    event_ms: u16,
+    mapping: PdoMapping,
+}
+
+impl PdoObjects {
+    fn factory(base: u16, node: NodeId, mapping: PdoMapping, kind: u8) -> Self {
+        Self { cob: node.cob(base).raw(), kind, inhibit: 0, event_ms: 0, mapping }
+    }
+
+    const fn valid(&self) -> bool {
+        self.cob & COB_ID_INVALID == 0
+    }
+
+    fn id(&self) -> CanId {
+        CanId::standard_masked((self.cob & 0x7FF) as u16)
+    }
 }
 
 impl Default for DriveParams {
     fn default() -> Self {
         Self {
             lag_tau_s: 0.01,
-            pdo: PdoLayout::default(),
             fd: false,
             initial_position_counts: 0,
             fault_reaction_s: DEFAULT_FAULT_REACTION_S,
             identity: EMULATED_IDENTITY,
+            factory: FactoryPdo::default(),
+            sync_loss_periods: DEFAULT_SYNC_LOSS_PERIODS,
         }
     }
 }
@@ -118,6 +205,33 @@ pub struct EmulatedDrive {
     fault_reaction_since: Option<f64>,
     /// When the quick stop for a lost master started (it ends in Switch on disabled).
     lost_stop_since: Option<f64>,
+    rpdo: PdoObjects,
+    tpdo: PdoObjects,
+    /// What the last TPDO1 carried and when it went out (event-driven transmission).
+    last_tpdo: Option<([u8; 8], f64)>,
+    /// A SYNC came since the last tick (an event-driven TPDO waits for the tick's time).
+    sync_heard: bool,
+    /// SYNCs since the last TPDO1 of a cyclic type.
+    syncs_since_tpdo: u8,
+    /// 0x60C2:1, :2.
+    interpolation: (u8, i8),
+    /// 0x1006 (µs; 0: SYNC not supervised).
+    cycle_us: u32,
+    /// When the last SYNC was seen (supervision starts with the first).
+    last_sync_s: Option<f64>,
+    /// The supervised SYNC stopped and the drive reacted (until a SYNC comes again).
+    sync_lost: bool,
+    /// 0x607A as last written (counts).
+    target_od: i32,
+    /// The mapping objects are read-only (a drive with a fixed mapping).
+    fixed_mapping: bool,
+}
+
+/// What an RPDO1 carried, per its mapping: the objects it does not map keep their values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Received {
+    controlword: Option<u16>,
+    target: Option<i32>,
 }
 
 impl EmulatedDrive {
@@ -149,7 +263,60 @@ impl EmulatedDrive {
             consumed_lost: false,
             fault_reaction_since: None,
             lost_stop_since: None,
+            rpdo: PdoObjects::factory(COB_RPDO1, node, params.factory.rpdo1, params.factory.rpdo1_type),
+            tpdo: PdoObjects::factory(COB_TPDO1, node, params.factory.tpdo1, params.factory.tpdo1_type),
+            last_tpdo: None,
+            sync_heard: false,
+            syncs_since_tpdo: 0,
+            interpolation: (1, -3),
+            cycle_us: 0,
+            last_sync_s: None,
+            sync_lost: false,
+            target_od: params.initial_position_counts,
+            fixed_mapping: false,
         }
+    }
+
+    /// Makes the PDO mappings (0x1600, 0x1A00) read-only, as on a drive whose mapping is
+    /// fixed: a write is refused with abort 0x0601_0002.
+    pub fn set_fixed_mapping(&mut self, fixed: bool) {
+        self.fixed_mapping = fixed;
+    }
+
+    /// RPDO1's mapping in force (0x1600).
+    #[must_use]
+    pub const fn rpdo1_mapping(&self) -> PdoMapping {
+        self.rpdo.mapping
+    }
+
+    /// TPDO1's mapping in force (0x1A00).
+    #[must_use]
+    pub const fn tpdo1_mapping(&self) -> PdoMapping {
+        self.tpdo.mapping
+    }
+
+    /// The transmission types of RPDO1 and TPDO1 (0x1400:2, 0x1800:2).
+    #[must_use]
+    pub const fn transmission_types(&self) -> (u8, u8) {
+        (self.rpdo.kind, self.tpdo.kind)
+    }
+
+    /// The interpolation period (0x60C2:1, :2).
+    #[must_use]
+    pub const fn interpolation_period(&self) -> (u8, i8) {
+        self.interpolation
+    }
+
+    /// The communication cycle period (0x1006, µs; 0: SYNC not supervised).
+    #[must_use]
+    pub const fn cycle_period_us(&self) -> u32 {
+        self.cycle_us
+    }
+
+    /// The supervised SYNC stopped and the drive reacted (0x6007). Cleared by the next SYNC.
+    #[must_use]
+    pub const fn sync_lost(&self) -> bool {
+        self.sync_lost
     }
 
     /// The monitored node's heartbeat timed out and the drive reacted (0x6007): its master is
@@ -234,8 +401,12 @@ impl EmulatedDrive {
     /// Power cycle: boots again at the next tick, keeping its position.
     pub fn power_cycle(&mut self) {
         let position = self.position_counts;
-        *self =
-            Self { position_counts: position, target_counts: position, ..Self::new(self.node, self.params) };
+        *self = Self {
+            position_counts: position,
+            target_counts: position,
+            fixed_mapping: self.fixed_mapping,
+            ..Self::new(self.node, self.params)
+        };
     }
 
     fn statusword(&self) -> u16 {
@@ -269,10 +440,8 @@ impl EmulatedDrive {
             Cob::Heartbeat(n) if self.consumed_heartbeat().is_some_and(|(node, _)| node == n.get()) => {
                 self.consumed_heard = true;
             }
-            Cob::Rpdo1(n) if n == self.node && self.nmt == NmtState::Operational => {
-                if let Ok((_, pdo)) = decode_rpdo1(frame, &self.params.pdo) {
-                    self.pending_rpdo = Some(pdo);
-                }
+            _ if self.nmt == NmtState::Operational && self.rpdo.valid() && frame.id() == self.rpdo.id() => {
+                self.rpdo1(frame, out);
             }
             Cob::SdoRx(n) if n == self.node && self.nmt != NmtState::Stopped => {
                 if let Ok((_, request)) = decode_sdo_request(frame)
@@ -294,51 +463,196 @@ impl EmulatedDrive {
                 self.power_cycle();
             }
             NmtCommand::ResetCommunication => {
+                // The communication objects (0x1000..0x1FFF) back to their power-on values.
+                let fresh = Self::new(self.node, self.params);
                 self.heartbeat_ms = 0;
                 self.consumer = 0;
                 self.consumed_last_s = None;
                 self.consumed_lost = false;
+                self.rpdo = fresh.rpdo;
+                self.tpdo = fresh.tpdo;
+                self.last_tpdo = None;
+                self.cycle_us = 0;
+                self.last_sync_s = None;
+                self.sync_lost = false;
+                self.pending_rpdo = None;
                 self.nmt = NmtState::PreOperational;
                 self.emit(out, encode_heartbeat(self.node, NmtState::BootUp));
             }
         }
     }
 
-    fn sync(&mut self, out: &mut dyn FnMut(CanFrame)) {
-        self.syncs += 1;
-        if let Some(pdo) = self.pending_rpdo.take() {
-            let cw = pdo.controlword;
-            let reset_edge =
-                cw & CONTROLWORD_FAULT_RESET != 0 && self.last_controlword & CONTROLWORD_FAULT_RESET == 0;
-            self.last_controlword = cw;
-            let before = self.state;
-            if reset_edge {
-                let before = self.state;
-                self.state = self.state.after(Command::FaultReset);
-                if before == DriveState::Fault && self.state != DriveState::Fault {
-                    // "Error reset / no error": the master clears what the last EMCY said.
-                    self.emit(
-                        out,
-                        encode_emcy(self.node, &Emcy { code: 0, register: 0, manufacturer: [0; 5] }),
-                    );
-                }
-            } else if !before.is_fault() {
-                self.state = self.state.after(Command::from_controlword(cw));
+    /// An RPDO1 frame on its COB-ID: unpacked by the mapping in force (a frame of another
+    /// length is refused with EMCY 0x8210), acted on at the next SYNC (synchronous types) or
+    /// at once (event-driven).
+    fn rpdo1(&mut self, frame: &CanFrame, out: &mut dyn FnMut(CanFrame)) {
+        let data = frame.data();
+        if data.len() != self.rpdo.mapping.len_bytes() {
+            let register = ERROR_REGISTER_GENERIC | ERROR_REGISTER_COMMUNICATION;
+            self.emit(
+                out,
+                encode_emcy(self.node, &Emcy { code: EMCY_PDO_LENGTH, register, manufacturer: [0; 5] }),
+            );
+            return;
+        }
+        let mut received = Received { controlword: None, target: None };
+        let mut offset = 0;
+        for o in self.rpdo.mapping.objects() {
+            let n = o.bytes();
+            let mut b = [0u8; 4];
+            if let (Some(dst), Some(src)) = (b.get_mut(..n), data.get(offset..offset + n)) {
+                dst.copy_from_slice(src);
             }
-            match self.state {
-                DriveState::OperationEnabled if self.mode == MODE_CSP => {
-                    self.target_counts = f64::from(pdo.target_position);
-                }
-                _ => self.target_counts = self.position_counts,
+            offset += n;
+            match (o.index, o.sub) {
+                (OD_CONTROLWORD, 0) => received.controlword = Some(u16::from_le_bytes([b[0], b[1]])),
+                (OD_TARGET_POSITION, 0) => received.target = Some(i32::from_le_bytes(b)),
+                _ => {}
             }
         }
-        let tpdo = Tpdo1 { statusword: self.statusword(), position_actual: self.position_counts() };
-        self.emit(out, encode_tpdo1(self.node, &self.params.pdo, &tpdo, self.params.fd));
+        if let Some(t) = received.target {
+            self.target_od = t;
+        }
+        let pdo = Rpdo1 {
+            controlword: received.controlword.unwrap_or(self.last_controlword),
+            target_position: self.target_od,
+        };
+        if self.rpdo.kind <= TRANSMISSION_SYNC_MAX {
+            self.pending_rpdo = Some(pdo);
+        } else {
+            self.apply(pdo, out);
+        }
+    }
+
+    fn apply(&mut self, pdo: Rpdo1, out: &mut dyn FnMut(CanFrame)) {
+        let cw = pdo.controlword;
+        let reset_edge =
+            cw & CONTROLWORD_FAULT_RESET != 0 && self.last_controlword & CONTROLWORD_FAULT_RESET == 0;
+        self.last_controlword = cw;
+        let before = self.state;
+        if reset_edge {
+            self.state = self.state.after(Command::FaultReset);
+            if before == DriveState::Fault && self.state != DriveState::Fault {
+                // "Error reset / no error": the master clears what the last EMCY said.
+                self.emit(out, encode_emcy(self.node, &Emcy { code: 0, register: 0, manufacturer: [0; 5] }));
+            }
+        } else if !before.is_fault() {
+            self.state = self.state.after(Command::from_controlword(cw));
+        }
+        match self.state {
+            DriveState::OperationEnabled if self.mode == MODE_CSP => {
+                self.target_counts = f64::from(pdo.target_position);
+            }
+            _ => self.target_counts = self.position_counts,
+        }
+    }
+
+    fn sync(&mut self, out: &mut dyn FnMut(CanFrame)) {
+        self.syncs += 1;
+        self.sync_heard = true;
+        if let Some(pdo) = self.pending_rpdo.take() {
+            self.apply(pdo, out);
+        }
+        let kind = self.tpdo.kind;
+        if self.tpdo.valid() && kind <= TRANSMISSION_SYNC_MAX {
+            self.syncs_since_tpdo = self.syncs_since_tpdo.saturating_add(1);
+            let (data, len) = self.tpdo1_data();
+            let due = match kind {
+                // Acyclic synchronous: at a SYNC, when it changed.
+                0 => self.last_tpdo.is_none_or(|(last, _)| last != data),
+                n => self.syncs_since_tpdo >= n,
+            };
+            if due {
+                self.syncs_since_tpdo = 0;
+                let t = self.last_tick_s.unwrap_or(0.0);
+                self.send_tpdo1(data, len, t, out);
+            }
+        }
+    }
+
+    /// The value of a mappable object, as the little-endian bytes a PDO carries.
+    fn object_bytes(&self, index: u16, sub: u8) -> Option<[u8; 4]> {
+        Some(match (index, sub) {
+            (OD_STATUSWORD, 0) => u32::from(self.statusword()).to_le_bytes(),
+            (OD_POSITION_ACTUAL, 0) => self.position_counts().to_le_bytes(),
+            (OD_MODES_OF_OPERATION_DISPLAY, 0) => [self.mode.to_le_bytes()[0], 0, 0, 0],
+            (OD_TARGET_POSITION, 0) => self.target_od.to_le_bytes(),
+            (OD_CONTROLWORD, 0) => u32::from(self.last_controlword).to_le_bytes(),
+            _ => return None,
+        })
+    }
+
+    /// Whether `o` may be mapped into the RPDO (`rx`) or the TPDO.
+    fn mappable(o: MappedObject, rx: bool) -> bool {
+        let entry = (o.index, o.sub, o.bits);
+        if rx {
+            matches!(entry, (OD_CONTROLWORD, 0, 16) | (OD_TARGET_POSITION, 0, 32))
+        } else {
+            matches!(
+                entry,
+                (OD_STATUSWORD, 0, 16)
+                    | (OD_POSITION_ACTUAL, 0, 32)
+                    | (OD_MODES_OF_OPERATION_DISPLAY, 0, 8)
+                    | (OD_TARGET_POSITION, 0, 32)
+                    | (OD_CONTROLWORD, 0, 16)
+            )
+        }
+    }
+
+    /// TPDO1's data by the mapping in force (at most 8 bytes: every mappable object fits).
+    fn tpdo1_data(&self) -> ([u8; 8], usize) {
+        let mut data = [0u8; 8];
+        let mut len = 0;
+        for o in self.tpdo.mapping.objects() {
+            let n = o.bytes();
+            let Some(bytes) = self.object_bytes(o.index, o.sub) else { continue };
+            if let (Some(dst), Some(src)) = (data.get_mut(len..len + n), bytes.get(..n)) {
+                dst.copy_from_slice(src);
+                len += n;
+            }
+        }
+        (data, len)
+    }
+
+    fn send_tpdo1(&mut self, data: [u8; 8], len: usize, now_s: f64, out: &mut dyn FnMut(CanFrame)) {
+        self.last_tpdo = Some((data, now_s));
+        let id = self.tpdo.id();
+        let bytes = data.get(..len).unwrap_or(&[]);
+        let frame = CanFrame::new_kind(id, bytes, self.params.fd).unwrap_or(CanFrame::empty(id));
+        self.emit(out, frame);
+    }
+
+    /// An event-driven TPDO1 (types 254, 255): on a change, no sooner than the inhibit time
+    /// after the last, and when the event timer (if any) runs out.
+    fn event_tpdo1(&mut self, now_s: f64, out: &mut dyn FnMut(CanFrame)) {
+        if self.nmt != NmtState::Operational || !self.tpdo.valid() || self.tpdo.kind <= TRANSMISSION_SYNC_MAX
+        {
+            return;
+        }
+        let (data, len) = self.tpdo1_data();
+        let due = match self.last_tpdo {
+            None => true,
+            Some((last, t)) => {
+                let since = now_s - t;
+                let inhibited = since < f64::from(self.tpdo.inhibit) * 1e-4;
+                let timer = self.tpdo.event_ms > 0 && since >= f64::from(self.tpdo.event_ms) * 1e-3;
+                (last != data && !inhibited) || timer
+            }
+        };
+        if due {
+            self.send_tpdo1(data, len, now_s, out);
+        }
     }
 
     fn sdo(&mut self, request: &SdoRequest) -> Option<SdoResponse> {
         match *request {
             SdoRequest::Download { addr, data } => {
+                if let Some(result) = self.comm_download(addr, data) {
+                    return Some(match result {
+                        Ok(()) => SdoResponse::DownloadAck { addr },
+                        Err(code) => SdoResponse::Abort { addr, code },
+                    });
+                }
                 let abort = |code| Some(SdoResponse::Abort { addr, code });
                 match (addr.index, addr.sub, data.len()) {
                     (OD_MODES_OF_OPERATION, 0, 1) => {
@@ -379,6 +693,12 @@ impl EmulatedDrive {
                 Some(SdoResponse::DownloadAck { addr })
             }
             SdoRequest::Upload { addr } => {
+                if let Some(result) = self.comm_upload(addr) {
+                    return Some(match result {
+                        Ok(data) => SdoResponse::Upload { addr, data },
+                        Err(code) => SdoResponse::Abort { addr, code },
+                    });
+                }
                 let data = match (addr.index, addr.sub) {
                     (OD_DEVICE_TYPE, 0) => SdoData::u32(DEVICE_TYPE_SERVO),
                     (OD_IDENTITY, 0) => SdoData::u8(4),
@@ -406,6 +726,138 @@ impl EmulatedDrive {
             }
             SdoRequest::Abort { .. } => None,
         }
+    }
+
+    /// A write to a PDO's parameters or mapping, 0x60C2 or 0x1006 (`None`: another object),
+    /// by CiA 301's rules: a mapping changes only while its PDO is invalid and its count is 0,
+    /// the count only to entries that can be mapped and fit the frame, the CAN-ID and a TPDO's
+    /// inhibit time only while the PDO is invalid.
+    fn comm_download(&mut self, addr: OdAddress, data: SdoData) -> Option<Result<(), u32>> {
+        let (index, sub, len) = (addr.index, addr.sub, data.len());
+        let v = data.as_u32();
+        let rx = matches!(index, OD_RPDO1_COMM | OD_RPDO1_MAPPING);
+        let max_bytes = if self.params.fd { crate::bus::MAX_FD_LEN } else { 8 };
+        let want = |n: u8| if len == n { Ok(()) } else { Err(SDO_ABORT_LENGTH) };
+        let result = match index {
+            OD_RPDO1_COMM | OD_TPDO1_COMM => {
+                let pdo = if rx { &mut self.rpdo } else { &mut self.tpdo };
+                match sub {
+                    0 => Err(SDO_ABORT_READ_ONLY),
+                    SUB_COB_ID => want(4).and_then(|()| {
+                        let stays_valid = pdo.valid() && v & COB_ID_INVALID == 0;
+                        if v & (1 << 29) != 0 {
+                            Err(SDO_ABORT_RANGE)
+                        } else if stays_valid && (v & 0x7FF) != (pdo.cob & 0x7FF) {
+                            Err(SDO_ABORT_DEVICE_STATE)
+                        } else {
+                            pdo.cob = v;
+                            Ok(())
+                        }
+                    }),
+                    SUB_TRANSMISSION_TYPE => want(1).and_then(|()| match u8::try_from(v) {
+                        Ok(
+                            t @ (0..=TRANSMISSION_SYNC_MAX
+                            | TRANSMISSION_EVENT_VENDOR
+                            | TRANSMISSION_EVENT_PROFILE),
+                        ) => {
+                            pdo.kind = t;
+                            Ok(())
+                        }
+                        _ => Err(SDO_ABORT_RANGE),
+                    }),
+                    SUB_INHIBIT_TIME if !rx => want(2).and_then(|()| {
+                        if pdo.valid() {
+                            Err(SDO_ABORT_DEVICE_STATE)
+                        } else {
+                            pdo.inhibit = u16::try_from(v).unwrap_or(u16::MAX);
+                            Ok(())
+                        }
+                    }),
+                    SUB_EVENT_TIMER if !rx => {
+                        want(2).map(|()| pdo.event_ms = u16::try_from(v).unwrap_or(u16::MAX))
+                    }
+                    _ => Err(SDO_ABORT_NO_SUB),
+                }
+            }
+            OD_RPDO1_MAPPING | OD_TPDO1_MAPPING if self.fixed_mapping => Err(SDO_ABORT_READ_ONLY),
+            OD_RPDO1_MAPPING | OD_TPDO1_MAPPING => {
+                let pdo = if rx { &mut self.rpdo } else { &mut self.tpdo };
+                match sub {
+                    0 => want(1).and_then(|()| {
+                        let count = u8::try_from(v).unwrap_or(u8::MAX);
+                        let mut m = pdo.mapping;
+                        m.set_count(count);
+                        if pdo.valid() {
+                            Err(SDO_ABORT_DEVICE_STATE)
+                        } else if usize::from(count) > crate::pdo::MAX_ENTRIES {
+                            Err(SDO_ABORT_PDO_LENGTH)
+                        } else if !m.objects().all(|o| Self::mappable(o, rx)) {
+                            Err(SDO_ABORT_NOT_MAPPABLE)
+                        } else if m.len_bytes() > max_bytes {
+                            Err(SDO_ABORT_PDO_LENGTH)
+                        } else {
+                            pdo.mapping = m;
+                            Ok(())
+                        }
+                    }),
+                    1..=8 => want(4).and_then(|()| {
+                        if pdo.valid() || pdo.mapping.count() != 0 {
+                            Err(SDO_ABORT_DEVICE_STATE)
+                        } else if v != 0 && !Self::mappable(MappedObject::from_entry(v), rx) {
+                            Err(SDO_ABORT_NOT_MAPPABLE)
+                        } else {
+                            pdo.mapping.set_entry(sub, v);
+                            Ok(())
+                        }
+                    }),
+                    _ => Err(SDO_ABORT_NO_SUB),
+                }
+            }
+            OD_INTERPOLATION_PERIOD => match sub {
+                0 => Err(SDO_ABORT_READ_ONLY),
+                1 => want(1).map(|()| self.interpolation.0 = data.bytes().first().copied().unwrap_or(0)),
+                2 => want(1).map(|()| {
+                    self.interpolation.1 = i8::from_le_bytes([data.bytes().first().copied().unwrap_or(0)]);
+                }),
+                _ => Err(SDO_ABORT_NO_SUB),
+            },
+            OD_COMM_CYCLE_PERIOD => match sub {
+                0 => want(4).map(|()| {
+                    self.cycle_us = v;
+                    self.last_sync_s = None;
+                    self.sync_lost = false;
+                }),
+                _ => Err(SDO_ABORT_NO_SUB),
+            },
+            _ => return None,
+        };
+        Some(result)
+    }
+
+    /// A read of a PDO's parameters or mapping, 0x60C2 or 0x1006 (`None`: another object).
+    fn comm_upload(&self, addr: OdAddress) -> Option<Result<SdoData, u32>> {
+        let rx = matches!(addr.index, OD_RPDO1_COMM | OD_RPDO1_MAPPING);
+        let pdo = if rx { &self.rpdo } else { &self.tpdo };
+        let result = match (addr.index, addr.sub) {
+            (OD_RPDO1_COMM, 0) => Ok(SdoData::u8(SUB_TRANSMISSION_TYPE)),
+            (OD_TPDO1_COMM, 0) => Ok(SdoData::u8(SUB_EVENT_TIMER)),
+            (OD_RPDO1_COMM | OD_TPDO1_COMM, SUB_COB_ID) => Ok(SdoData::u32(pdo.cob)),
+            (OD_RPDO1_COMM | OD_TPDO1_COMM, SUB_TRANSMISSION_TYPE) => Ok(SdoData::u8(pdo.kind)),
+            (OD_TPDO1_COMM, SUB_INHIBIT_TIME) => Ok(SdoData::u16(pdo.inhibit)),
+            (OD_TPDO1_COMM, SUB_EVENT_TIMER) => Ok(SdoData::u16(pdo.event_ms)),
+            (OD_RPDO1_MAPPING | OD_TPDO1_MAPPING, 0) => Ok(SdoData::u8(pdo.mapping.count())),
+            (OD_RPDO1_MAPPING | OD_TPDO1_MAPPING, sub @ 1..=8) => {
+                Ok(SdoData::u32(pdo.mapping.entry(sub).unwrap_or(0)))
+            }
+            (OD_INTERPOLATION_PERIOD, 0) => Ok(SdoData::u8(2)),
+            (OD_INTERPOLATION_PERIOD, 1) => Ok(SdoData::u8(self.interpolation.0)),
+            (OD_INTERPOLATION_PERIOD, 2) => Ok(SdoData::i8(self.interpolation.1)),
+            (OD_COMM_CYCLE_PERIOD, 0) => Ok(SdoData::u32(self.cycle_us)),
+            (OD_RPDO1_COMM | OD_TPDO1_COMM | OD_RPDO1_MAPPING | OD_TPDO1_MAPPING, _)
+            | (OD_INTERPOLATION_PERIOD | OD_COMM_CYCLE_PERIOD, _) => Err(SDO_ABORT_NO_SUB),
+            _ => return None,
+        };
+        Some(result)
     }
 
     /// Advances the drive to `now_s`: boot, fault reaction, motion, heartbeat.
@@ -438,6 +890,7 @@ impl EmulatedDrive {
             self.emit(out, encode_emcy(self.node, &emcy));
         }
         self.watch_consumed(now_s, out);
+        self.watch_sync(now_s, out);
         if let Some(since) = self.lost_stop_since {
             if self.state != DriveState::QuickStopActive {
                 self.lost_stop_since = None;
@@ -451,6 +904,7 @@ impl EmulatedDrive {
             let alpha = if tau > 0.0 { 1.0 - (-dt / tau).exp() } else { 1.0 };
             self.position_counts += (self.target_counts - self.position_counts) * alpha;
         }
+        self.event_tpdo1(now_s, out);
         if self.heartbeat_ms > 0 && now_s - self.last_heartbeat_s >= f64::from(self.heartbeat_ms) / 1000.0 {
             self.last_heartbeat_s = now_s;
             self.emit(out, encode_heartbeat(self.node, self.nmt));
@@ -473,11 +927,33 @@ impl EmulatedDrive {
             return;
         }
         self.consumed_lost = true;
+        self.connection_lost(now_s, EMCY_HEARTBEAT_ERROR, out);
+    }
+
+    /// SYNC supervision (0x1006 written, operational, from the first SYNC on): no SYNC for
+    /// `sync_loss_periods` periods is EMCY 0x8700 and the reaction of 0x6007.
+    fn watch_sync(&mut self, now_s: f64, out: &mut dyn FnMut(CanFrame)) {
+        if std::mem::take(&mut self.sync_heard) {
+            self.last_sync_s = Some(now_s);
+            self.sync_lost = false;
+            return;
+        }
+        if self.cycle_us == 0 || self.nmt != NmtState::Operational || self.sync_lost {
+            return;
+        }
+        let Some(last) = self.last_sync_s else { return };
+        if now_s - last <= f64::from(self.cycle_us) * 1e-6 * self.params.sync_loss_periods {
+            return;
+        }
+        self.sync_lost = true;
+        self.connection_lost(now_s, EMCY_SYNC_LOST, out);
+    }
+
+    /// The master is lost (its heartbeat or its SYNC stopped): EMCY `code` with the
+    /// communication bit, and the reaction 0x6007 sets (none in Fault).
+    fn connection_lost(&mut self, now_s: f64, code: u16, out: &mut dyn FnMut(CanFrame)) {
         let register = ERROR_REGISTER_GENERIC | ERROR_REGISTER_COMMUNICATION;
-        self.emit(
-            out,
-            encode_emcy(self.node, &Emcy { code: EMCY_HEARTBEAT_ERROR, register, manufacturer: [0; 5] }),
-        );
+        self.emit(out, encode_emcy(self.node, &Emcy { code, register, manufacturer: [0; 5] }));
         if self.state.is_fault() {
             return;
         }
@@ -490,7 +966,8 @@ impl EmulatedDrive {
             ABORT_CONNECTION_DISABLE_VOLTAGE => self.state.after(Command::DisableVoltage),
             ABORT_CONNECTION_QUICK_STOP => {
                 let after = self.state.after(Command::QuickStop);
-                if after == DriveState::QuickStopActive {
+                // (Already braking for the other loss: the braking goes on as it was.)
+                if after == DriveState::QuickStopActive && self.lost_stop_since.is_none() {
                     self.lost_stop_since = Some(now_s);
                 }
                 after
@@ -547,7 +1024,7 @@ impl DriveBank {
             .map(|(i, j)| {
                 EmulatedDrive::new(
                     j.node,
-                    DriveParams { pdo: setup.pdo, fd, initial_position_counts: initial_counts(i), ..params },
+                    DriveParams { fd, initial_position_counts: initial_counts(i), ..params },
                 )
             })
             .collect();
@@ -620,7 +1097,9 @@ mod tests {
     /// A drive booted and operational, consuming node 127's heartbeat for 100 ms, with
     /// 0x6007 = `option`, in Operation enabled when `option` allows.
     fn drive(option: i16) -> (EmulatedDrive, Vec<CanFrame>) {
-        let mut d = EmulatedDrive::new(n(3), DriveParams::default());
+        // Mapped as the master would have mapped it (the factory mapping has its own test).
+        let params = DriveParams { factory: FactoryPdo::of(&PdoLayout::default()), ..DriveParams::default() };
+        let mut d = EmulatedDrive::new(n(3), params);
         let mut out = Vec::new();
         let mut push = |f: CanFrame| out.push(f);
         d.tick(0.0, &mut push);
@@ -746,6 +1225,174 @@ mod tests {
                 .into_iter()
                 .any(|sw| DriveState::from_statusword(sw) == Ok(DriveState::FaultReactionActive))
         );
+    }
+
+    fn sdo(d: &mut EmulatedDrive, request: SdoRequest) -> SdoResponse {
+        let mut replies = Vec::new();
+        d.handle(&encode_sdo_request(n(3), &request), &mut |f| replies.push(f));
+        crate::cia301::decode_sdo_response(replies.last().expect("a reply")).expect("sdo").1
+    }
+
+    fn write(d: &mut EmulatedDrive, index: u16, sub: u8, data: SdoData) -> SdoResponse {
+        sdo(d, SdoRequest::Download { addr: OdAddress::new(index, sub), data })
+    }
+
+    fn ack(index: u16, sub: u8) -> SdoResponse {
+        SdoResponse::DownloadAck { addr: OdAddress::new(index, sub) }
+    }
+
+    fn abort(index: u16, sub: u8, code: u32) -> SdoResponse {
+        SdoResponse::Abort { addr: OdAddress::new(index, sub), code }
+    }
+
+    /// The factory set-up: RPDO1 is the controlword alone and acts on arrival, TPDO1 the
+    /// statusword and the mode display, sent on change at the drive's tick, not at the SYNC; an
+    /// RPDO1 of another length is refused with EMCY 0x8210.
+    #[test]
+    fn the_factory_mapping_is_what_the_drive_runs_until_it_is_rewritten() {
+        let mut d = EmulatedDrive::new(n(3), DriveParams::default());
+        let mut out = Vec::new();
+        d.tick(0.0, &mut |f| out.push(f));
+        d.handle(&encode_nmt(NmtCommand::Start, Some(n(3))), &mut |f| out.push(f));
+        out.clear();
+        d.handle(&crate::cia301::encode_sync(None, false), &mut |f| out.push(f));
+        assert!(out.is_empty(), "no TPDO1 at a SYNC with the event-driven factory type: {out:?}");
+        d.tick(0.01, &mut |f| out.push(f));
+        let tpdo: Vec<_> = out.iter().filter(|f| f.id().raw() == 0x183).collect();
+        assert_eq!(tpdo.len(), 1, "{out:?}");
+        // Switch on disabled (0x40 | remote 0x200), mode 0.
+        assert_eq!(tpdo[0].data(), &[0x40, 0x02, 0x00]);
+        out.clear();
+        d.tick(0.02, &mut |f| out.push(f));
+        assert!(out.is_empty(), "unchanged: nothing sent: {out:?}");
+        // The controlword alone, acted on at once: shutdown -> Ready to switch on.
+        let rpdo = |data: &[u8]| CanFrame::new(crate::cia402::rpdo1_id(n(3)), data).expect("frame");
+        d.handle(&rpdo(&[0x06, 0x00]), &mut |f| out.push(f));
+        assert_eq!(d.state(), DriveState::ReadyToSwitchOn);
+        // LOCH's 6-byte RPDO1 does not fit this mapping.
+        d.handle(&rpdo(&[0x07, 0x00, 1, 2, 3, 4]), &mut |f| out.push(f));
+        assert_eq!(d.state(), DriveState::ReadyToSwitchOn);
+        assert_eq!(emcys(&out).iter().map(|e| (e.code, e.register)).collect::<Vec<_>>(), [(0x8210, 0x11)]);
+    }
+
+    /// CiA 301's mapping procedure, and its refusals; a reset communication restores the
+    /// factory set-up.
+    #[test]
+    fn a_mapping_changes_only_by_the_procedure() {
+        let mut d = EmulatedDrive::new(n(3), DriveParams::default());
+        d.tick(0.0, &mut |_| {});
+        let (comm, map) = (OD_TPDO1_COMM, OD_TPDO1_MAPPING);
+        let sw = TxObject::Statusword.mapped().entry();
+        let pos = TxObject::PositionActual.mapped().entry();
+        // While the PDO is valid, neither the count nor an entry nor the inhibit time.
+        assert_eq!(write(&mut d, map, 0, SdoData::u8(0)), abort(map, 0, SDO_ABORT_DEVICE_STATE));
+        assert_eq!(write(&mut d, map, 1, SdoData::u32(pos)), abort(map, 1, SDO_ABORT_DEVICE_STATE));
+        assert_eq!(write(&mut d, comm, 3, SdoData::u16(10)), abort(comm, 3, SDO_ABORT_DEVICE_STATE));
+        // Nor another CAN-ID while valid; a 29-bit one never.
+        assert_eq!(write(&mut d, comm, 1, SdoData::u32(0x190)), abort(comm, 1, SDO_ABORT_DEVICE_STATE));
+        assert_eq!(
+            write(&mut d, comm, 1, SdoData::u32(COB_ID_INVALID | (1 << 29))),
+            abort(comm, 1, SDO_ABORT_RANGE)
+        );
+        // Destroyed, count 0: entries may change; the count is checked.
+        assert_eq!(write(&mut d, comm, 1, SdoData::u32(COB_ID_INVALID | 0x183)), ack(comm, 1));
+        assert_eq!(
+            write(&mut d, map, 1, SdoData::u32(pos)),
+            abort(map, 1, SDO_ABORT_DEVICE_STATE),
+            "count not 0"
+        );
+        assert_eq!(write(&mut d, map, 0, SdoData::u8(0)), ack(map, 0));
+        assert_eq!(write(&mut d, map, 1, SdoData::u32(0x2000_0020)), abort(map, 1, SDO_ABORT_NOT_MAPPABLE));
+        assert_eq!(write(&mut d, map, 1, SdoData::u32(pos)), ack(map, 1));
+        assert_eq!(write(&mut d, map, 2, SdoData::u32(sw)), ack(map, 2));
+        assert_eq!(write(&mut d, map, 3, SdoData::u32(pos)), ack(map, 3));
+        assert_eq!(write(&mut d, map, 9, SdoData::u32(pos)), abort(map, 9, SDO_ABORT_NO_SUB));
+        assert_eq!(write(&mut d, map, 4, SdoData::u32(0)), ack(map, 4));
+        assert_eq!(write(&mut d, map, 4, SdoData::u8(4)), abort(map, 4, SDO_ABORT_LENGTH));
+        assert_eq!(
+            write(&mut d, map, 0, SdoData::u8(4)),
+            abort(map, 0, SDO_ABORT_NOT_MAPPABLE),
+            "entry 4 is empty"
+        );
+        assert_eq!(write(&mut d, map, 0, SdoData::u8(3)), abort(map, 0, SDO_ABORT_PDO_LENGTH), "10 bytes");
+        assert_eq!(write(&mut d, map, 0, SdoData::u8(2)), ack(map, 0));
+        assert_eq!(write(&mut d, comm, 2, SdoData::u8(245)), abort(comm, 2, SDO_ABORT_RANGE));
+        assert_eq!(write(&mut d, comm, 2, SdoData::u8(1)), ack(comm, 2));
+        assert_eq!(write(&mut d, comm, 1, SdoData::u32(0x183)), ack(comm, 1));
+        assert_eq!(
+            d.tpdo1_mapping(),
+            PdoMapping::of(&[TxObject::PositionActual.mapped(), TxObject::Statusword.mapped()])
+        );
+        assert_eq!(
+            sdo(&mut d, SdoRequest::Upload { addr: OdAddress::new(map, 2) }),
+            SdoResponse::Upload { addr: OdAddress::new(map, 2), data: SdoData::u32(sw) }
+        );
+        // Synchronous now: TPDO1 at the SYNC, position first.
+        let mut out = Vec::new();
+        d.handle(&encode_nmt(NmtCommand::Start, Some(n(3))), &mut |f| out.push(f));
+        d.handle(&crate::cia301::encode_sync(None, false), &mut |f| out.push(f));
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].data().len(), 6);
+        // A drive with a fixed mapping refuses the write.
+        d.set_fixed_mapping(true);
+        assert_eq!(write(&mut d, map, 0, SdoData::u8(0)), abort(map, 0, SDO_ABORT_READ_ONLY));
+        // Reset communication: back to the factory's.
+        d.handle(&encode_nmt(NmtCommand::ResetCommunication, Some(n(3))), &mut |f| out.push(f));
+        assert_eq!(d.tpdo1_mapping(), FactoryPdo::default().tpdo1);
+        assert_eq!(d.transmission_types(), (TRANSMISSION_EVENT_PROFILE, TRANSMISSION_EVENT_PROFILE));
+    }
+
+    /// With 0x1006 written, a drive that sees no SYNC for `sync_loss_periods` reports EMCY
+    /// 0x8700 and reacts as 0x6007 says; without it, it does not supervise the SYNC.
+    #[test]
+    fn a_supervised_sync_that_stops_is_a_lost_master() {
+        for cycle_us in [5000u32, 0] {
+            let (mut d, _) = drive(ABORT_CONNECTION_QUICK_STOP);
+            assert_eq!(
+                write(&mut d, OD_COMM_CYCLE_PERIOD, 0, SdoData::u32(cycle_us)),
+                ack(OD_COMM_CYCLE_PERIOD, 0)
+            );
+            let mut out = Vec::new();
+            let mut t = 1.0;
+            // SYNC every 5 ms for 0.1 s, heartbeat every 50 ms.
+            for k in 0..20 {
+                d.handle(&crate::cia301::encode_sync(None, false), &mut |f| out.push(f));
+                if k % 10 == 0 {
+                    d.handle(&encode_heartbeat(n(127), NmtState::Operational), &mut |f| out.push(f));
+                }
+                d.tick(t, &mut |f| out.push(f));
+                t += 0.005;
+            }
+            assert_eq!(d.state(), DriveState::OperationEnabled);
+            // The SYNC stops; the heartbeat goes on.
+            let last_sync = t - 0.005;
+            while t < last_sync + 0.2 {
+                if ((t - 1.0) / 0.005).round() as i64 % 10 == 0 {
+                    d.handle(&encode_heartbeat(n(127), NmtState::Operational), &mut |f| out.push(f));
+                }
+                d.tick(t, &mut |f| out.push(f));
+                if d.sync_lost() {
+                    break;
+                }
+                t += 0.005;
+            }
+            if cycle_us == 0 {
+                assert!(!d.sync_lost());
+                assert_eq!(d.state(), DriveState::OperationEnabled, "not supervised");
+                continue;
+            }
+            assert!(d.sync_lost());
+            let after = t - last_sync;
+            assert!((0.1..0.1 + 0.006).contains(&after), "noticed {after} s after the last SYNC");
+            assert_eq!(d.state(), DriveState::QuickStopActive);
+            assert!(!d.master_lost(), "the heartbeat is fine");
+            let e = emcys(&out);
+            assert_eq!(e.iter().map(|e| (e.code, e.register)).collect::<Vec<_>>(), [(0x8700, 0x11)]);
+            // A SYNC again clears the loss.
+            d.handle(&crate::cia301::encode_sync(None, false), &mut |f| out.push(f));
+            d.tick(t + 0.005, &mut |f| out.push(f));
+            assert!(!d.sync_lost());
+        }
     }
 
     #[test]

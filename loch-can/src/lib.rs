@@ -13,6 +13,7 @@ pub mod drive;
 pub mod ipc_bus;
 pub mod loopback;
 pub mod master;
+pub mod pdo;
 pub mod run;
 #[cfg(target_os = "linux")]
 pub mod socketcan_bus;

@@ -5,12 +5,16 @@
 //! CiA 402 state machine, checks the targets at the bus edge, then sends NMT / SDO where a
 //! drive is starting, one RPDO1 per operational drive and, always, SYNC.
 //!
-//! Start-up per drive: SDO 0x6060 = 8 (CSP), SDO 0x1017 = heartbeat producer time, NMT start;
-//! then, once [`Master::request_enable`] was called and its position is known: shutdown ->
-//! switch on -> enable operation, the target equal to its position actual (bumpless).
+//! Start-up per drive, by the book: no SDO before its boot-up message (or, for a drive already
+//! up, a heartbeat; asked for with an NMT reset communication every `boot_timeout_s`); then its
+//! identity read and compared, its PDOs mapped as configured and read back, its interpolation
+//! and cycle periods, CSP, its heartbeats and the reaction to a lost master written and
+//! checked (the crate README lists them in order), NMT start; then, once [`Master::request_enable`] was
+//! called and its position is known: shutdown -> switch on -> enable operation, the target
+//! equal to its position actual (bumpless).
 //!
-//! Without fresh targets the master holds the last accepted ones; after
-//! `hold_timeout_s` it requests quick stop (latched until the next `request_enable`). A
+//! Without fresh targets while a drive is enabled the master holds the last accepted ones;
+//! after `hold_timeout_s` it requests quick stop (latched until the next `request_enable`). A
 //! target vector with a NaN, an out-of-limit or an unrepresentable value is refused whole:
 //! the master holds and flags the joint. SYNC goes out every cycle, whatever happens.
 //!
@@ -18,17 +22,22 @@
 
 use crate::bus::{BusError, CanBus, CanFrame, SendStatus};
 use crate::cia301::{
-    Cob, Emcy, IDENTITY_PRODUCT, IDENTITY_VENDOR, NmtCommand, NmtState, NodeId, OD_DEVICE_TYPE,
-    OD_HEARTBEAT_CONSUMER, OD_HEARTBEAT_PRODUCER, OD_IDENTITY, OdAddress, SDO_ABORT_TIMEOUT, SdoData,
-    SdoRequest, SdoResponse, decode_emcy, decode_heartbeat, decode_sdo_response, encode_heartbeat,
-    encode_nmt, encode_sdo_request, encode_sync,
+    COB_RPDO1, COB_TPDO1, Cob, Emcy, IDENTITY_PRODUCT, IDENTITY_VENDOR, NmtCommand, NmtState, NodeId,
+    OD_DEVICE_TYPE, OD_HEARTBEAT_CONSUMER, OD_HEARTBEAT_PRODUCER, OD_IDENTITY, OdAddress,
+    SDO_ABORT_NO_OBJECT, SDO_ABORT_NO_SUB, SDO_ABORT_TIMEOUT, SdoData, SdoRequest, SdoResponse, decode_emcy,
+    decode_heartbeat, decode_sdo_response, encode_heartbeat, encode_nmt, encode_sdo_request, encode_sync,
 };
 use crate::cia402::{
     ABORT_CONNECTION_QUICK_STOP, CONTROLWORD_FAULT_RESET, Command, DEVICE_TYPE_PROFILE_MASK,
-    DEVICE_TYPE_SERVO, DriveState, Goal, MODE_CSP, OD_ABORT_CONNECTION, OD_MODES_OF_OPERATION, Rpdo1,
-    decode_tpdo1, encode_rpdo1, next_command,
+    DEVICE_TYPE_SERVO, DriveState, Goal, MODE_CSP, OD_ABORT_CONNECTION, OD_INTERPOLATION_PERIOD,
+    OD_MODES_OF_OPERATION, OD_MODES_OF_OPERATION_DISPLAY, Rpdo1, decode_tpdo1, encode_rpdo1, next_command,
 };
 use crate::config::CanSetup;
+use crate::pdo::{
+    COB_ID_INVALID, COB_ID_NO_RTR, OD_COMM_CYCLE_PERIOD, OD_RPDO1_COMM, OD_RPDO1_MAPPING, OD_TPDO1_COMM,
+    OD_TPDO1_MAPPING, SUB_COB_ID, SUB_EVENT_TIMER, SUB_INHIBIT_TIME, SUB_TRANSMISSION_TYPE,
+    TRANSMISSION_SYNC_EVERY,
+};
 use crate::transmission::{JointLimit, TargetError, check_target};
 use crate::{JOINTS, MAX_BUSES};
 
@@ -38,7 +47,11 @@ pub const RX_BUDGET_PER_BUS: usize = 256;
 /// Where a drive is in the master's start-up sequence.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum NodePhase {
-    /// Writing start-up SDOs (0x6060, 0x1017).
+    /// Waiting for the node's boot-up message, or any heartbeat of a node already up, before
+    /// the first SDO; asked for with an NMT reset communication after `boot_timeout_s` (its
+    /// boot-up may have gone out before the master listened), flagged after another.
+    Booting,
+    /// Reading and writing the start-up SDOs ([`Master`]'s docs).
     Configuring,
     /// NMT started: PDOs flow, CiA 402 state machine driven by RPDO1.
     Operational,
@@ -90,6 +103,10 @@ pub struct JointFlags {
     pub pdo_stale: bool,
     /// The drive sent a boot-up message after start-up (it reset); it is being set up again.
     pub rebooted: bool,
+    /// Neither a boot-up message nor a heartbeat within `boot_timeout_s`, nor within the same
+    /// time after an NMT reset communication asked for one (absent, unpowered or mute); still
+    /// asked, once per timeout.
+    pub no_boot_up: bool,
     /// The reported position lies outside the joint's limits.
     pub position_out_of_limits: bool,
     /// The last statusword matched no CiA 402 state.
@@ -108,6 +125,7 @@ impl JointFlags {
             || self.readback.is_some()
             || self.pdo_stale
             || self.rebooted
+            || self.no_boot_up
             || self.statusword_invalid
     }
 
@@ -130,17 +148,21 @@ impl JointFlags {
         if self.pdo_stale {
             why.push("no position report (stale TPDO)".into());
         }
-        if self.sdo_failed.is_some() {
-            why.push("start-up SDO failed".into());
+        if let Some(f) = self.sdo_failed {
+            why.push(if f.abort_code == SDO_ABORT_TIMEOUT {
+                format!("start-up SDO to {} timed out", f.addr)
+            } else {
+                format!("start-up SDO to {} aborted with {:#010x}", f.addr, f.abort_code)
+            });
         }
         if let Some(r) = self.readback {
-            why.push(format!(
-                "object {:#06x}:{} reads {:#x}, expected {:#x}",
-                r.addr.index, r.addr.sub, r.read, r.expected
-            ));
+            why.push(format!("object {} reads {:#x}, expected {:#x}", r.addr, r.read, r.expected));
         }
         if self.rebooted {
             why.push("drive rebooted".into());
+        }
+        if self.no_boot_up {
+            why.push("no boot-up or heartbeat".into());
         }
         if self.statusword_invalid {
             why.push("invalid statusword".into());
@@ -249,17 +271,19 @@ pub struct CycleReport {
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct PendingSdo {
-    request: SdoRequest,
+    step: Step,
     sent_s: f64,
     tries: u8,
-    /// For an upload: what it must read.
-    expect: Option<Expect>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Node {
     phase: NodePhase,
-    /// Next start-up SDO ([`startup_sdo`]).
+    /// Since when it is awaited in [`NodePhase::Booting`] (or asked again).
+    boot_wait_since: Option<f64>,
+    /// NMT reset communications sent to it while it was awaited.
+    boot_asks: u8,
+    /// Next start-up SDO (index into its [`StartupPlan`]).
     sdo_step: u8,
     sdo: Option<PendingSdo>,
     nmt_start_due: bool,
@@ -279,7 +303,9 @@ struct Node {
 impl Node {
     const fn new() -> Self {
         Self {
-            phase: NodePhase::Configuring,
+            phase: NodePhase::Booting,
+            boot_wait_since: None,
+            boot_asks: 0,
             sdo_step: 0,
             sdo: None,
             nmt_start_due: false,
@@ -304,6 +330,7 @@ impl Node {
                 readback: None,
                 pdo_stale: false,
                 rebooted: false,
+                no_boot_up: false,
                 position_out_of_limits: false,
                 statusword_invalid: false,
             },
@@ -345,6 +372,8 @@ pub struct Master {
     setup: CanSetup,
     limits: [JointLimit; JOINTS],
     nodes: [Node; JOINTS],
+    /// Each drive's start-up SDOs.
+    plans: [StartupPlan; JOINTS],
     /// `node_index[bus][node id]`: joint index + 1, 0 for none.
     node_index: [[u8; 128]; MAX_BUSES],
     bus_off: [bool; MAX_BUSES],
@@ -352,6 +381,8 @@ pub struct Master {
     rearm: bool,
     quick_stop: Option<QuickStopReason>,
     last_fresh_s: Option<f64>,
+    /// Since when some drive is in Operation enabled.
+    enabled_since: Option<f64>,
     last_now_s: f64,
     /// When the master last sent its own heartbeat.
     last_own_heartbeat_s: Option<f64>,
@@ -387,15 +418,24 @@ impl Master {
             setup,
             limits,
             nodes: [Node::new(); JOINTS],
+            plans: setup.joints.map(|j| startup_plan(&setup, j.node)),
             node_index,
             bus_off: [false; MAX_BUSES],
             enable_requested: false,
             rearm: false,
             quick_stop: None,
             last_fresh_s: None,
+            enabled_since: None,
             last_now_s: 0.0,
             last_own_heartbeat_s: None,
         })
+    }
+
+    /// The fewest cycles a drive's start-up takes, from its boot-up to its NMT start, when it
+    /// answers every SDO within the cycle: one per start-up SDO, and the NMT start.
+    #[must_use]
+    pub fn startup_cycles(&self) -> usize {
+        self.plans.iter().map(|p| usize::from(p.len)).max().unwrap_or(0) + 2
     }
 
     /// The validated config the master runs.
@@ -486,10 +526,18 @@ impl Master {
         let command = self.accept_targets(now_s, targets);
 
         // 3. Supervision.
+        // The hold timer runs while a drive is enabled: from the later of its enabling and the
+        // last fresh targets (a start-up that takes long is no command timeout).
+        let any_enabled = self.nodes.iter().any(|n| n.state == Some(DriveState::OperationEnabled));
+        if !any_enabled {
+            self.enabled_since = None;
+        } else if self.enabled_since.is_none() {
+            self.enabled_since = Some(now_s);
+        }
         let goal_before = self.goal();
         if goal_before == Goal::Enabled
-            && let Some(t) = self.last_fresh_s
-            && now_s - t > self.setup.hold_timeout_s
+            && let Some(enabled) = self.enabled_since
+            && now_s - self.last_fresh_s.map_or(enabled, |t| t.max(enabled)) > self.setup.hold_timeout_s
         {
             self.quick_stop = Some(QuickStopReason::CommandTimeout);
         }
@@ -650,15 +698,22 @@ impl Master {
                 Ok((_, state)) => {
                     n.last_heartbeat_s = Some(now_s);
                     n.nmt = Some(state);
+                    n.flags.no_boot_up = false;
                     match state {
                         NmtState::BootUp => {
                             // A boot-up after start-up began: the drive reset and lost its
                             // settings. Set it up again.
-                            if n.phase != NodePhase::Configuring || n.sdo_step > 0 {
+                            let expected = n.phase == NodePhase::Booting
+                                || (n.phase == NodePhase::Configuring && n.sdo_step == 0 && n.sdo.is_none());
+                            if !expected {
                                 n.flags.rebooted = true;
                             }
                             n.restart();
+                            n.phase = NodePhase::Configuring;
                         }
+                        // A node already up (the master restarted under it): no boot-up will
+                        // come, its heartbeat says it is there.
+                        _ if n.phase == NodePhase::Booting => n.phase = NodePhase::Configuring,
                         NmtState::PreOperational | NmtState::Stopped if n.phase == NodePhase::Operational => {
                             n.nmt_start_due = true;
                         }
@@ -738,7 +793,7 @@ impl Master {
                     n.sdo = None;
                     n.phase = NodePhase::Failed;
                     n.flags.sdo_failed =
-                        Some(SdoFailure { addr: sdo_addr(&p.request), abort_code: SDO_ABORT_TIMEOUT });
+                        Some(SdoFailure { addr: sdo_addr(&p.step.request), abort_code: SDO_ABORT_TIMEOUT });
                 } else {
                     // Resent by `node_frame`.
                     n.sdo = Some(PendingSdo { sent_s: f64::NEG_INFINITY, ..p });
@@ -761,29 +816,40 @@ impl Master {
         let n = &mut self.nodes[j];
         match n.phase {
             NodePhase::Failed => None,
+            NodePhase::Booting => {
+                // No SDO before the node said it is there; ask again once per timeout.
+                let since = *n.boot_wait_since.get_or_insert(now_s);
+                if now_s < since {
+                    n.boot_wait_since = Some(now_s);
+                    return None;
+                }
+                if now_s - since < self.setup.boot_timeout_s {
+                    return None;
+                }
+                // Its boot-up may have gone out before the master listened (a drive that
+                // produces no heartbeat yet is then silent): ask once; silent after that too,
+                // it is flagged, and asked again.
+                n.boot_wait_since = Some(now_s);
+                n.flags.no_boot_up = n.boot_asks > 0;
+                n.boot_asks = n.boot_asks.saturating_add(1);
+                Some((encode_nmt(NmtCommand::ResetCommunication, Some(node)), None))
+            }
             NodePhase::Configuring => {
                 if let Some(p) = n.sdo {
                     if p.sent_s == f64::NEG_INFINITY {
                         n.sdo = Some(PendingSdo { sent_s: now_s, tries: p.tries.saturating_add(1), ..p });
-                        return Some((encode_sdo_request(node, &p.request), None));
+                        return Some((encode_sdo_request(node, &p.step.request), None));
                     }
                     return None;
                 }
-                let (request, expect) = loop {
-                    match startup_sdo(&self.setup, n.sdo_step) {
-                        Some(Some(step)) => break step,
-                        // Not checked in this configuration.
-                        Some(None) => n.sdo_step += 1,
-                        None => {
-                            n.phase = NodePhase::Operational;
-                            n.operational_since = Some(now_s);
-                            n.nmt_start_due = false;
-                            return Some((encode_nmt(NmtCommand::Start, Some(node)), None));
-                        }
-                    }
+                let Some(step) = self.plans[j].get(n.sdo_step) else {
+                    n.phase = NodePhase::Operational;
+                    n.operational_since = Some(now_s);
+                    n.nmt_start_due = false;
+                    return Some((encode_nmt(NmtCommand::Start, Some(node)), None));
                 };
-                n.sdo = Some(PendingSdo { request, sent_s: now_s, tries: 1, expect });
-                Some((encode_sdo_request(node, &request), None))
+                n.sdo = Some(PendingSdo { step, sent_s: now_s, tries: 1 });
+                Some((encode_sdo_request(node, &step.request), None))
             }
             NodePhase::Operational => {
                 if n.nmt_start_due {
@@ -829,35 +895,127 @@ struct Expect {
     mask: u32,
 }
 
-/// The start-up SDO number `step` of a drive (with the value an upload must read): `None` when
-/// the sequence is done, `Some(None)` for a step this configuration leaves out. In order: the
-/// device type 0x1000 (a CiA 402 drive) and the identity 0x1018:1, :2 (vendor, product, when
-/// configured) read and compared; 0x6060 = 8 (CSP); 0x1017 = the heartbeat producer time;
-/// 0x1016:1 = the master's heartbeat to consume; 0x6007 = 3 (quick stop when the master is
-/// lost); 0x1016:1 and 0x6007 read back.
-fn startup_sdo(setup: &CanSetup, step: u8) -> Option<Option<(SdoRequest, Option<Expect>)>> {
-    let upload = |addr: OdAddress, value: u32, mask: u32| {
-        Some((SdoRequest::Upload { addr }, Some(Expect { value, mask })))
+/// One start-up SDO: the request, what an upload must read, and whether a drive may lack the
+/// object (an abort "object / sub-index does not exist" then skips it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Step {
+    request: SdoRequest,
+    /// For an upload: what it must read.
+    expect: Option<Expect>,
+    optional: bool,
+}
+
+/// Most start-up SDOs of one drive.
+const MAX_STEPS: usize = 64;
+
+/// The start-up SDOs of one drive, in order, fixed-size ([`startup_plan`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct StartupPlan {
+    steps: [Option<Step>; MAX_STEPS],
+    len: u8,
+}
+
+impl StartupPlan {
+    fn push(&mut self, step: Step) {
+        if let Some(slot) = self.steps.get_mut(usize::from(self.len)) {
+            *slot = Some(step);
+            self.len += 1;
+        }
+    }
+
+    fn get(&self, i: u8) -> Option<Step> {
+        self.steps.get(usize::from(i)).copied().flatten()
+    }
+}
+
+/// The start-up SDOs of the drive at `node`, by the book (CiA 301 and 402), in order:
+/// 1. the device type 0x1000 (a CiA 402 drive) and, when configured, the identity 0x1018:1, :2,
+///    read and compared before anything is written;
+/// 2. the PDOs of the configured layout (whatever the drive's factory mapping): RPDO1 destroyed
+///    (0x1400:1 bit 31), transmission type 1 (acts at the next SYNC), its mapping 0x1600
+///    cleared, written and counted, created again; TPDO1 the same (0x1800:1, type 1: after
+///    every SYNC, no inhibit time, no event timer, 0x1A00); then every one of those objects
+///    read back;
+/// 3. the interpolation period 0x60C2 (the control cycle) written and read back; the
+///    communication cycle period 0x1006 (the SYNC period a drive may supervise) written and
+///    read back, skipped by a drive without it;
+/// 4. 0x6060 = 8 (CSP); 0x1017 = the heartbeat producer time; 0x1016:1 = the master's heartbeat
+///    to consume; 0x6007 = 3 (quick stop when the master is lost); 0x1016:1 and 0x6007 read
+///    back; last 0x6061, which must show CSP.
+fn startup_plan(setup: &CanSetup, node: NodeId) -> StartupPlan {
+    let mut plan = StartupPlan { steps: [None; MAX_STEPS], len: 0 };
+    let upload = |addr: OdAddress, value: u32, mask: u32| Step {
+        request: SdoRequest::Upload { addr },
+        expect: Some(Expect { value, mask }),
+        optional: false,
     };
-    let download = |addr: OdAddress, data: SdoData| Some((SdoRequest::Download { addr, data }, None));
+    let download = |addr: OdAddress, data: SdoData| Step {
+        request: SdoRequest::Download { addr, data },
+        expect: None,
+        optional: false,
+    };
+    let at = OdAddress::new;
+    let byte = u32::from(u8::MAX);
+    let word = u32::from(u16::MAX);
+    plan.push(upload(at(OD_DEVICE_TYPE, 0), DEVICE_TYPE_SERVO, DEVICE_TYPE_PROFILE_MASK));
+    if let Some(v) = setup.vendor_id {
+        plan.push(upload(at(OD_IDENTITY, IDENTITY_VENDOR), v, u32::MAX));
+    }
+    if let Some(v) = setup.product_code {
+        plan.push(upload(at(OD_IDENTITY, IDENTITY_PRODUCT), v, u32::MAX));
+    }
+    // The PDOs: (communication object, mapping object, COB-ID, mapping, TPDO).
+    let rpdo_cob = node.cob(COB_RPDO1).raw();
+    let tpdo_cob = node.cob(COB_TPDO1).raw();
+    let pdos = [
+        (OD_RPDO1_COMM, OD_RPDO1_MAPPING, rpdo_cob, setup.pdo.rpdo1_mapping(), false),
+        (OD_TPDO1_COMM, OD_TPDO1_MAPPING, tpdo_cob, setup.pdo.tpdo1_mapping(), true),
+    ];
+    for &(comm, mapping, cob, map, tpdo) in &pdos {
+        plan.push(download(at(comm, SUB_COB_ID), SdoData::u32(COB_ID_INVALID | cob)));
+        plan.push(download(at(comm, SUB_TRANSMISSION_TYPE), SdoData::u8(TRANSMISSION_SYNC_EVERY)));
+        if tpdo {
+            plan.push(download(at(comm, SUB_INHIBIT_TIME), SdoData::u16(0)));
+            plan.push(download(at(comm, SUB_EVENT_TIMER), SdoData::u16(0)));
+        }
+        plan.push(download(at(mapping, 0), SdoData::u8(0)));
+        for sub in 1..=map.count() {
+            plan.push(download(at(mapping, sub), SdoData::u32(map.entry(sub).unwrap_or(0))));
+        }
+        plan.push(download(at(mapping, 0), SdoData::u8(map.count())));
+        plan.push(download(at(comm, SUB_COB_ID), SdoData::u32(cob)));
+    }
+    for &(comm, mapping, cob, map, tpdo) in &pdos {
+        plan.push(upload(at(comm, SUB_COB_ID), cob, !COB_ID_NO_RTR));
+        plan.push(upload(at(comm, SUB_TRANSMISSION_TYPE), u32::from(TRANSMISSION_SYNC_EVERY), byte));
+        if tpdo {
+            plan.push(upload(at(comm, SUB_INHIBIT_TIME), 0, word));
+            plan.push(upload(at(comm, SUB_EVENT_TIMER), 0, word));
+        }
+        plan.push(upload(at(mapping, 0), u32::from(map.count()), byte));
+        for sub in 1..=map.count() {
+            plan.push(upload(at(mapping, sub), map.entry(sub).unwrap_or(0), u32::MAX));
+        }
+    }
+    let (value, index) = setup.interpolation_period();
+    let index_byte = u32::from(index.to_le_bytes()[0]);
+    plan.push(download(at(OD_INTERPOLATION_PERIOD, 1), SdoData::u8(value)));
+    plan.push(download(at(OD_INTERPOLATION_PERIOD, 2), SdoData::i8(index)));
+    plan.push(upload(at(OD_INTERPOLATION_PERIOD, 1), u32::from(value), byte));
+    plan.push(upload(at(OD_INTERPOLATION_PERIOD, 2), index_byte, byte));
+    let cycle_us = setup.cycle_period_us();
+    plan.push(Step { optional: true, ..download(at(OD_COMM_CYCLE_PERIOD, 0), SdoData::u32(cycle_us)) });
+    plan.push(Step { optional: true, ..upload(at(OD_COMM_CYCLE_PERIOD, 0), cycle_us, u32::MAX) });
     let consumer = (u32::from(setup.master.get()) << 16) | u32::from(setup.master_timeout_ms);
-    let consumer_addr = OdAddress::new(OD_HEARTBEAT_CONSUMER, 1);
-    let abort_addr = OdAddress::new(OD_ABORT_CONNECTION, 0);
     let quick_stop = ABORT_CONNECTION_QUICK_STOP.cast_unsigned();
-    Some(match step {
-        0 => upload(OdAddress::new(OD_DEVICE_TYPE, 0), DEVICE_TYPE_SERVO, DEVICE_TYPE_PROFILE_MASK),
-        1 => setup.vendor_id.and_then(|v| upload(OdAddress::new(OD_IDENTITY, IDENTITY_VENDOR), v, u32::MAX)),
-        2 => setup
-            .product_code
-            .and_then(|v| upload(OdAddress::new(OD_IDENTITY, IDENTITY_PRODUCT), v, u32::MAX)),
-        3 => download(OdAddress::new(OD_MODES_OF_OPERATION, 0), SdoData::i8(MODE_CSP)),
-        4 => download(OdAddress::new(OD_HEARTBEAT_PRODUCER, 0), SdoData::u16(setup.heartbeat_producer_ms)),
-        5 => download(consumer_addr, SdoData::u32(consumer)),
-        6 => download(abort_addr, SdoData::u16(quick_stop)),
-        7 => upload(consumer_addr, consumer, u32::MAX),
-        8 => upload(abort_addr, u32::from(quick_stop), u32::from(u16::MAX)),
-        _ => return None,
-    })
+    plan.push(download(at(OD_MODES_OF_OPERATION, 0), SdoData::i8(MODE_CSP)));
+    plan.push(download(at(OD_HEARTBEAT_PRODUCER, 0), SdoData::u16(setup.heartbeat_producer_ms)));
+    plan.push(download(at(OD_HEARTBEAT_CONSUMER, 1), SdoData::u32(consumer)));
+    plan.push(download(at(OD_ABORT_CONNECTION, 0), SdoData::u16(quick_stop)));
+    plan.push(upload(at(OD_HEARTBEAT_CONSUMER, 1), consumer, u32::MAX));
+    plan.push(upload(at(OD_ABORT_CONNECTION, 0), u32::from(quick_stop), word));
+    plan.push(upload(at(OD_MODES_OF_OPERATION_DISPLAY, 0), u32::from(MODE_CSP.to_le_bytes()[0]), byte));
+    plan
 }
 
 fn sdo_addr(request: &SdoRequest) -> OdAddress {
@@ -870,7 +1028,7 @@ fn sdo_addr(request: &SdoRequest) -> OdAddress {
 
 fn sdo_reply(now_s: f64, n: &mut Node, response: &SdoResponse) {
     let Some(p) = n.sdo else { return };
-    let expected = sdo_addr(&p.request);
+    let expected = sdo_addr(&p.step.request);
     match *response {
         SdoResponse::DownloadAck { addr } if addr == expected => {
             n.sdo = None;
@@ -882,13 +1040,22 @@ fn sdo_reply(now_s: f64, n: &mut Node, response: &SdoResponse) {
         SdoResponse::Upload { addr, data } if addr == expected => {
             n.sdo = None;
             let read = data.as_u32();
-            match p.expect {
+            match p.step.expect {
                 Some(e) if read & e.mask != e.value & e.mask => {
                     n.phase = NodePhase::Failed;
                     n.flags.readback = Some(Readback { addr, expected: e.value, read });
                 }
                 _ => n.sdo_step += 1,
             }
+        }
+        SdoResponse::Abort { addr, code }
+            if addr == expected
+                && p.step.optional
+                && matches!(code, SDO_ABORT_NO_OBJECT | SDO_ABORT_NO_SUB) =>
+        {
+            // A drive without the object: it does without what it is for.
+            n.sdo = None;
+            n.sdo_step += 1;
         }
         SdoResponse::Abort { addr, code } if addr == expected => {
             n.sdo = None;

@@ -1,9 +1,10 @@
 //! The actuation daemon's loop (`loch-can run`): its own timer at the adapted period, iceoryx2
 //! in and out, the [`ActuationCore`] in between.
 
+use crate::candump::{CandumpRecorder, TapBus};
 use crate::daemon::ActuationCore;
 use crate::{CanConfig, JointLimit};
-use anyhow::{Context, bail};
+use anyhow::Context;
 use loch_buffer::AdaptiveConfig;
 use loch_msg::{
     COMMAND_SERVICE, DriveStateCode, IpcConfig, JOINT_STATE_SERVICE, JointCommand, JointState, WALK_SERVICE,
@@ -30,6 +31,11 @@ pub struct RunArgs {
     /// Time constant of the emulated drives of `--bus loopback` (s).
     #[arg(long, default_value_t = 0.01)]
     pub drive_lag: f64,
+    /// Log every frame sent and received on every bus to FILE in candump format (with ` T` /
+    /// ` R` for the direction and the real time it went out or was read); overrides the CAN
+    /// configuration's `candump`.
+    #[arg(long, value_name = "FILE")]
+    pub candump: Option<PathBuf>,
     /// iceoryx2 prefix (default: LOCH_IPC_PREFIX, else the configured one).
     #[arg(long)]
     pub ipc_prefix: Option<String>,
@@ -44,6 +50,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let (can, setup) = CanConfig::load(args.can_config.as_deref()).context("loading the CAN config")?;
     let limits = loaded.model.limits.map(|l| JointLimit::new(l.lower_rad, l.upper_rad));
     let period_s = loaded.config.timing.control_period_s();
+    let setup = setup.with_cycle_period_s(period_s).context("the drives' cycle period")?;
     // A bus the cycle would overload is refused before anything is sent.
     crate::busload::check(&can, loaded.config.timing.control_rate_hz)
         .map_err(|e| anyhow::anyhow!("{e}"))
@@ -68,19 +75,32 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         args.ipc_root.as_deref(),
     )?;
     let max_age = Some(can.max_command_age_s);
-    match args.bus.as_str() {
+    let candump = match args.candump.as_ref().or(can.candump.as_ref()) {
+        Some(path) => {
+            let names = can.buses.iter().map(|b| b.name.clone()).collect();
+            let recorder = CandumpRecorder::create(path, names)
+                .with_context(|| format!("creating the candump log {}", path.display()))?;
+            info!("candump of every frame to {}", path.display());
+            Some((recorder, path.clone()))
+        }
+        None => None,
+    };
+    let tap = candump.as_ref().and_then(|(r, _)| r.sender());
+    let served = match args.bus.as_str() {
         "loopback" => {
-            let mut core = ActuationCore::loopback(setup, limits, start, args.drive_lag, buffer)?;
+            let mut core =
+                ActuationCore::loopback(setup, limits, start, args.drive_lag, buffer, |b, end| {
+                    TapBus::new(end, b, tap.clone())
+                })?;
             core.set_max_command_age_s(max_age);
             serve(args, &ipc, &node, core, setup.bus_count)
         }
         "sim" => {
             let mut buses = Vec::new();
-            for bus in &can.buses {
-                buses.push(
-                    crate::IpcCanBus::open(&node, &bus.name, bus.fd)
-                        .with_context(|| format!("joining the simulator's bus {}", bus.name))?,
-                );
+            for (b, bus) in can.buses.iter().enumerate() {
+                let end = crate::IpcCanBus::open(&node, &bus.name, bus.fd)
+                    .with_context(|| format!("joining the simulator's bus {}", bus.name))?;
+                buses.push(TapBus::new(end, b, tap.clone()));
             }
             let mut core = ActuationCore::new(setup, limits, buses, buffer)?;
             core.set_max_command_age_s(max_age);
@@ -88,18 +108,32 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         }
         "socketcan" => {
             let mut buses = Vec::new();
-            for bus in &can.buses {
-                buses.push(
-                    crate::SocketCanBus::open(&bus.name, bus.fd)
-                        .with_context(|| format!("opening {}", bus.name))?,
-                );
+            for (b, bus) in can.buses.iter().enumerate() {
+                let end = crate::SocketCanBus::open(&bus.name, bus.fd)
+                    .with_context(|| format!("opening {}", bus.name))?;
+                buses.push(TapBus::new(end, b, tap.clone()));
             }
             let mut core = ActuationCore::new(setup, limits, buses, buffer)?;
             core.set_max_command_age_s(max_age);
             serve(args, &ipc, &node, core, setup.bus_count)
         }
-        other => bail!("--bus {other}: expected loopback, sim or socketcan"),
+        other => Err(anyhow::anyhow!("--bus {other}: expected loopback, sim or socketcan")),
+    };
+    drop(tap);
+    // The cores (and their taps) are gone: the recorder writes the rest and closes the file.
+    if let Some((recorder, path)) = candump {
+        match recorder.finish() {
+            Ok(r) if r.dropped == 0 => info!("candump: {} frames in {}", r.written, path.display()),
+            Ok(r) => warn!(
+                "candump: {} frames in {}, {} dropped (the writer fell behind)",
+                r.written,
+                path.display(),
+                r.dropped
+            ),
+            Err(e) => error!("candump {}: {e}", path.display()),
+        }
     }
+    served
 }
 
 /// The loop, over any bus.
@@ -122,8 +156,9 @@ fn serve<B: crate::CanBus>(
     notify.ready();
     // Each period from the buffer, on a fixed grid: each cycle's SYNC is an interpolation
     // period to the drives, so a cycle woken late drops the slots it missed and goes out on
-    // the next slot of the grid; two SYNCs are never closer than a period. The commands of the
-    // periods that passed are dropped once too old (`max_command_age_s`).
+    // the next slot of the grid that is at least SYNC_MIN_SPACING of a period after its SYNC:
+    // two SYNCs are never closer. The commands of the periods that passed are dropped once
+    // too old (`max_command_age_s`).
     let mut pacer = loch_msg::Pacer::grid(Duration::ZERO);
     let mut discarded = loch_msg::CountLog::default();
     let mut dropped_slots = loch_msg::CountLog::default();
@@ -150,6 +185,7 @@ fn serve<B: crate::CanBus>(
             }
         })?;
         let (js, period) = core.cycle(now_s);
+        let synced = Instant::now();
         if let Some(new) = discarded.due(core.discarded()) {
             let all = core.discarded();
             warn!("{new} joint command(s) older than max_command_age_s dropped unsent ({all} in all)");
@@ -191,7 +227,12 @@ fn serve<B: crate::CanBus>(
                     .enumerate()
                     .filter(|(_, j)| j.flags.needs_safe_stop())
                     .map(|(k, j)| {
-                        format!("{} ({})", crate::JOINT_NAMES.get(k).unwrap_or(&"?"), j.flags.describe())
+                        let node = core.master().setup().joints.get(k).map_or(0, |s| s.node.get());
+                        format!(
+                            "{} (node {node}: {})",
+                            crate::JOINT_NAMES.get(k).unwrap_or(&"?"),
+                            j.flags.describe()
+                        )
                     })
                     .collect();
                 error!("drive fault flagged for the planner's safe stop: {}", joints.join("; "));
@@ -200,7 +241,8 @@ fn serve<B: crate::CanBus>(
         if let Some(h) = lateness.due(monotonic_ns()) {
             health.publish_copy(&h)?;
         }
-        pacer.wait_for(Duration::from_secs_f64(period));
+        let period = Duration::from_secs_f64(period);
+        pacer.wait_spaced(period, synced, period.mul_f64(SYNC_MIN_SPACING));
         lateness.record(pacer.late_ns());
     }
     notify.stopping();
@@ -224,6 +266,7 @@ fn shut_down<B: crate::CanBus>(
     let start = Instant::now();
     loop {
         let (js, period) = core.cycle(monotonic_ns() as f64 * 1e-9);
+        let synced = Instant::now();
         let _ = states.publish_copy(&js);
         let count = |code: DriveStateCode| js.state.iter().filter(|&&s| s == code.code()).count();
         let enabled = count(DriveStateCode::OperationEnabled);
@@ -242,6 +285,12 @@ fn shut_down<B: crate::CanBus>(
             }
             return;
         }
-        pacer.wait_for(Duration::from_secs_f64(period));
+        let period = Duration::from_secs_f64(period);
+        pacer.wait_spaced(period, synced, period.mul_f64(SYNC_MIN_SPACING));
     }
 }
+
+/// The closest two SYNCs may be, as a fraction of the period: a slot closer than this to the
+/// last SYNC (sent late) is dropped, and the next on the grid goes instead. Each SYNC is an
+/// interpolation period to the drives in cyclic synchronous position mode.
+pub const SYNC_MIN_SPACING: f64 = 0.9;

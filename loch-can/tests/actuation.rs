@@ -15,7 +15,7 @@ fn core(max_age_s: Option<f64>) -> (ActuationCore<loch_can::Loopback>, [f64; 14]
     let limits = common::urdf_limits();
     let q = common::mid_positions(&limits);
     let buffer = AdaptiveConfig { low_fill: 1, high_fill: 4, ..AdaptiveConfig::default() };
-    let mut core = ActuationCore::loopback(setup, limits, q, 0.0, buffer).expect("core");
+    let mut core = ActuationCore::loopback(setup, limits, q, 0.0, buffer, |_, end| end).expect("core");
     core.set_max_command_age_s(max_age_s);
     (core, q)
 }

@@ -22,7 +22,8 @@ fn joint_count_matches_loch_model() {
 fn start_up_configures_enables_and_tracks() {
     let mut rig = Rig::new(BusSplit::OneBus, false);
     // Not enabled until asked: the drives are configured and started, no torque.
-    let (_, r) = rig.run_until(20, None, |r| r.joints.iter().all(|j| j.drive_state.is_some()));
+    let (_, r) =
+        rig.run_until(rig.startup_budget(), None, |r| r.joints.iter().all(|j| j.drive_state.is_some()));
     for (j, js) in r.joints.iter().enumerate() {
         assert_eq!(js.phase, NodePhase::Operational, "joint {j}");
         assert_eq!(js.drive_state, Some(DriveState::SwitchOnDisabled), "joint {j}");
@@ -30,6 +31,14 @@ fn start_up_configures_enables_and_tracks() {
         assert_eq!(rig.drive(j).mode(), MODE_CSP);
         assert_eq!(rig.drive(j).heartbeat_ms(), 100);
         assert_eq!(rig.drive(j).nmt(), NmtState::Operational);
+        // The PDOs as configured, over the drives' factory mapping, and the cycle.
+        let d = rig.drive(j);
+        assert_ne!(loch_can::drive::FactoryPdo::default().tpdo1, rig.setup.pdo.tpdo1_mapping());
+        assert_eq!(d.rpdo1_mapping(), rig.setup.pdo.rpdo1_mapping(), "joint {j}");
+        assert_eq!(d.tpdo1_mapping(), rig.setup.pdo.tpdo1_mapping(), "joint {j}");
+        assert_eq!(d.transmission_types(), (1, 1), "joint {j}: synchronous, every SYNC");
+        assert_eq!(d.interpolation_period(), (5, -3), "joint {j}: 0x60C2, 5 ms");
+        assert_eq!(d.cycle_period_us(), 5000, "joint {j}: 0x1006");
     }
     assert!(r.buses[0].sync_sent);
 
@@ -60,75 +69,93 @@ fn start_up_configures_enables_and_tracks() {
 }
 
 /// The master's heartbeat is consumed by every drive (0x1016:1, written and read back at
-/// start-up with 0x6007 = 3): a master that stops (killed, hung) leaves no drive enabled; each
-/// quick-stops and holds its position within the consumer time, then switches off. A new master
-/// enables them again.
+/// start-up with 0x6007 = 3), and its SYNC supervised where the drive does that (0x1006): a
+/// master that stops (killed, hung) leaves no drive enabled; each quick-stops and holds its
+/// position within the first of the two timeouts, then switches off. A new master enables
+/// them again. Both ways: drives that supervise the SYNC (the emulated drives' default, 20
+/// periods) notice it first; drives that do not, by the heartbeat.
 #[test]
 fn a_lost_master_quick_stops_every_drive_within_its_timeout() {
-    let mut rig = Rig::new(BusSplit::OneBus, false);
-    rig.enable_all();
     let config = CanConfig::default();
-    for j in 0..JOINTS {
-        let d = rig.drive(j);
-        assert_eq!(
-            d.consumed_heartbeat(),
-            Some((config.master_node_id, config.master_timeout_ms)),
-            "joint {j}"
-        );
-        assert_eq!(d.abort_option(), loch_can::cia402::ABORT_CONNECTION_QUICK_STOP, "joint {j}");
-        assert_eq!(d.state(), DriveState::OperationEnabled);
-    }
-    let targets = mid_positions(&rig.limits).map(|q| q + 0.02);
-    for _ in 0..20 {
-        rig.step(Some(&targets));
-    }
-    // The master stops; the drives run on.
-    let held: Vec<i32> = (0..JOINTS).map(|j| rig.drive(j).position_counts()).collect();
-    let timeout_s = f64::from(config.master_timeout_ms) / 1000.0;
-    let mut stopped_after = None;
-    for i in 0..200 {
-        for (bank, end) in rig.banks.iter_mut().zip(rig.drive_ends.iter_mut()) {
-            bank.step(rig.t, end);
+    let heartbeat_s = f64::from(config.master_timeout_ms) / 1000.0;
+    let sync_periods = loch_can::drive::DEFAULT_SYNC_LOSS_PERIODS;
+    for supervises_sync in [true, false] {
+        let params = loch_can::DriveParams {
+            lag_tau_s: 0.01,
+            sync_loss_periods: if supervises_sync { sync_periods } else { f64::INFINITY },
+            ..loch_can::DriveParams::default()
+        };
+        let mut rig = Rig::with_drives(config.clone(), params);
+        rig.enable_all();
+        let timeout_s = if supervises_sync { sync_periods * rig.dt } else { heartbeat_s };
+        let case = if supervises_sync { "SYNC supervised" } else { "heartbeat only" };
+        for j in 0..JOINTS {
+            let d = rig.drive(j);
+            assert_eq!(
+                d.consumed_heartbeat(),
+                Some((config.master_node_id, config.master_timeout_ms)),
+                "joint {j}"
+            );
+            assert_eq!(d.abort_option(), loch_can::cia402::ABORT_CONNECTION_QUICK_STOP, "joint {j}");
+            assert_eq!(d.cycle_period_us(), 5000, "joint {j}: 0x1006");
+            assert_eq!(d.state(), DriveState::OperationEnabled);
         }
-        rig.t += rig.dt;
-        let enabled = (0..JOINTS).filter(|j| rig.drive(*j).state() == DriveState::OperationEnabled).count();
-        if enabled == 0 {
-            stopped_after = Some(f64::from(i + 1) * rig.dt);
-            break;
+        let targets = mid_positions(&rig.limits).map(|q| q + 0.02);
+        for _ in 0..20 {
+            rig.step(Some(&targets));
         }
+        // The master stops; the drives run on.
+        let held: Vec<i32> = (0..JOINTS).map(|j| rig.drive(j).position_counts()).collect();
+        let mut stopped_after = None;
+        for i in 0..200 {
+            for (bank, end) in rig.banks.iter_mut().zip(rig.drive_ends.iter_mut()) {
+                bank.step(rig.t, end);
+            }
+            rig.t += rig.dt;
+            let enabled =
+                (0..JOINTS).filter(|j| rig.drive(*j).state() == DriveState::OperationEnabled).count();
+            if enabled == 0 {
+                stopped_after = Some(f64::from(i + 1) * rig.dt);
+                break;
+            }
+            assert!(
+                enabled == JOINTS || f64::from(i) * rig.dt > timeout_s - 0.05,
+                "{case}: {enabled} enabled after {} s",
+                f64::from(i) * rig.dt
+            );
+        }
+        let after = stopped_after.expect("every drive quick-stopped");
         assert!(
-            enabled == JOINTS || f64::from(i) * rig.dt > timeout_s - 0.05,
-            "{enabled} enabled after {} s",
-            f64::from(i) * rig.dt
+            after <= timeout_s + 0.05 + 2.0 * rig.dt,
+            "{case}: quick-stopped {after} s after the master's last cycle"
         );
-    }
-    let after = stopped_after.expect("every drive quick-stopped");
-    assert!(
-        after <= timeout_s + 0.05 + 2.0 * rig.dt,
-        "quick-stopped {after} s after the master's last cycle"
-    );
-    for j in 0..JOINTS {
-        let d = rig.drive(j);
-        assert_eq!(d.state(), DriveState::QuickStopActive, "joint {j}");
-        assert!(d.master_lost());
-        // Holding where it stood (it had nearly reached the target).
-        assert!((d.position_counts() - held[j]).abs() < 2000, "joint {j}");
-    }
-    // Stopped, each switches off: a master must enable it again from the start.
-    for _ in 0..10 {
-        for (bank, end) in rig.banks.iter_mut().zip(rig.drive_ends.iter_mut()) {
-            bank.step(rig.t, end);
+        for j in 0..JOINTS {
+            let d = rig.drive(j);
+            assert_eq!(d.state(), DriveState::QuickStopActive, "{case}: joint {j}");
+            assert_eq!(
+                (d.sync_lost(), d.master_lost()),
+                (supervises_sync, !supervises_sync),
+                "{case}: joint {j}"
+            );
+            // Holding where it stood (it had nearly reached the target).
+            assert!((d.position_counts() - held[j]).abs() < 2000, "{case}: joint {j}");
         }
-        rig.t += rig.dt;
+        // Stopped, each switches off: a master must enable it again from the start.
+        for _ in 0..10 {
+            for (bank, end) in rig.banks.iter_mut().zip(rig.drive_ends.iter_mut()) {
+                bank.step(rig.t, end);
+            }
+            rig.t += rig.dt;
+        }
+        assert!((0..JOINTS).all(|j| rig.drive(j).state() == DriveState::SwitchOnDisabled));
+        // A master that comes back (the daemon restarted) enables them again.
+        let mut master = Master::new(rig.setup, rig.limits).unwrap();
+        master.request_enable();
+        std::mem::swap(&mut rig.master, &mut master);
+        let (_, r) = rig.run_until(rig.startup_budget() + 200, None, |r| r.all_enabled);
+        assert!(r.all_enabled, "{case}: {:?}", r.joints[0]);
+        assert!((0..JOINTS).all(|j| !rig.drive(j).master_lost() && !rig.drive(j).sync_lost()));
     }
-    assert!((0..JOINTS).all(|j| rig.drive(j).state() == DriveState::SwitchOnDisabled));
-    // A master that comes back (the daemon restarted) enables them again.
-    let mut master = Master::new(rig.setup, rig.limits).unwrap();
-    master.request_enable();
-    std::mem::swap(&mut rig.master, &mut master);
-    let (_, r) = rig.run_until(200, None, |r| r.all_enabled);
-    assert!(r.all_enabled, "{:?}", r.joints[0]);
-    assert!((0..JOINTS).all(|j| !rig.drive(j).master_lost()));
 }
 
 /// The device type (0x1000, its CiA 402 profile) and, when configured, the identity (0x1018)
@@ -142,7 +169,8 @@ fn a_drive_whose_identity_does_not_match_is_refused() {
     let r = rig.enable_all();
     assert!(r.all_enabled, "the configured identity matches the emulated drives");
     let mut rig = Rig::with_config(CanConfig { product_code: Some(product + 1), ..config });
-    let (_, r) = rig.run_until(100, None, |r| r.joints.iter().all(|j| j.phase == NodePhase::Failed));
+    let (_, r) =
+        rig.run_until(rig.startup_budget(), None, |r| r.joints.iter().all(|j| j.phase == NodePhase::Failed));
     let expected =
         loch_can::master::Readback { addr: OdAddress::new(0x1018, 2), expected: product + 1, read: product };
     for j in 0..JOINTS {
@@ -357,7 +385,7 @@ fn rebooted_drive_is_flagged_and_set_up_again() {
     assert!(r.joints[0].flags.rebooted);
     assert!(r.safe_stop_required);
     // Configured again (mode, heartbeat) and re-enabled.
-    let (_, r) = rig.run_until(30, Some(&targets), |r| r.all_enabled);
+    let (_, r) = rig.run_until(rig.startup_budget() + 30, Some(&targets), |r| r.all_enabled);
     assert!(r.all_enabled);
     assert_eq!(rig.drive(0).mode(), MODE_CSP);
     assert_eq!(rig.drive(0).heartbeat_ms(), 100);
@@ -374,7 +402,14 @@ fn sdo_abort_and_timeout_fail_the_start_up() {
     let mut master = Master::new(setup, common::urdf_limits()).unwrap();
     let (mut m, mut d) = Loopback::pair(256);
     let mut t = 0.0;
-    // Answer node 1's first SDO with an abort; never answer the others.
+    // Every node boots; answer node 1's first SDO with an abort; never answer the others.
+    for node in 1..=14 {
+        let node = loch_can::cia301::NodeId::new(node).unwrap();
+        assert_eq!(
+            d.try_send(&loch_can::cia301::encode_heartbeat(node, NmtState::BootUp)),
+            Ok(loch_can::SendStatus::Sent)
+        );
+    }
     let mut answered = false;
     let mut last = None;
     for _ in 0..100 {
@@ -419,7 +454,7 @@ fn candump_log_of_the_traffic() {
     let (m, mut d) = Loopback::pair(256);
     let mut buses = [LoggingBus::new(m, "can0", Vec::new())];
     let mut bank = loch_can::DriveBank::for_bus(&setup, 0, loch_can::DriveParams::default(), |_| 0);
-    for i in 0..10u64 {
+    for i in 0..(2 * master.startup_cycles() as u64) {
         buses[0].set_time(std::time::Duration::from_millis(5 * i));
         master.cycle(0.005 * i as f64, None, &mut buses);
         bank.step(0.005 * i as f64, &mut d);
@@ -428,13 +463,124 @@ fn candump_log_of_the_traffic() {
     let (_, out) = logged.into_parts();
     let text = String::from_utf8(out).unwrap();
     let lines: Vec<_> = text.lines().collect();
-    assert!(lines.iter().any(|l| l.ends_with(" can0 080#")), "SYNC missing:\n{text}");
+    assert!(lines.iter().any(|l| l.ends_with(" can0 080# T")), "SYNC missing:\n{text}");
     assert!(
-        lines.iter().any(|l| l.contains(" can0 601#2F60600008000000")),
+        lines.iter().any(|l| l.ends_with(" can0 601#2F60600008000000 T")),
         "SDO 0x6060 = 8 missing:\n{text}"
     );
-    assert!(lines.iter().any(|l| l.contains(" can0 701#00")), "boot-up missing:\n{text}");
+    assert!(
+        lines.iter().any(|l| l.ends_with(" can0 601#23001A0110004160 T")),
+        "SDO 0x1A00:1 = 0x60410010 missing:\n{text}"
+    );
+    assert!(lines.iter().any(|l| l.ends_with(" can0 701#00 R")), "boot-up missing:\n{text}");
+    // The first SDO to node 1 comes after its boot-up.
+    let boot = lines.iter().position(|l| l.contains(" can0 701#00")).unwrap();
+    let first_sdo = lines.iter().position(|l| l.contains(" can0 601#")).unwrap();
+    assert!(boot < first_sdo, "{text}");
     for l in &lines {
         parse_line(l).unwrap();
     }
+}
+
+/// The master writes the configured PDO layout over whatever the drive's factory mapping is
+/// (here another object order than the built-in configuration's, over the drives' own
+/// factory mapping), and the drives run on it; a drive whose mapping cannot be written (a
+/// fixed mapping) is refused with a message naming the object and the abort code, the
+/// others run.
+#[test]
+fn a_drive_is_remapped_from_its_factory_mapping_and_one_that_cannot_be_is_refused() {
+    use loch_can::cia402::{PdoLayout, RxObject, TxObject};
+    let layout = PdoLayout {
+        rpdo1: [RxObject::TargetPosition, RxObject::Controlword],
+        tpdo1: [TxObject::PositionActual, TxObject::Statusword],
+    };
+    let config = CanConfig { pdo: layout, ..CanConfig::default() };
+    let mut rig = Rig::with_config(config.clone());
+    rig.enable_all();
+    let targets = mid_positions(&rig.limits).map(|q| q + 0.03);
+    let mut r = rig.step(Some(&targets));
+    for _ in 0..60 {
+        r = rig.step(Some(&targets));
+    }
+    for j in 0..JOINTS {
+        assert_eq!(rig.drive(j).tpdo1_mapping(), layout.tpdo1_mapping(), "joint {j}");
+        assert!(
+            (r.joints[j].position_rad.unwrap() - targets[j]).abs() < 1e-3,
+            "joint {j}: {:?}",
+            r.joints[j]
+        );
+    }
+    assert!(!r.safe_stop_required);
+
+    let mut rig = Rig::with_config(config);
+    rig.drive_mut(3).set_fixed_mapping(true);
+    let (_, r) = rig.run_until(rig.startup_budget(), None, |r| r.joints[3].phase == NodePhase::Failed);
+    let failure = r.joints[3].flags.sdo_failed.expect("refused");
+    assert_eq!(failure.addr, OdAddress::new(0x1600, 0));
+    assert_eq!(failure.abort_code, 0x0601_0002);
+    assert_eq!(r.joints[3].flags.describe(), "start-up SDO to 0x1600:0 aborted with 0x06010002");
+    assert_eq!(rig.drive(3).nmt(), NmtState::PreOperational, "never started");
+    let (_, r) = rig.run_until(rig.startup_budget(), None, |r| {
+        r.joints.iter().filter(|j| j.phase == NodePhase::Operational).count() == 13
+    });
+    assert!(r.safe_stop_required);
+}
+
+/// No SDO goes to a node before its boot-up message (or, for a node already up, a heartbeat);
+/// a node that says nothing for `boot_timeout_s` is asked with an NMT reset communication (its
+/// boot-up may have gone out before the master listened), once per timeout, and flagged from
+/// the second; its boot-up then starts its set-up.
+#[test]
+fn no_sdo_before_the_boot_up_and_a_mute_node_is_asked_again() {
+    use loch_can::cia301::{NmtCommand, decode_nmt, encode_heartbeat};
+    let setup = CanConfig::default().validate().unwrap();
+    let mut master = Master::new(setup, common::urdf_limits()).unwrap();
+    let (mut m, mut d) = Loopback::pair(256);
+    let dt = 0.005;
+    let boot = setup.boot_timeout_s;
+    let mut resets = [0u32; 15];
+    let mut sdo_before_boot = 0;
+    let mut t = 0.0;
+    let mut last = None;
+    // Nodes 2..=14 are mute; node 1 boots at 1.5 timeouts.
+    let mut node1_booted = false;
+    let mut node1_first_sdo = None;
+    while t < 2.2 * boot {
+        if !node1_booted && t >= 1.5 * boot {
+            let node = loch_can::cia301::NodeId::new(1).unwrap();
+            assert_eq!(d.try_send(&encode_heartbeat(node, NmtState::BootUp)), Ok(loch_can::SendStatus::Sent));
+            node1_booted = true;
+        }
+        let r = master.cycle(t, None, std::slice::from_mut(&mut m));
+        if (1.1 * boot..1.2 * boot).contains(&t) {
+            assert!(!r.joints[1].flags.no_boot_up && !r.safe_stop_required, "asked once: not flagged yet");
+        }
+        last = Some(r);
+        while let Ok(Some(f)) = d.try_recv() {
+            match Cob::of(f.id()) {
+                Cob::SdoRx(node) if node.get() == 1 && node1_booted => {
+                    node1_first_sdo.get_or_insert(t);
+                }
+                Cob::SdoRx(_) => sdo_before_boot += 1,
+                Cob::Nmt => {
+                    if let Ok((NmtCommand::ResetCommunication, Some(node))) = decode_nmt(&f) {
+                        resets[usize::from(node.get())] += 1;
+                    }
+                }
+                _ => {}
+            }
+        }
+        t += dt;
+    }
+    assert_eq!(sdo_before_boot, 0);
+    // Asked at 1 and 2 timeouts (node 1 once: it booted in between).
+    assert_eq!(resets[1], 1);
+    assert!(resets[2..].iter().all(|&n| n == 2), "{resets:?}");
+    let r = last.unwrap();
+    assert!(!r.joints[0].flags.no_boot_up, "heard from");
+    assert_ne!(r.joints[0].phase, NodePhase::Booting, "set up (its SDOs go unanswered here)");
+    assert!(node1_first_sdo.is_some_and(|s| s <= 1.5 * boot + 2.0 * dt), "{node1_first_sdo:?}");
+    assert!(r.joints[1].flags.no_boot_up && r.safe_stop_required);
+    assert_eq!(r.joints[1].phase, NodePhase::Booting);
+    assert_eq!(r.joints[1].flags.describe(), "no boot-up or heartbeat");
 }

@@ -128,8 +128,9 @@ proptest! {
     #[test]
     fn candump_round_trip(f in any_frame(), secs in 0u64..4_000_000_000, micros in 0u32..1_000_000) {
         let ts = Duration::from_secs(secs) + Duration::from_micros(u64::from(micros));
-        let line = CandumpLine { timestamp: ts, iface: "can0", frame: &f }.to_string();
-        prop_assert_eq!(parse_line(&line), Ok((ts, "can0", f)));
+        let line = CandumpLine { timestamp: ts, iface: "can0", frame: &f, dir: None }.to_string();
+        let entry = parse_line(&line).map(|e| (e.timestamp, e.iface, e.frame, e.dir));
+        prop_assert_eq!(entry, Ok((ts, "can0", f, None)));
     }
 
     #[test]

@@ -104,9 +104,10 @@ fn drive_process(iface: &str, fd: bool) {
     let setup = setup(iface, fd);
     let start = common::mid_positions(&common::urdf_limits());
     let mut bus = SocketCanBus::open(iface, fd).unwrap_or_else(|e| panic!("drives: {e}"));
-    let mut bank = DriveBank::for_bus(&setup, 0, DriveParams::default(), |j| {
-        setup.joints[j].transmission.to_counts(start[j]).unwrap()
-    });
+    // The SYNC supervised as widely as the master's timeouts (0.5 s at 5 ms) for the VM's stalls.
+    let params = DriveParams { sync_loss_periods: 100.0, ..DriveParams::default() };
+    let mut bank =
+        DriveBank::for_bus(&setup, 0, params, |j| setup.joints[j].transmission.to_counts(start[j]).unwrap());
     let parent = std::os::unix::process::parent_id();
     let t0 = Instant::now();
     bank.step(0.0, &mut bus); // boot: every drive sends its boot-up message
@@ -416,7 +417,8 @@ fn master_process(iface: &str, fd: bool) {
     let targets = start.map(|q| q - 0.02);
 
     // 2b. The master falls silent for twice the drives' consumer time of its heartbeat
-    //     (0x1016): each drive quick-stops (0x6007 = 3) and switches off; the next cycles
+    //     (0x1016), longer than their SYNC supervision (0x1006) too: each drive quick-stops
+    //     (0x6007 = 3) and switches off; the next cycles
     //     read "switch on disabled" from every TPDO1, and the master enables them again.
     let silent = Duration::from_millis(2 * u64::from(setup.master_timeout_ms));
     std::thread::sleep(silent);

@@ -99,11 +99,12 @@ impl<B: CanBus> SimCore<B> {
         })
     }
 
-    /// How many drives lost their master (its heartbeat timed out, 0x1016) and reacted
-    /// (0x6007), and that reaction, when the count changed since the last call: for the log.
+    /// How many drives lost their master (its SYNC stopped, 0x1006, or its heartbeat timed
+    /// out, 0x1016) and reacted (0x6007), and that reaction, when the count changed since the
+    /// last call: for the log.
     pub fn master_lost(&mut self) -> Option<(usize, i16)> {
         let banks = &self.banks;
-        let lost = || banks.iter().flat_map(|(b, _)| b.drives()).filter(|d| d.master_lost());
+        let lost = || banks.iter().flat_map(|(b, _)| b.drives()).filter(|d| d.master_lost() || d.sync_lost());
         let count = lost().count();
         if count == self.master_lost_told {
             return None;

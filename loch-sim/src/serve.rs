@@ -148,7 +148,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         if let Some((lost, option)) = core.master_lost() {
             if lost > 0 {
                 warn!(
-                    "the master's heartbeat stopped: {lost} of {} drive(s) reacted as 0x6007 = {option} sets ({})",
+                    "the master is lost (its SYNC or heartbeat stopped): {lost} of {} drive(s) reacted as 0x6007 = {option} sets ({})",
                     setup.joints.len(),
                     match option {
                         loch_can::cia402::ABORT_CONNECTION_QUICK_STOP =>
@@ -159,7 +159,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                     }
                 );
             } else {
-                info!("the master's heartbeat is back");
+                info!("the master is back (SYNC and heartbeat)");
             }
         }
         if let Some(out) = core.step(now_s, support, phase) {

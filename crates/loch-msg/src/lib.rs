@@ -38,7 +38,9 @@ pub use names::{
     MAX_BUS_NAME_LEN, SENSOR_SERVICE, SIM_CONTROL_SERVICE, SIM_SENSOR_SERVICE, SIM_STATE_SERVICE,
     STATUS_SERVICE, WALK_SERVICE, arrival_service, can_service_name,
 };
-pub use runtime::{CountLog, Pacer, init_logging, monotonic_ns, nanos, next_on_grid, seconds, start_daemon};
+pub use runtime::{
+    CountLog, Pacer, init_logging, monotonic_ns, nanos, next_on_grid, seconds, spaced_on_grid, start_daemon,
+};
 pub use service::Notifier;
 pub use validate::{
     MAX_ANGLE_RAD, MAX_FORCE_N, MAX_JOINT_RAD, MAX_MARGIN_M, MAX_PERIOD_S, MAX_POSITION_M, MAX_RATE_RAD_S,

@@ -135,6 +135,25 @@ impl Pacer {
         self.wait_for(self.period)
     }
 
+    /// As [`wait_for`](Self::wait_for) on a grid, dropping besides every slot closer than
+    /// `min_spacing` to `last` (when the loop last did what must not come twice within a
+    /// period: the master's SYNC). A cycle woken late by nearly a period is then not followed
+    /// by one on time a moment later; the slot after goes instead.
+    pub fn wait_spaced(
+        &mut self,
+        period: std::time::Duration,
+        last: std::time::Instant,
+        min_spacing: std::time::Duration,
+    ) -> bool {
+        if self.grid {
+            let (due, dropped) = spaced_on_grid(self.next + period, last + min_spacing, period);
+            // `wait_for` adds the period again.
+            self.next = due.checked_sub(period).unwrap_or(due);
+            self.dropped = self.dropped.saturating_add(dropped);
+        }
+        self.wait_for(period)
+    }
+
     /// As [`wait`](Self::wait), with this period's length `period` (a loop whose period
     /// adapts).
     pub fn wait_for(&mut self, period: std::time::Duration) -> bool {
@@ -186,6 +205,22 @@ pub fn next_on_grid(
     let skipped = u64::try_from(skipped).unwrap_or(u64::MAX);
     let ahead = period.saturating_mul(u32::try_from(skipped).unwrap_or(u32::MAX));
     (due + ahead, skipped)
+}
+
+/// The first deadline on the grid of `period` through `due` that is not before `earliest`, and
+/// how many deadlines of the grid it skips. A zero period has no grid: `due`, nothing skipped.
+#[must_use]
+pub fn spaced_on_grid(
+    due: std::time::Instant,
+    earliest: std::time::Instant,
+    period: std::time::Duration,
+) -> (std::time::Instant, u64) {
+    if period.is_zero() || due >= earliest {
+        return (due, 0);
+    }
+    let skipped = (earliest - due).as_nanos().div_ceil(period.as_nanos());
+    let skipped = u64::try_from(skipped).unwrap_or(u64::MAX);
+    (due + period.saturating_mul(u32::try_from(skipped).unwrap_or(u32::MAX)), skipped)
 }
 
 /// Nanoseconds of a time in seconds, for a message's `t_ns` (negative and non-finite times
@@ -275,6 +310,26 @@ mod tests {
         assert_eq!(next_on_grid(t0 + ms(10), t0 + ms(7), period), (t0 + ms(10), 0));
         // No period, no grid.
         assert_eq!(next_on_grid(t0 + ms(10), t0 + ms(12), std::time::Duration::ZERO), (t0 + ms(12), 0));
+    }
+
+    #[test]
+    fn a_slot_too_close_to_the_last_sync_is_dropped() {
+        let t0 = std::time::Instant::now();
+        let us = std::time::Duration::from_micros;
+        let period = us(5000);
+        // The last SYNC went out 4.8 ms late for the 10 ms slot; 0.9 of a period after it is
+        // 19.3 ms: the 15 ms slot is dropped, the 20 ms one goes.
+        assert_eq!(spaced_on_grid(t0 + us(15_000), t0 + us(14_800) + us(4500), period), (t0 + us(20_000), 1));
+        // On time (0.1 ms late): the next slot is far enough.
+        assert_eq!(spaced_on_grid(t0 + us(15_000), t0 + us(10_100) + us(4500), period), (t0 + us(15_000), 0));
+        // Exactly the spacing: kept.
+        assert_eq!(spaced_on_grid(t0 + us(15_000), t0 + us(15_000), period), (t0 + us(15_000), 0));
+        // Several periods off (a slot long behind a late SYNC): on the grid, the first after.
+        assert_eq!(spaced_on_grid(t0 + us(15_000), t0 + us(31_000), period), (t0 + us(35_000), 4));
+        assert_eq!(
+            spaced_on_grid(t0 + us(15_000), t0 + us(31_000), std::time::Duration::ZERO),
+            (t0 + us(15_000), 0)
+        );
     }
 
     #[test]

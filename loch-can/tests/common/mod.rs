@@ -36,6 +36,11 @@ impl Rig {
     }
 
     pub fn with_config(config: CanConfig) -> Self {
+        Self::with_drives(config, DriveParams { lag_tau_s: 0.01, ..DriveParams::default() })
+    }
+
+    /// The rig with drives of `params` (position, layout and FD flag from the config).
+    pub fn with_drives(config: CanConfig, params: DriveParams) -> Self {
         let setup = config.validate().unwrap();
         let limits = urdf_limits();
         let start = mid_positions(&limits);
@@ -47,7 +52,6 @@ impl Rig {
             let (m, d) = if setup.buses[b].fd { Loopback::pair(256) } else { Loopback::pair_classic(256) };
             master_ends.push(m);
             drive_ends.push(d);
-            let params = DriveParams { lag_tau_s: 0.01, ..DriveParams::default() };
             banks.push(DriveBank::for_bus(&setup, b, params, |j| {
                 setup.joints[j].transmission.to_counts(start[j]).unwrap()
             }));
@@ -85,9 +89,15 @@ impl Rig {
     /// Enables every drive and returns the first report with all of them enabled.
     pub fn enable_all(&mut self) -> CycleReport {
         self.master.request_enable();
-        let (n, r) = self.run_until(50, None, |r| r.all_enabled);
+        let (n, r) = self.run_until(self.startup_budget() + 50, None, |r| r.all_enabled);
         assert!(r.all_enabled, "not all enabled after {n} cycles: {:#?}", r.joints.map(|j| j.drive_state));
         r
+    }
+
+    /// Cycles enough for every drive's start-up (its SDOs, answered a cycle later each, and a
+    /// few for the boot-up and the NMT start).
+    pub fn startup_budget(&self) -> usize {
+        2 * self.master.startup_cycles() + 10
     }
 
     pub fn drive(&self, joint: usize) -> &loch_can::EmulatedDrive {

@@ -229,6 +229,10 @@ pub struct TapBus<B> {
 pub struct TapSender {
     tx: std::sync::mpsc::SyncSender<Tapped>,
     dropped: std::sync::Arc<std::sync::atomic::AtomicU64>,
+    /// The monotonic clock and the real time read together when the recorder started: each
+    /// frame's real time is that plus the monotonic time since, so the log never goes back
+    /// when the wall clock is stepped.
+    origin: (std::time::Instant, Duration),
 }
 
 impl<B: CanBus> TapBus<B> {
@@ -239,7 +243,7 @@ impl<B: CanBus> TapBus<B> {
 
     fn copy(&self, frame: &CanFrame, dir: Direction) {
         let Some(tap) = &self.tap else { return };
-        let at = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+        let at = tap.origin.1 + tap.origin.0.elapsed();
         if tap.tx.try_send(Tapped { at, bus: self.index, dir, frame: *frame }).is_err() {
             tap.dropped.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         }
@@ -286,7 +290,9 @@ pub struct RecorderReport {
 
 /// Writes the frames of [`TapBus`]es to a candump file from its own thread, which polls the
 /// channel (it never makes a sender wait or wake it). [`finish`](Self::finish) once every
-/// sender is gone writes the rest and closes the file.
+/// sender is gone writes the rest and closes the file (dropping it does the same, without the
+/// report). A write error is logged when it happens; the frames after it are counted as
+/// dropped.
 #[derive(Debug)]
 pub struct CandumpRecorder {
     sender: Option<TapSender>,
@@ -302,17 +308,33 @@ impl CandumpRecorder {
         let file = std::fs::File::create(path)?;
         let (tx, rx) = std::sync::mpsc::sync_channel::<Tapped>(TAP_CAPACITY);
         let dropped = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let lost = std::sync::Arc::clone(&dropped);
+        let name = path.display().to_string();
+        let origin = (
+            std::time::Instant::now(),
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default(),
+        );
         let thread = std::thread::Builder::new().name("candump".into()).spawn(move || {
             let mut out = CandumpWriter::new(io::BufWriter::new(file));
             let mut written = 0u64;
+            let mut failed: Option<io::Error> = None;
+            let fail = |e: io::Error, failed: &mut Option<io::Error>| {
+                tracing::error!("candump {name}: {e}: the frames from now on are not logged");
+                *failed = Some(e);
+            };
             loop {
                 let mut disconnected = false;
                 loop {
                     match rx.try_recv() {
+                        Ok(_) if failed.is_some() => {
+                            lost.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        }
                         Ok(t) => {
                             let iface = ifaces.get(usize::from(t.bus)).map_or("?", String::as_str);
-                            out.write(t.at, iface, &t.frame, Some(t.dir))?;
-                            written += 1;
+                            match out.write(t.at, iface, &t.frame, Some(t.dir)) {
+                                Ok(()) => written += 1,
+                                Err(e) => fail(e, &mut failed),
+                            }
                         }
                         Err(std::sync::mpsc::TryRecvError::Empty) => break,
                         Err(std::sync::mpsc::TryRecvError::Disconnected) => {
@@ -321,14 +343,18 @@ impl CandumpRecorder {
                         }
                     }
                 }
-                out.flush()?;
+                if failed.is_none()
+                    && let Err(e) = out.flush()
+                {
+                    fail(e, &mut failed);
+                }
                 if disconnected {
-                    return Ok(written);
+                    return failed.map_or(Ok(written), Err);
                 }
                 std::thread::sleep(RECORDER_PERIOD);
             }
         })?;
-        Ok(Self { sender: Some(TapSender { tx, dropped }), thread: Some(thread) })
+        Ok(Self { sender: Some(TapSender { tx, dropped, origin }), thread: Some(thread) })
     }
 
     /// A sender for a [`TapBus`].
@@ -350,6 +376,15 @@ impl CandumpRecorder {
         };
         let dropped = counter.map_or(0, |c| c.load(std::sync::atomic::Ordering::Relaxed));
         Ok(RecorderReport { written, dropped })
+    }
+}
+
+impl Drop for CandumpRecorder {
+    fn drop(&mut self) {
+        self.sender.take();
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
     }
 }
 

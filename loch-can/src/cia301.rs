@@ -29,8 +29,10 @@ pub const COB_HEARTBEAT: u16 = 0x700;
 pub const OD_HEARTBEAT_CONSUMER: u16 = 0x1016;
 /// EMCY error code: heartbeat (or life guarding) error, a monitored node fell silent.
 pub const EMCY_HEARTBEAT_ERROR: u16 = 0x8130;
-/// EMCY error code: PDO not processed due to a length error.
+/// EMCY error code: PDO not processed due to a length error (shorter than its mapping).
 pub const EMCY_PDO_LENGTH: u16 = 0x8210;
+/// EMCY error code: PDO length exceeded (longer than its mapping; the mapped bytes are used).
+pub const EMCY_PDO_LENGTH_EXCEEDED: u16 = 0x8220;
 /// EMCY error code (CiA 402): sync controller, here the SYNC supervised by 0x1006 stopped.
 pub const EMCY_SYNC_LOST: u16 = 0x8700;
 /// Error register bit 0: generic error (set with any other).

@@ -635,26 +635,20 @@ impl CanSetup {
     /// rate).
     ///
     /// # Errors
-    /// [`ConfigError::Invalid`] for a period that is not finite, outside 0.1..=100 ms, or not
-    /// a whole number of microseconds (0x1006 is in µs).
+    /// [`ConfigError::Invalid`] for a period that is not finite or outside 0.1..=100 ms.
     pub fn with_cycle_period_s(self, period_s: f64) -> Result<Self, ConfigError> {
-        let invalid = |reason: &str| ConfigError::Invalid {
-            file: None,
-            field: "control period (1 / [timing] control_rate_hz)".into(),
-            value: format!("{period_s} s"),
-            reason: reason.to_owned(),
-        };
         if !(period_s.is_finite() && (1e-4..=0.1).contains(&period_s)) {
-            return Err(invalid("must be 0.1..=100 ms for the drives' 0x60C2 and 0x1006"));
-        }
-        let us = period_s * 1e6;
-        if (us - us.round()).abs() > 1e-6 {
-            return Err(invalid("must be a whole number of microseconds (0x1006)"));
+            return Err(ConfigError::Invalid {
+                file: None,
+                field: "control period (1 / [timing] control_rate_hz)".into(),
+                value: format!("{period_s} s"),
+                reason: "must be 0.1..=100 ms for the drives' 0x60C2 and 0x1006".into(),
+            });
         }
         Ok(Self { cycle_period_s: period_s, ..self })
     }
 
-    /// The cycle in microseconds, as 0x1006 holds it.
+    /// The cycle in microseconds, to the nearest, as 0x1006 holds it.
     #[must_use]
     pub fn cycle_period_us(&self) -> u32 {
         // In range by construction (at most 100 ms).
@@ -663,21 +657,24 @@ impl CanSetup {
         us
     }
 
-    /// The cycle as 0x60C2 holds it: `(value, index)` with `value * 10^index` s, the index as
-    /// large as gives the period to the microsecond (5 ms: `(5, -3)`).
+    /// The cycle as 0x60C2 holds it, `(value, index)` with `value * 10^index` s: of the
+    /// representable ones (value 1..=255, index -1..=-6) the nearest, the coarsest unit among
+    /// equals (5 ms: `(5, -3)`; 1/300 s: `(33, -4)`, 3.3 ms, the nearest there is).
     #[must_use]
     pub fn interpolation_period(&self) -> (u8, i8) {
-        let us = self.cycle_period_us();
-        for (index, unit_us) in [(-3i8, 1000u32), (-4, 100), (-5, 10), (-6, 1)] {
-            if us.is_multiple_of(unit_us)
-                && let Ok(value) = u8::try_from(us / unit_us)
-            {
-                return (value, index);
+        let mut best = (1u8, -3i8, f64::INFINITY);
+        for index in (-6i8..=-1).rev() {
+            let unit = 10f64.powi(i32::from(index));
+            let value = (self.cycle_period_s / unit).round().clamp(1.0, 255.0);
+            let error = (value * unit - self.cycle_period_s).abs();
+            if error < best.2 - 1e-12 {
+                // In 1..=255 by the clamp.
+                #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+                let v = value as u8;
+                best = (v, index, error);
             }
         }
-        // A period in whole microseconds above 255 µs that no unit divides within 255 (e.g.
-        // 3333 µs): the nearest in units of 100 µs.
-        (u8::try_from(us.saturating_add(50) / 100).unwrap_or(u8::MAX), -4)
+        (best.0, best.1)
     }
 }
 
@@ -769,6 +766,21 @@ mod tests {
                 .replace("[pdo]", "[can.pdo]")
         );
         assert_eq!(CanConfig::from_toml_str(&wrapped, None).unwrap(), c);
+    }
+
+    #[test]
+    fn the_cycle_as_the_drives_hold_it() {
+        let setup = CanConfig::default().validate().expect("config");
+        let at = |s: f64| setup.with_cycle_period_s(s).expect("period");
+        assert_eq!((at(0.005).interpolation_period(), at(0.005).cycle_period_us()), ((5, -3), 5000));
+        assert_eq!(at(0.001).interpolation_period(), (1, -3));
+        assert_eq!(at(0.0025).interpolation_period(), (25, -4));
+        assert_eq!(at(0.1).interpolation_period(), (1, -1));
+        let third = at(1.0 / 300.0);
+        assert_eq!((third.interpolation_period(), third.cycle_period_us()), ((33, -4), 3333));
+        assert_eq!(at(1.0 / 160.0).interpolation_period(), (63, -4), "6.25 ms: 6.3 ms the nearest");
+        assert!(setup.with_cycle_period_s(0.2).is_err());
+        assert!(setup.with_cycle_period_s(f64::NAN).is_err());
     }
 
     #[test]

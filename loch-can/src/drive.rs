@@ -1,26 +1,30 @@
 //! An emulated CiA 402 drive ([`EmulatedDrive`]) and a set of them on one bus
 //! ([`DriveBank`]): for the loopback tests and for the simulator.
 //!
-//! The drive boots (boot-up message, NMT pre-operational, Switch on disabled), answers NMT
-//! and expedited SDO (0x1000, 0x1016, 0x1017, 0x6007, 0x6040, 0x6041, 0x6060, 0x6061, 0x6064,
-//! 0x607A), produces its heartbeat once 0x1017 is set, consumes the heartbeat 0x1016:1 names
-//! (from its first one on: silence past the consumer time is EMCY 0x8130 and the reaction
-//! 0x6007 sets, by default a fault as many drives leave the factory), takes RPDO1 and acts on
-//! it at the next SYNC (synchronous RPDO), answers each SYNC with TPDO1 while operational,
-//! follows the controlword state machine, and in Operation enabled with mode 8 (CSP) tracks the
-//! target through a first-order lag. It can be told to fault (EMCY with the error register bits
-//! of its class, Fault reaction active for `fault_reaction_s`, Fault; EMCY 0x0000 when a fault
-//! reset clears it) or to go silent (a cut cable: it neither receives nor sends). Time is
-//! injected.
+//! The drive boots (boot-up message, NMT pre-operational, Switch on disabled) and answers NMT
+//! and expedited SDO: 0x1000, 0x1006, 0x1016, 0x1017, 0x1018, the PDO objects 0x1400, 0x1600,
+//! 0x1800, 0x1A00, 0x6007, 0x6040, 0x6041, 0x6060, 0x6061, 0x6064, 0x607A, 0x60C2. Its PDOs
+//! start from a factory set-up ([`FactoryPdo`], restored by a reset communication) and run on
+//! the mapping and transmission types in force, changed by CiA 301's procedure only. It
+//! produces its heartbeat once 0x1017 is set, consumes the heartbeat 0x1016:1 names and, once
+//! 0x1006 is set, supervises the SYNC (from the first of each: silence past the consumer time
+//! is EMCY 0x8130, no SYNC for `sync_loss_periods` EMCY 0x8700, and either the reaction 0x6007
+//! sets, by default a fault as many drives leave the factory). It follows the controlword
+//! state machine, and in Operation enabled with mode 8 (CSP) tracks the target through a
+//! first-order lag. It can be told to fault (EMCY with the error register bits of its class,
+//! Fault reaction active for `fault_reaction_s`, Fault; EMCY 0x0000 when a fault reset clears
+//! it), to go silent (a cut cable: it neither receives nor sends) or to keep its mapping
+//! read-only. Time is injected.
 
 use crate::bus::{BusError, CanBus, CanFrame, CanId, SendStatus};
 use crate::cia301::{
-    COB_RPDO1, COB_TPDO1, Cob, EMCY_HEARTBEAT_ERROR, EMCY_PDO_LENGTH, EMCY_SYNC_LOST,
-    ERROR_REGISTER_COMMUNICATION, ERROR_REGISTER_GENERIC, Emcy, IDENTITY_PRODUCT, IDENTITY_VENDOR,
-    NmtCommand, NmtState, NodeId, OD_DEVICE_TYPE, OD_HEARTBEAT_CONSUMER, OD_HEARTBEAT_PRODUCER, OD_IDENTITY,
-    OdAddress, SDO_ABORT_DEVICE_STATE, SDO_ABORT_LENGTH, SDO_ABORT_NO_OBJECT, SDO_ABORT_NO_SUB,
-    SDO_ABORT_NOT_MAPPABLE, SDO_ABORT_PDO_LENGTH, SDO_ABORT_RANGE, SDO_ABORT_READ_ONLY, SdoData, SdoRequest,
-    SdoResponse, decode_nmt, decode_sdo_request, encode_emcy, encode_heartbeat, encode_sdo_response,
+    COB_RPDO1, COB_TPDO1, Cob, EMCY_HEARTBEAT_ERROR, EMCY_PDO_LENGTH, EMCY_PDO_LENGTH_EXCEEDED,
+    EMCY_SYNC_LOST, ERROR_REGISTER_COMMUNICATION, ERROR_REGISTER_GENERIC, Emcy, IDENTITY_PRODUCT,
+    IDENTITY_VENDOR, NmtCommand, NmtState, NodeId, OD_DEVICE_TYPE, OD_HEARTBEAT_CONSUMER,
+    OD_HEARTBEAT_PRODUCER, OD_IDENTITY, OdAddress, SDO_ABORT_DEVICE_STATE, SDO_ABORT_LENGTH,
+    SDO_ABORT_NO_OBJECT, SDO_ABORT_NO_SUB, SDO_ABORT_NOT_MAPPABLE, SDO_ABORT_PDO_LENGTH, SDO_ABORT_RANGE,
+    SDO_ABORT_READ_ONLY, SdoData, SdoRequest, SdoResponse, decode_nmt, decode_sdo_request, encode_emcy,
+    encode_heartbeat, encode_sdo_response,
 };
 use crate::cia402::{
     ABORT_CONNECTION_DISABLE_VOLTAGE, ABORT_CONNECTION_FAULT, ABORT_CONNECTION_QUICK_STOP,
@@ -225,6 +229,8 @@ pub struct EmulatedDrive {
     target_od: i32,
     /// The mapping objects are read-only (a drive with a fixed mapping).
     fixed_mapping: bool,
+    /// The RPDO1 length error last reported by EMCY (until a frame of the right length).
+    rpdo_length_error: Option<u16>,
 }
 
 /// What an RPDO1 carried, per its mapping: the objects it does not map keep their values.
@@ -274,6 +280,7 @@ impl EmulatedDrive {
             sync_lost: false,
             target_od: params.initial_position_counts,
             fixed_mapping: false,
+            rpdo_length_error: None,
         }
     }
 
@@ -455,6 +462,10 @@ impl EmulatedDrive {
     }
 
     fn nmt_command(&mut self, command: NmtCommand, out: &mut dyn FnMut(CanFrame)) {
+        // The SYNC is supervised from the first one after each NMT state change.
+        self.last_sync_s = None;
+        self.sync_heard = false;
+        self.syncs_since_tpdo = 0;
         match command {
             NmtCommand::Start => self.nmt = NmtState::Operational,
             NmtCommand::Stop => self.nmt = NmtState::Stopped,
@@ -482,17 +493,26 @@ impl EmulatedDrive {
         }
     }
 
-    /// An RPDO1 frame on its COB-ID: unpacked by the mapping in force (a frame of another
-    /// length is refused with EMCY 0x8210), acted on at the next SYNC (synchronous types) or
-    /// at once (event-driven).
+    /// An RPDO1 frame on its COB-ID: unpacked by the mapping in force, acted on at the next
+    /// SYNC (synchronous types) or at once (event-driven). One shorter than the mapping is not
+    /// processed (EMCY 0x8210); of a longer one the mapped bytes are used (EMCY 0x8220). The
+    /// EMCY goes out when the error appears, not for every frame.
     fn rpdo1(&mut self, frame: &CanFrame, out: &mut dyn FnMut(CanFrame)) {
         let data = frame.data();
-        if data.len() != self.rpdo.mapping.len_bytes() {
+        let want = self.rpdo.mapping.len_bytes();
+        let error = match data.len().cmp(&want) {
+            std::cmp::Ordering::Less => Some(EMCY_PDO_LENGTH),
+            std::cmp::Ordering::Greater => Some(EMCY_PDO_LENGTH_EXCEEDED),
+            std::cmp::Ordering::Equal => None,
+        };
+        if let Some(code) = error
+            && self.rpdo_length_error != Some(code)
+        {
             let register = ERROR_REGISTER_GENERIC | ERROR_REGISTER_COMMUNICATION;
-            self.emit(
-                out,
-                encode_emcy(self.node, &Emcy { code: EMCY_PDO_LENGTH, register, manufacturer: [0; 5] }),
-            );
+            self.emit(out, encode_emcy(self.node, &Emcy { code, register, manufacturer: [0; 5] }));
+        }
+        self.rpdo_length_error = error;
+        if data.len() < want {
             return;
         }
         let mut received = Received { controlword: None, target: None };
@@ -736,7 +756,8 @@ impl EmulatedDrive {
         let (index, sub, len) = (addr.index, addr.sub, data.len());
         let v = data.as_u32();
         let rx = matches!(index, OD_RPDO1_COMM | OD_RPDO1_MAPPING);
-        let max_bytes = if self.params.fd { crate::bus::MAX_FD_LEN } else { 8 };
+        // PDO1 at most 8 bytes, FD bus or not (all the mappable objects fit).
+        let max_bytes = 8;
         let want = |n: u8| if len == n { Ok(()) } else { Err(SDO_ABORT_LENGTH) };
         let result = match index {
             OD_RPDO1_COMM | OD_TPDO1_COMM => {
@@ -1269,10 +1290,16 @@ mod tests {
         let rpdo = |data: &[u8]| CanFrame::new(crate::cia402::rpdo1_id(n(3)), data).expect("frame");
         d.handle(&rpdo(&[0x06, 0x00]), &mut |f| out.push(f));
         assert_eq!(d.state(), DriveState::ReadyToSwitchOn);
-        // LOCH's 6-byte RPDO1 does not fit this mapping.
+        // LOCH's 6-byte RPDO1 is longer than this mapping: its first two bytes are taken for
+        // the controlword (switch on), the target is not, EMCY 0x8220 once.
         d.handle(&rpdo(&[0x07, 0x00, 1, 2, 3, 4]), &mut |f| out.push(f));
-        assert_eq!(d.state(), DriveState::ReadyToSwitchOn);
-        assert_eq!(emcys(&out).iter().map(|e| (e.code, e.register)).collect::<Vec<_>>(), [(0x8210, 0x11)]);
+        assert_eq!(d.state(), DriveState::SwitchedOn);
+        d.handle(&rpdo(&[0x07, 0x00, 1, 2, 3, 4]), &mut |f| out.push(f));
+        // A shorter one is not processed: EMCY 0x8210.
+        d.handle(&rpdo(&[0x0F]), &mut |f| out.push(f));
+        assert_eq!(d.state(), DriveState::SwitchedOn);
+        let codes = emcys(&out).iter().map(|e| (e.code, e.register)).collect::<Vec<_>>();
+        assert_eq!(codes, [(0x8220, 0x11), (0x8210, 0x11)]);
     }
 
     /// CiA 301's mapping procedure, and its refusals; a reset communication restores the

@@ -283,6 +283,10 @@ struct Node {
     boot_wait_since: Option<f64>,
     /// NMT reset communications sent to it while it was awaited.
     boot_asks: u8,
+    /// When the last of them went out: a boot-up within `boot_timeout_s` answers it.
+    reset_sent_s: Option<f64>,
+    /// It was found operational or stopped: NMT enter pre-operational is due before its set-up.
+    preop_due: bool,
     /// Next start-up SDO (index into its [`StartupPlan`]).
     sdo_step: u8,
     sdo: Option<PendingSdo>,
@@ -306,6 +310,8 @@ impl Node {
             phase: NodePhase::Booting,
             boot_wait_since: None,
             boot_asks: 0,
+            reset_sent_s: None,
+            preop_due: false,
             sdo_step: 0,
             sdo: None,
             nmt_start_due: false,
@@ -378,6 +384,8 @@ pub struct Master {
     node_index: [[u8; 128]; MAX_BUSES],
     bus_off: [bool; MAX_BUSES],
     enable_requested: bool,
+    /// Targets were accepted since the last [`Master::request_enable`].
+    commanded: bool,
     rearm: bool,
     quick_stop: Option<QuickStopReason>,
     last_fresh_s: Option<f64>,
@@ -422,6 +430,7 @@ impl Master {
             node_index,
             bus_off: [false; MAX_BUSES],
             enable_requested: false,
+            commanded: false,
             rearm: false,
             quick_stop: None,
             last_fresh_s: None,
@@ -444,10 +453,13 @@ impl Master {
         &self.setup
     }
 
-    /// Asks every drive to be enabled (switch-on sequence) and clears a quick stop. The
-    /// hold timer starts again at the next cycle.
+    /// Asks every drive to be enabled and clears a quick stop. The drives go through the
+    /// switch-on sequence as far as Switched on; Operation enabled (torque) follows only once
+    /// targets have been accepted since this call: nothing enables a drive that nothing
+    /// commands. The hold timer starts again at the next cycle.
     pub fn request_enable(&mut self) {
         self.enable_requested = true;
+        self.commanded = false;
         self.rearm = true;
         self.quick_stop = None;
     }
@@ -474,6 +486,7 @@ impl Master {
             n.flags.statusword_invalid = false;
             if n.phase == NodePhase::Failed {
                 n.flags.sdo_failed = None;
+                n.flags.readback = None;
                 n.restart();
             }
         }
@@ -675,10 +688,13 @@ impl Master {
             return;
         };
         let pdo = self.setup.pdo;
+        let boot_timeout_s = self.setup.boot_timeout_s;
         let limit = self.limits[j];
         let transmission = self.setup.joints[j].transmission;
         let n = &mut self.nodes[j];
         match cob {
+            // Before its set-up the drive's TPDO1 need not be mapped as configured: not read.
+            Cob::Tpdo1(_) if n.phase != NodePhase::Operational => {}
             Cob::Tpdo1(_) => match decode_tpdo1(frame, &pdo) {
                 Ok((_, t)) => {
                     n.last_tpdo_s = Some(now_s);
@@ -702,8 +718,12 @@ impl Master {
                     match state {
                         NmtState::BootUp => {
                             // A boot-up after start-up began: the drive reset and lost its
-                            // settings. Set it up again.
-                            let expected = n.phase == NodePhase::Booting
+                            // settings. Set it up again. (Not when it answers the master's
+                            // own reset communication.)
+                            let asked =
+                                n.reset_sent_s.is_some_and(|t| (0.0..=boot_timeout_s).contains(&(now_s - t)));
+                            let expected = asked
+                                || n.phase == NodePhase::Booting
                                 || (n.phase == NodePhase::Configuring && n.sdo_step == 0 && n.sdo.is_none());
                             if !expected {
                                 n.flags.rebooted = true;
@@ -712,8 +732,15 @@ impl Master {
                             n.phase = NodePhase::Configuring;
                         }
                         // A node already up (the master restarted under it): no boot-up will
-                        // come, its heartbeat says it is there.
-                        _ if n.phase == NodePhase::Booting => n.phase = NodePhase::Configuring,
+                        // come; pre-operational, it is set up as it is.
+                        NmtState::PreOperational if n.phase == NodePhase::Booting => {
+                            n.phase = NodePhase::Configuring;
+                        }
+                        // Found running or stopped: no SDO in Stopped, and many drives take
+                        // their mapping only in pre-operational. There first.
+                        NmtState::Operational | NmtState::Stopped if n.phase == NodePhase::Booting => {
+                            n.preop_due = true;
+                        }
                         NmtState::PreOperational | NmtState::Stopped if n.phase == NodePhase::Operational => {
                             n.nmt_start_due = true;
                         }
@@ -760,6 +787,7 @@ impl Master {
             n.hold_counts = Some(c);
         }
         self.last_fresh_s = Some(now_s);
+        self.commanded = true;
         CommandStatus::Applied
     }
 
@@ -809,6 +837,7 @@ impl Master {
 
     /// The one frame this node needs this cycle, and the target counts it carries (RPDO1).
     fn node_frame(&mut self, now_s: f64, j: usize, goal: Goal) -> Option<(CanFrame, Option<i32>)> {
+        let commanded = self.commanded;
         let joint = self.setup.joints[j];
         let node = joint.node;
         let pdo = self.setup.pdo;
@@ -817,6 +846,9 @@ impl Master {
         match n.phase {
             NodePhase::Failed => None,
             NodePhase::Booting => {
+                if std::mem::take(&mut n.preop_due) {
+                    return Some((encode_nmt(NmtCommand::EnterPreOperational, Some(node)), None));
+                }
                 // No SDO before the node said it is there; ask again once per timeout.
                 let since = *n.boot_wait_since.get_or_insert(now_s);
                 if now_s < since {
@@ -832,6 +864,7 @@ impl Master {
                 n.boot_wait_since = Some(now_s);
                 n.flags.no_boot_up = n.boot_asks > 0;
                 n.boot_asks = n.boot_asks.saturating_add(1);
+                n.reset_sent_s = Some(now_s);
                 Some((encode_nmt(NmtCommand::ResetCommunication, Some(node)), None))
             }
             NodePhase::Configuring => {
@@ -858,7 +891,15 @@ impl Master {
                     return Some((encode_nmt(NmtCommand::Start, Some(node)), None));
                 }
                 let (state, actual) = (n.state?, n.position_counts?);
-                let command = next_command(state, goal);
+                let command = match (next_command(state, goal), state) {
+                    // No torque before the first targets: wait in Switched on (or hold a
+                    // quick stop) until something commands the drive.
+                    (Command::EnableOperation, DriveState::SwitchedOn) if !commanded => Command::SwitchOn,
+                    (Command::EnableOperation, DriveState::QuickStopActive) if !commanded => {
+                        Command::QuickStop
+                    }
+                    (c, _) => c,
+                };
                 let controlword = if state == DriveState::Fault && n.fault_reset {
                     // A rising edge of bit 7: low, then high, until the drive leaves Fault.
                     if n.last_controlword & CONTROLWORD_FAULT_RESET == 0 {
@@ -905,8 +946,8 @@ struct Step {
     optional: bool,
 }
 
-/// Most start-up SDOs of one drive.
-const MAX_STEPS: usize = 64;
+/// Most start-up SDOs of one drive (the longest plan has 56; a test keeps it below).
+const MAX_STEPS: usize = 80;
 
 /// The start-up SDOs of one drive, in order, fixed-size ([`startup_plan`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -931,11 +972,12 @@ impl StartupPlan {
 /// The start-up SDOs of the drive at `node`, by the book (CiA 301 and 402), in order:
 /// 1. the device type 0x1000 (a CiA 402 drive) and, when configured, the identity 0x1018:1, :2,
 ///    read and compared before anything is written;
-/// 2. the PDOs of the configured layout (whatever the drive's factory mapping): RPDO1 destroyed
+/// 2. RPDO2..4 and TPDO2..4 destroyed where the drive has them; the PDOs of the configured
+///    layout (whatever the drive's factory mapping): RPDO1 destroyed
 ///    (0x1400:1 bit 31), transmission type 1 (acts at the next SYNC), its mapping 0x1600
-///    cleared, written and counted, created again; TPDO1 the same (0x1800:1, type 1: after
-///    every SYNC, no inhibit time, no event timer, 0x1A00); then every one of those objects
-///    read back;
+///    cleared, written and counted, created again; TPDO1 the same (0x1800:1 with bit 30, no
+///    RTR; type 1: after every SYNC; no inhibit time, no event timer where the drive has them;
+///    0x1A00); then every one of those objects read back;
 /// 3. the interpolation period 0x60C2 (the control cycle) written and read back; the
 ///    communication cycle period 0x1006 (the SYNC period a drive may supervise) written and
 ///    read back, skipped by a drive without it;
@@ -971,12 +1013,26 @@ fn startup_plan(setup: &CanSetup, node: NodeId) -> StartupPlan {
         (OD_RPDO1_COMM, OD_RPDO1_MAPPING, rpdo_cob, setup.pdo.rpdo1_mapping(), false),
         (OD_TPDO1_COMM, OD_TPDO1_MAPPING, tpdo_cob, setup.pdo.tpdo1_mapping(), true),
     ];
+    let optional = |step: Step| Step { optional: true, ..step };
+    // The other PDOs a drive may ship valid (RPDO2..4, TPDO2..4 on their predefined COB-IDs)
+    // would add traffic the bus-load check does not count: destroyed, where the drive has them.
+    for k in 1..=3u16 {
+        let rpdo = u32::from(COB_RPDO1) + 0x100 * u32::from(k) + u32::from(node.get());
+        let tpdo = u32::from(COB_TPDO1) + 0x100 * u32::from(k) + u32::from(node.get());
+        for (comm, cob) in [(OD_RPDO1_COMM + k, rpdo), (OD_TPDO1_COMM + k, tpdo)] {
+            plan.push(optional(download(at(comm, SUB_COB_ID), SdoData::u32(COB_ID_INVALID | cob))));
+            plan.push(optional(upload(at(comm, SUB_COB_ID), COB_ID_INVALID, COB_ID_INVALID)));
+        }
+    }
     for &(comm, mapping, cob, map, tpdo) in &pdos {
+        // A TPDO is not asked for by RTR here: bit 30 set, for drives that do not support it.
+        let cob = if tpdo { cob | COB_ID_NO_RTR } else { cob };
         plan.push(download(at(comm, SUB_COB_ID), SdoData::u32(COB_ID_INVALID | cob)));
         plan.push(download(at(comm, SUB_TRANSMISSION_TYPE), SdoData::u8(TRANSMISSION_SYNC_EVERY)));
         if tpdo {
-            plan.push(download(at(comm, SUB_INHIBIT_TIME), SdoData::u16(0)));
-            plan.push(download(at(comm, SUB_EVENT_TIMER), SdoData::u16(0)));
+            // Optional entries of 0x1800 (CiA 301): a drive without them has neither.
+            plan.push(optional(download(at(comm, SUB_INHIBIT_TIME), SdoData::u16(0))));
+            plan.push(optional(download(at(comm, SUB_EVENT_TIMER), SdoData::u16(0))));
         }
         plan.push(download(at(mapping, 0), SdoData::u8(0)));
         for sub in 1..=map.count() {
@@ -989,8 +1045,8 @@ fn startup_plan(setup: &CanSetup, node: NodeId) -> StartupPlan {
         plan.push(upload(at(comm, SUB_COB_ID), cob, !COB_ID_NO_RTR));
         plan.push(upload(at(comm, SUB_TRANSMISSION_TYPE), u32::from(TRANSMISSION_SYNC_EVERY), byte));
         if tpdo {
-            plan.push(upload(at(comm, SUB_INHIBIT_TIME), 0, word));
-            plan.push(upload(at(comm, SUB_EVENT_TIMER), 0, word));
+            plan.push(optional(upload(at(comm, SUB_INHIBIT_TIME), 0, word)));
+            plan.push(optional(upload(at(comm, SUB_EVENT_TIMER), 0, word)));
         }
         plan.push(upload(at(mapping, 0), u32::from(map.count()), byte));
         for sub in 1..=map.count() {
@@ -1004,8 +1060,8 @@ fn startup_plan(setup: &CanSetup, node: NodeId) -> StartupPlan {
     plan.push(upload(at(OD_INTERPOLATION_PERIOD, 1), u32::from(value), byte));
     plan.push(upload(at(OD_INTERPOLATION_PERIOD, 2), index_byte, byte));
     let cycle_us = setup.cycle_period_us();
-    plan.push(Step { optional: true, ..download(at(OD_COMM_CYCLE_PERIOD, 0), SdoData::u32(cycle_us)) });
-    plan.push(Step { optional: true, ..upload(at(OD_COMM_CYCLE_PERIOD, 0), cycle_us, u32::MAX) });
+    plan.push(optional(download(at(OD_COMM_CYCLE_PERIOD, 0), SdoData::u32(cycle_us))));
+    plan.push(optional(upload(at(OD_COMM_CYCLE_PERIOD, 0), cycle_us, u32::MAX)));
     let consumer = (u32::from(setup.master.get()) << 16) | u32::from(setup.master_timeout_ms);
     let quick_stop = ABORT_CONNECTION_QUICK_STOP.cast_unsigned();
     plan.push(download(at(OD_MODES_OF_OPERATION, 0), SdoData::i8(MODE_CSP)));
@@ -1082,5 +1138,25 @@ fn send<B: CanBus>(bus: &mut B, st: &mut BusStatus, frame: &CanFrame) -> bool {
             st.last_error = Some(e);
             false
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_longest_start_up_plan_fits_and_ends_with_the_mode_check() {
+        let config =
+            crate::CanConfig { vendor_id: Some(1), product_code: Some(2), ..crate::CanConfig::default() };
+        let setup = config.validate().expect("config");
+        let plan = startup_plan(&setup, setup.joints[0].node);
+        assert!(usize::from(plan.len) < MAX_STEPS, "{} steps", plan.len);
+        let last = plan.get(plan.len - 1).expect("a last step");
+        assert_eq!(
+            last.request,
+            SdoRequest::Upload { addr: OdAddress::new(OD_MODES_OF_OPERATION_DISPLAY, 0) }
+        );
+        assert!(plan.get(plan.len).is_none());
     }
 }

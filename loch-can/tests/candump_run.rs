@@ -19,8 +19,9 @@ impl Drop for Scratch {
     }
 }
 
-/// Runs `loch-can run --bus loopback --candump FILE` until its drives are enabled (its log says
-/// so), then `during(pid)`, a little longer, then SIGTERM; returns the file's text.
+/// Runs `loch-can run --bus loopback --candump FILE` until the file shows all 14 drives set
+/// up and started and a second of their TPDO1s (nothing commands them here, so they stay
+/// switched on), then `during(pid)`, a little longer, then SIGTERM; returns the file's text.
 fn record(dir: &Path, during: impl FnOnce(u32)) -> String {
     let file = dir.join("can.log");
     let mut child = Command::new(env!("CARGO_BIN_EXE_loch-can"))
@@ -34,8 +35,21 @@ fn record(dir: &Path, during: impl FnOnce(u32)) -> String {
         .unwrap();
     let log = || std::fs::read_to_string(dir.join("loch-can.log")).unwrap_or_default();
     let start = Instant::now();
-    while !log().contains("drives in operation enabled") {
-        assert!(start.elapsed() < Duration::from_secs(30), "drives not enabled: {}", log());
+    let started = || {
+        let text = std::fs::read_to_string(&file).unwrap_or_default();
+        let entries = text.lines().filter_map(|l| parse_line(l).ok());
+        let (mut nmt_start, mut tpdo_after) = (0, 0);
+        for e in entries {
+            match Cob::of(e.frame.id()) {
+                Cob::Nmt if decode_nmt(&e.frame).is_ok_and(|(c, _)| c == NmtCommand::Start) => nmt_start += 1,
+                Cob::Tpdo1(_) if nmt_start == 14 => tpdo_after += 1,
+                _ => {}
+            }
+        }
+        nmt_start == 14 && tpdo_after >= 14 * 200
+    };
+    while !started() {
+        assert!(start.elapsed() < Duration::from_secs(30), "drives not started: {}", log());
         assert!(child.try_wait().unwrap().is_none(), "loch-can exited: {}", log());
         std::thread::sleep(Duration::from_millis(50));
     }

@@ -152,9 +152,16 @@ fn a_lost_master_quick_stops_every_drive_within_its_timeout() {
         let mut master = Master::new(rig.setup, rig.limits).unwrap();
         master.request_enable();
         std::mem::swap(&mut rig.master, &mut master);
-        let (_, r) = rig.run_until(rig.startup_budget() + 200, None, |r| r.all_enabled);
+        let hold = mid_positions(&rig.limits);
+        let (n, r) = rig.run_until(rig.startup_budget() + 200, Some(&hold), |r| r.all_enabled);
         assert!(r.all_enabled, "{case}: {:?}", r.joints[0]);
-        assert!((0..JOINTS).all(|j| !rig.drive(j).master_lost() && !rig.drive(j).sync_lost()));
+        let lost: Vec<_> =
+            (0..JOINTS).map(|j| (rig.drive(j).master_lost(), rig.drive(j).sync_lost())).collect();
+        assert!(
+            lost.iter().all(|&l| l == (false, false)),
+            "{case}: after {n} cycles: {lost:?} {:?}",
+            r.joints[0]
+        );
     }
 }
 
@@ -583,4 +590,80 @@ fn no_sdo_before_the_boot_up_and_a_mute_node_is_asked_again() {
     assert!(r.joints[1].flags.no_boot_up && r.safe_stop_required);
     assert_eq!(r.joints[1].phase, NodePhase::Booting);
     assert_eq!(r.joints[1].flags.describe(), "no boot-up or heartbeat");
+}
+
+/// No drive takes torque before something commands it: asked to enable, the drives go as far
+/// as Switched on and wait there however long, with no command timeout (the hold timer runs
+/// only while a drive is enabled); the first targets enable them, where they stand; targets
+/// that stop then hold, and quick-stop after `hold_timeout_s`.
+#[test]
+fn no_drive_is_enabled_before_targets_come_and_a_long_start_up_is_no_timeout() {
+    let mut rig = Rig::new(BusSplit::OneBus, false);
+    rig.master.request_enable();
+    let hold_s = rig.setup.hold_timeout_s;
+    let wait = rig.startup_budget() + (10.0 * hold_s / rig.dt) as usize;
+    let mut r = rig.step(None);
+    for _ in 0..wait {
+        r = rig.step(None);
+        assert!(
+            (0..JOINTS).all(|j| rig.drive(j).state() != DriveState::OperationEnabled),
+            "{:?}",
+            r.joints[0]
+        );
+    }
+    assert!(r.joints.iter().all(|j| j.drive_state == Some(DriveState::SwitchedOn)), "{:?}", r.joints[0]);
+    assert_eq!(r.quick_stop, None, "waiting for targets is no command timeout");
+    let start = mid_positions(&rig.limits);
+    let (_, r) = rig.run_until(20, Some(&start), |r| r.all_enabled);
+    assert!(r.all_enabled && r.quick_stop.is_none());
+    for j in 0..JOINTS {
+        assert!((r.joints[j].position_rad.unwrap() - start[j]).abs() < 1e-4, "joint {j}: bumpless");
+    }
+    let (n, r) = rig.run_until(100, None, |r| r.quick_stop.is_some());
+    assert_eq!(r.quick_stop, Some(QuickStopReason::CommandTimeout));
+    assert!((n as f64 * rig.dt - hold_s).abs() <= 2.0 * rig.dt, "after {n} cycles");
+}
+
+/// A drive found operational or stopped when the master starts (it restarted under running
+/// drives) is sent to pre-operational before any SDO (none are answered in Stopped, and many
+/// drives take their mapping only in pre-operational); its pre-operational heartbeat starts its
+/// set-up.
+#[test]
+fn a_drive_found_running_or_stopped_goes_to_pre_operational_first() {
+    use loch_can::cia301::{NmtCommand, NodeId, decode_nmt, encode_heartbeat};
+    for found in [NmtState::Stopped, NmtState::Operational] {
+        let setup = CanConfig::default().validate().unwrap();
+        let mut master = Master::new(setup, common::urdf_limits()).unwrap();
+        let (mut m, mut d) = Loopback::pair(256);
+        let node = NodeId::new(1).unwrap();
+        let mut t = 0.0;
+        let heard = |d: &mut Loopback| {
+            let mut out = (0, 0);
+            while let Ok(Some(f)) = d.try_recv() {
+                match Cob::of(f.id()) {
+                    Cob::SdoRx(n) if n == node => out.0 += 1,
+                    Cob::Nmt if decode_nmt(&f) == Ok((NmtCommand::EnterPreOperational, Some(node))) => {
+                        out.1 += 1
+                    }
+                    _ => {}
+                }
+            }
+            out
+        };
+        assert_eq!(d.try_send(&encode_heartbeat(node, found)), Ok(loch_can::SendStatus::Sent));
+        for _ in 0..5 {
+            master.cycle(t, None, std::slice::from_mut(&mut m));
+            t += 0.005;
+        }
+        assert_eq!(heard(&mut d), (0, 1), "{found:?}: to pre-operational, no SDO");
+        assert_eq!(
+            d.try_send(&encode_heartbeat(node, NmtState::PreOperational)),
+            Ok(loch_can::SendStatus::Sent)
+        );
+        master.cycle(t, None, std::slice::from_mut(&mut m));
+        let r = master.cycle(t + 0.005, None, std::slice::from_mut(&mut m));
+        assert_eq!(heard(&mut d).0, 1, "{found:?}: its set-up starts");
+        assert_eq!(r.joints[0].phase, NodePhase::Configuring);
+        assert!(!r.joints[0].flags.rebooted);
+    }
 }

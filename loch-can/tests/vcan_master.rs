@@ -41,7 +41,8 @@ fn master_and_drives_over_socketcan() {
     let mut last = None;
     // Real time between steps so the kernel delivers the frames; no duration is asserted.
     for i in 0..400 {
-        let r = master.cycle(t, enabled_at.map(|_| &targets), &mut m);
+        // Where they stand until enabled (no drive takes torque before targets come).
+        let r = master.cycle(t, Some(if enabled_at.is_some() { &targets } else { &start }), &mut m);
         std::thread::sleep(std::time::Duration::from_millis(1));
         bank.step(t, &mut d);
         std::thread::sleep(std::time::Duration::from_millis(1));

@@ -55,9 +55,12 @@ impl Rig {
         report
     }
 
+    /// Until every drive is enabled, commanded where the robot stands (no drive takes torque
+    /// before targets come).
     fn until_enabled(&mut self) {
+        let standing: [f64; 14] = self.standing.into();
         for _ in 0..400 {
-            if self.period(None).all_enabled {
+            if self.period(Some(&standing)).all_enabled {
                 return;
             }
         }

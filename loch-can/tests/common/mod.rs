@@ -86,10 +86,12 @@ impl Rig {
         (max + 1, last)
     }
 
-    /// Enables every drive and returns the first report with all of them enabled.
+    /// Enables every drive, commanding each where it stands (no drive takes torque before
+    /// targets come), and returns the first report with all of them enabled.
     pub fn enable_all(&mut self) -> CycleReport {
         self.master.request_enable();
-        let (n, r) = self.run_until(self.startup_budget() + 50, None, |r| r.all_enabled);
+        let hold = mid_positions(&self.limits);
+        let (n, r) = self.run_until(self.startup_budget() + 50, Some(&hold), |r| r.all_enabled);
         assert!(r.all_enabled, "not all enabled after {n} cycles: {:#?}", r.joints.map(|j| j.drive_state));
         r
     }

@@ -19,20 +19,32 @@ impl Drop for Scratch {
     }
 }
 
+/// A child process, killed when dropped (a failed assertion must not leave it running).
+struct Killed(std::process::Child);
+
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 /// Runs `loch-can run --bus loopback --candump FILE` until the file shows all 14 drives set
 /// up and started and a second of their TPDO1s (nothing commands them here, so they stay
 /// switched on), then `during(pid)`, a little longer, then SIGTERM; returns the file's text.
 fn record(dir: &Path, during: impl FnOnce(u32)) -> String {
     let file = dir.join("can.log");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_loch-can"))
-        .args(["run", "--bus", "loopback", "--candump"])
-        .arg(&file)
-        .env("LOCH_IPC_PREFIX", format!("loch_candump_{}_", std::process::id()))
-        .env("LOCH_IPC_ROOT", dir.join("ipc"))
-        .stdout(Stdio::null())
-        .stderr(std::fs::File::create(dir.join("loch-can.log")).unwrap())
-        .spawn()
-        .unwrap();
+    let mut child = Killed(
+        Command::new(env!("CARGO_BIN_EXE_loch-can"))
+            .args(["run", "--bus", "loopback", "--candump"])
+            .arg(&file)
+            .env("LOCH_IPC_PREFIX", format!("loch_candump_{}_", std::process::id()))
+            .env("LOCH_IPC_ROOT", dir.join("ipc"))
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(dir.join("loch-can.log")).unwrap())
+            .spawn()
+            .unwrap(),
+    );
     let log = || std::fs::read_to_string(dir.join("loch-can.log")).unwrap_or_default();
     let start = Instant::now();
     let started = || {
@@ -50,13 +62,13 @@ fn record(dir: &Path, during: impl FnOnce(u32)) -> String {
     };
     while !started() {
         assert!(start.elapsed() < Duration::from_secs(30), "drives not started: {}", log());
-        assert!(child.try_wait().unwrap().is_none(), "loch-can exited: {}", log());
+        assert!(child.0.try_wait().unwrap().is_none(), "loch-can exited: {}", log());
         std::thread::sleep(Duration::from_millis(50));
     }
-    during(child.id());
+    during(child.0.id());
     std::thread::sleep(Duration::from_millis(300));
-    let _ = Command::new("kill").arg("-TERM").arg(child.id().to_string()).status();
-    let status = child.wait().unwrap();
+    let _ = Command::new("kill").arg("-TERM").arg(child.0.id().to_string()).status();
+    let status = child.0.wait().unwrap();
     assert!(status.success(), "{status}: {}", log());
     assert!(log().contains("candump: ") && log().contains(" frames in "), "{}", log());
     assert!(!log().contains("the writer fell behind"), "{}", log());

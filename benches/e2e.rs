@@ -11,8 +11,8 @@
 //!   put its frames on the bus (the first RPDO1 to the SYNC). A command whose knee target
 //!   repeats the one before is not timed: on the bus it cannot be told from it;
 //! - the SYNC period over the walk, from loch-can's stamps of the SYNC frames it sent: mean,
-//!   standard deviation, p99 and largest interval, and the intervals shorter than 0.9 of a
-//!   period (none, with the cycles on a fixed grid);
+//!   standard deviation, p99 and largest interval, and the intervals shorter than 0.9 of the
+//!   shortest period the adaptive buffer may set (none, with the cycles on a fixed grid);
 //! - each daemon's loop lateness since its start, as it publishes it on `loch/health`;
 //! - resident memory of each daemon (VmRSS, and the peak VmHWM) after the walk.
 //!
@@ -206,11 +206,14 @@ fn main() {
     let mean = intervals.iter().sum::<f64>() / intervals.len().max(1) as f64;
     let sd =
         (intervals.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / intervals.len().max(1) as f64).sqrt();
-    let short = intervals.iter().filter(|&&x| x < 0.9 * period_s).count();
+    // The adapted period may be up to max_adjust shorter than the nominal one, and two SYNCs
+    // never closer than 0.9 of the period in force.
+    let shortest = period_s * (1.0 - loch_buffer::AdaptiveConfig::default().max_adjust);
+    let short = intervals.iter().filter(|&&x| x < 0.9 * shortest).count();
     let (p99, max) = (percentile(&mut intervals, 0.99), intervals.last().copied().unwrap_or(f64::NAN));
     println!(
         "SYNC period over the walk ({} intervals, nominal {:.1} ms): mean {:.3} ms, standard deviation {:.0} µs, \
-         p99 {:.3} ms, largest {:.3} ms, {short} shorter than 0.9 of a period",
+         p99 {:.3} ms, largest {:.3} ms, {short} shorter than 0.9 of the shortest adapted period",
         intervals.len(),
         period_s * 1e3,
         mean * 1e3,

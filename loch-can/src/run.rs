@@ -290,7 +290,11 @@ fn shut_down<B: crate::CanBus>(
     }
 }
 
-/// The closest two SYNCs may be, as a fraction of the period: a slot closer than this to the
-/// last SYNC (sent late) is dropped, and the next on the grid goes instead. Each SYNC is an
-/// interpolation period to the drives in cyclic synchronous position mode.
+/// The closest two SYNCs may be, as a fraction of the period in force (the adaptive buffer's,
+/// within 5 % of the nominal one): a slot closer than this to the last SYNC (sent late) is
+/// dropped, and the next on the grid goes instead. Each SYNC is an interpolation period to the
+/// drives in cyclic synchronous position mode. (Measured from the nominal period instead, the
+/// rule drops a slot after every cycle more than 0.25 ms late at the shortest adapted period:
+/// beside a release build the cycles then fell behind the planner and the buffer wait grew
+/// from about 12 ms to 74 ms.)
 pub const SYNC_MIN_SPACING: f64 = 0.9;

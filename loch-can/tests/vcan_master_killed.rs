@@ -19,7 +19,7 @@ use loch_can::cia301::{
     decode_sdo_response, encode_sdo_request,
 };
 use loch_can::cia402::{DriveState, OD_STATUSWORD, decode_tpdo1};
-use loch_can::{BusSplit, CanBus, CanConfig, CanSetup, DriveBank, DriveParams, JOINTS, Master, SocketCanBus};
+use loch_can::{CanBus, CanSetup, DriveBank, DriveParams, JOINTS, Master, SocketCanBus};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -36,17 +36,7 @@ const WAIT_MAX: Duration = Duration::from_secs(60);
 
 #[test]
 fn a_killed_master_process_leaves_no_drive_enabled() {
-    let Ok(iface) = std::env::var("LOCH_VCAN_IFACE") else {
-        assert!(
-            std::env::var("LOCH_REQUIRE_VCAN").as_deref() != Ok("1"),
-            "LOCH_REQUIRE_VCAN=1 but LOCH_VCAN_IFACE is not set"
-        );
-        eprintln!(
-            "note: LOCH_VCAN_IFACE not set: SocketCAN killed-master test skipped (run it in a VM with vcan0)"
-        );
-        return;
-    };
-    let fd = std::env::var("LOCH_VCAN_FD").as_deref() == Ok("1");
+    let Some((iface, fd)) = common::vcan("SocketCAN killed-master test") else { return };
     match std::env::var(ROLE_VAR).as_deref() {
         Ok("drives") => drive_process(&iface, fd),
         Ok("master") => master_process(&iface, fd),
@@ -54,21 +44,8 @@ fn a_killed_master_process_leaves_no_drive_enabled() {
     }
 }
 
-/// The one-bus LOCH configuration on `iface`, the same in every process, with the master's
-/// timeouts widened for a software-emulated VM that stalls now and then (as in
-/// `vcan_two_process.rs`); the drives' consumer time of the master's heartbeat is the built-in
-/// 250 ms.
 fn setup(iface: &str, fd: bool) -> CanSetup {
-    let mut config = CanConfig::loch(BusSplit::OneBus, fd);
-    config.heartbeat_timeout_s = 0.5;
-    config.sdo_timeout_s = 0.2;
-    config.pdo_timeout_s = 0.5;
-    config.hold_timeout_s = 1.0;
-    config.buses[0].name = iface.to_owned();
-    for j in &mut config.joints {
-        j.bus = iface.to_owned();
-    }
-    config.validate().unwrap()
+    common::vm_setup(iface, fd)
 }
 
 fn start_positions() -> [f64; JOINTS] {

@@ -20,7 +20,7 @@ mod common;
 use loch_can::cia301::Cob;
 use loch_can::cia402::DriveState;
 use loch_can::master::{CommandStatus, CycleReport};
-use loch_can::{BusSplit, CanBus, CanConfig, CanSetup, DriveBank, DriveParams, JOINTS, Master, SocketCanBus};
+use loch_can::{CanBus, CanSetup, DriveBank, DriveParams, JOINTS, Master, SocketCanBus};
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::ExitStatusExt;
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -57,17 +57,7 @@ const WIRE_BUDGET: usize = 4096;
 
 #[test]
 fn master_and_drives_in_two_processes() {
-    let Ok(iface) = std::env::var("LOCH_VCAN_IFACE") else {
-        assert!(
-            std::env::var("LOCH_REQUIRE_VCAN").as_deref() != Ok("1"),
-            "LOCH_REQUIRE_VCAN=1 but LOCH_VCAN_IFACE is not set"
-        );
-        eprintln!(
-            "note: LOCH_VCAN_IFACE not set: SocketCAN two-process test skipped (run it in a VM with vcan0)"
-        );
-        return;
-    };
-    let fd = std::env::var("LOCH_VCAN_FD").as_deref() == Ok("1");
+    let Some((iface, fd)) = common::vcan("SocketCAN two-process test") else { return };
     if std::env::var(ROLE_VAR).as_deref() == Ok("drives") {
         drive_process(&iface, fd);
     } else {
@@ -75,22 +65,8 @@ fn master_and_drives_in_two_processes() {
     }
 }
 
-/// The one-bus LOCH configuration on `iface`, the same in both processes, with the master's
-/// timeouts widened for a software-emulated VM on a loaded host: the VM or either process
-/// stalls now and then (up to ~0.2 s seen between two 5 ms cycles), which would trip the
-/// 50 ms SDO and TPDO1 timeouts or the 0.1 s hold timer at random. The heartbeat producer
-/// stays at 100 ms; its timeout is 0.5 s (0.3 s in the built-in configuration).
 fn setup(iface: &str, fd: bool) -> CanSetup {
-    let mut config = CanConfig::loch(BusSplit::OneBus, fd);
-    config.heartbeat_timeout_s = 0.5;
-    config.sdo_timeout_s = 0.2;
-    config.pdo_timeout_s = 0.5;
-    config.hold_timeout_s = 1.0;
-    config.buses[0].name = iface.to_owned();
-    for j in &mut config.joints {
-        j.bus = iface.to_owned();
-    }
-    config.validate().unwrap()
+    common::vm_setup(iface, fd)
 }
 
 /// Seconds since `t0`.

@@ -8,6 +8,40 @@ use loch_can::drive::{DriveBank, DriveParams};
 use loch_can::master::{CycleReport, Master};
 use loch_can::{BusSplit, CanConfig, CanSetup, JOINTS, JointLimit, Loopback};
 
+/// The vcan interface of the SocketCAN tests and whether to open FD sockets
+/// (`LOCH_VCAN_IFACE`, `LOCH_VCAN_FD=1`); `None` with a note naming `what` was skipped when
+/// unset, a failure instead when `LOCH_REQUIRE_VCAN=1`.
+pub fn vcan(what: &str) -> Option<(String, bool)> {
+    let Ok(iface) = std::env::var("LOCH_VCAN_IFACE") else {
+        assert!(
+            std::env::var("LOCH_REQUIRE_VCAN").as_deref() != Ok("1"),
+            "LOCH_REQUIRE_VCAN=1 but LOCH_VCAN_IFACE is not set"
+        );
+        eprintln!("note: LOCH_VCAN_IFACE not set: {what} skipped (run it in a VM with vcan0)");
+        return None;
+    };
+    Some((iface, std::env::var("LOCH_VCAN_FD").as_deref() == Ok("1")))
+}
+
+/// The one-bus LOCH configuration on `iface`, the same in every process of a VM test, with the
+/// master's timeouts widened for a software-emulated VM on a loaded host: the VM or a process
+/// stalls now and then (up to ~0.2 s seen between two 5 ms cycles), which would trip the
+/// 50 ms SDO and TPDO1 timeouts or the 0.1 s hold timer at random. The heartbeat producer
+/// stays at 100 ms; its timeout is 0.5 s (0.3 s in the built-in configuration); the drives'
+/// consumer time of the master's heartbeat is the built-in 250 ms.
+pub fn vm_setup(iface: &str, fd: bool) -> CanSetup {
+    let mut config = CanConfig::loch(BusSplit::OneBus, fd);
+    config.heartbeat_timeout_s = 0.5;
+    config.sdo_timeout_s = 0.2;
+    config.pdo_timeout_s = 0.5;
+    config.hold_timeout_s = 1.0;
+    config.buses[0].name = iface.to_owned();
+    for j in &mut config.joints {
+        j.bus = iface.to_owned();
+    }
+    config.validate().unwrap()
+}
+
 /// The joint limits of the nominal LOCH URDF, as the daemon passes them.
 pub fn urdf_limits() -> [JointLimit; JOINTS] {
     let model = loch_model::RobotModel::from_urdf_str(loch_model::NOMINAL_URDF, "loch.urdf").unwrap();

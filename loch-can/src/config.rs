@@ -45,6 +45,9 @@ pub const DEFAULT_BUFFER_LOW_FILL: usize = 1;
 pub const DEFAULT_BUFFER_HIGH_FILL: usize = 4;
 /// Default age past which a joint command is not sent but dropped (s): its moment has passed.
 pub const DEFAULT_MAX_COMMAND_AGE_S: f64 = 0.1;
+/// Slots of the adaptive buffer between the planner's commands and the bus cycle (the upper
+/// bound of `buffer_high_fill`).
+pub const BUFFER_CAPACITY: usize = 32;
 /// Default CAN FD data-phase bitrate of the built-in FD configurations (bit/s).
 pub const DEFAULT_FD_DATA_BITRATE_BPS: u32 = 5_000_000;
 
@@ -153,7 +156,7 @@ pub struct CanConfig {
     #[serde(default = "d_low_fill")]
     pub buffer_low_fill: usize,
     /// Upper edge of the fill band (commands), at most the buffer's capacity
-    /// ([`crate::daemon::BUFFER_CAPACITY`]). The actuation steers the fill to the middle of
+    /// ([`BUFFER_CAPACITY`]). The actuation steers the fill to the middle of
     /// the band: a deeper band rides out longer stalls of the planner, at the price of that
     /// many periods of latency.
     #[serde(default = "d_high_fill")]
@@ -413,7 +416,7 @@ impl CanConfig {
         positive_finite("sdo_timeout_s", self.sdo_timeout_s)?;
         positive_finite("pdo_timeout_s", self.pdo_timeout_s)?;
         positive_finite("max_command_age_s", self.max_command_age_s)?;
-        let capacity = crate::daemon::BUFFER_CAPACITY;
+        let capacity = BUFFER_CAPACITY;
         if !(1..=capacity).contains(&self.buffer_high_fill) {
             return Err(invalid(
                 "buffer_high_fill".into(),

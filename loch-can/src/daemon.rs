@@ -11,8 +11,7 @@ use crate::{CanBus, JOINTS, Loopback};
 use loch_buffer::{AdaptiveBuffer, AdaptiveConfig, ConfigError as BufferConfigError};
 use loch_msg::{DriveStateCode, JointCommand, JointState, MsgError};
 
-/// Slots of the adaptive buffer between the planner's commands and the bus cycle.
-pub const BUFFER_CAPACITY: usize = 32;
+use crate::config::BUFFER_CAPACITY;
 
 /// A joint command waiting in the buffer: the targets and the planner's timestamp.
 #[derive(Debug, Clone, Copy, PartialEq)]

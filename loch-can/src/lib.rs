@@ -25,7 +25,7 @@ pub use config::{BusSplit, CanConfig, CanSetup, ConfigError};
 pub use drive::{DriveBank, DriveParams, EmulatedDrive};
 pub use ipc_bus::IpcCanBus;
 pub use loopback::Loopback;
-pub use master::{CycleReport, JointFlags, JointState, Master};
+pub use master::{CycleReport, JointFlags, JointReport, Master};
 #[cfg(target_os = "linux")]
 pub use socketcan_bus::SocketCanBus;
 pub use transmission::{JointLimit, TargetError, Transmission};

@@ -173,7 +173,7 @@ impl JointFlags {
 
 /// What the master knows of one joint after a cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JointState {
+pub struct JointReport {
     /// Position actual (rad), once a TPDO1 was received.
     pub position_rad: Option<f64>,
     /// Position actual (counts).
@@ -254,7 +254,7 @@ pub struct CycleReport {
     /// The cycle's time (s).
     pub now_s: f64,
     /// Per joint, in joint order.
-    pub joints: [JointState; JOINTS],
+    pub joints: [JointReport; JOINTS],
     /// Per bus, the first `bus_count` in config order.
     pub buses: [BusStatus; MAX_BUSES],
     /// Number of buses.
@@ -593,7 +593,7 @@ impl Master {
         }
 
         // 5. Report.
-        let mut joints = [JointState {
+        let mut joints = [JointReport {
             position_rad: None,
             position_counts: None,
             target_rad: None,
@@ -610,7 +610,7 @@ impl Master {
             let position_rad = n.position_counts.map(|c| joint.transmission.to_rad(c));
             let mut flags = n.flags;
             flags.bus_off = status.get(joint.bus).is_none_or(|st| st.bus_off);
-            *js = JointState {
+            *js = JointReport {
                 position_rad,
                 position_counts: n.position_counts,
                 target_rad: target_rad[j],

@@ -210,7 +210,8 @@ fn main() {
     // never closer than 0.9 of the period in force.
     let shortest = period_s * (1.0 - loch_buffer::AdaptiveConfig::default().max_adjust);
     let short = intervals.iter().filter(|&&x| x < 0.9 * shortest).count();
-    let (p99, max) = (percentile(&mut intervals, 0.99), intervals.last().copied().unwrap_or(f64::NAN));
+    let max = intervals.iter().copied().fold(f64::NAN, f64::max);
+    let p99 = percentile(&mut intervals, 0.99);
     println!(
         "SYNC period over the walk ({} intervals, nominal {:.1} ms): mean {:.3} ms, standard deviation {:.0} µs, \
          p99 {:.3} ms, largest {:.3} ms, {short} shorter than 0.9 of the shortest adapted period",

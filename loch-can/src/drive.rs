@@ -199,12 +199,8 @@ pub struct EmulatedDrive {
     consumer: u32,
     /// 0x6007.
     abort_option: i16,
-    /// The monitored node's heartbeat came since the last tick.
-    consumed_heard: bool,
-    /// When it was last heard (monitoring starts with its first heartbeat).
-    consumed_last_s: Option<f64>,
-    /// It fell silent and the drive reacted (until it is heard again).
-    consumed_lost: bool,
+    /// The heartbeat 0x1016:1 names, supervised from its first one.
+    consumed: Watchdog,
     /// When the fault reaction under way started.
     fault_reaction_since: Option<f64>,
     /// When the quick stop for a lost master started (it ends in Switch on disabled).
@@ -213,18 +209,14 @@ pub struct EmulatedDrive {
     tpdo: PdoObjects,
     /// What the last TPDO1 carried and when it went out (event-driven transmission).
     last_tpdo: Option<([u8; 8], f64)>,
-    /// A SYNC came since the last tick (an event-driven TPDO waits for the tick's time).
-    sync_heard: bool,
     /// SYNCs since the last TPDO1 of a cyclic type.
     syncs_since_tpdo: u8,
     /// 0x60C2:1, :2.
     interpolation: (u8, i8),
     /// 0x1006 (µs; 0: SYNC not supervised).
     cycle_us: u32,
-    /// When the last SYNC was seen (supervision starts with the first).
-    last_sync_s: Option<f64>,
-    /// The supervised SYNC stopped and the drive reacted (until a SYNC comes again).
-    sync_lost: bool,
+    /// The SYNC, supervised (with 0x1006 set, while operational) from the first one.
+    sync: Watchdog,
     /// 0x607A as last written (counts).
     target_od: i32,
     /// The mapping objects are read-only (a drive with a fixed mapping).
@@ -264,20 +256,16 @@ impl EmulatedDrive {
             syncs: 0,
             consumer: 0,
             abort_option: ABORT_CONNECTION_FAULT,
-            consumed_heard: false,
-            consumed_last_s: None,
-            consumed_lost: false,
+            consumed: Watchdog::default(),
             fault_reaction_since: None,
             lost_stop_since: None,
             rpdo: PdoObjects::factory(COB_RPDO1, node, params.factory.rpdo1, params.factory.rpdo1_type),
             tpdo: PdoObjects::factory(COB_TPDO1, node, params.factory.tpdo1, params.factory.tpdo1_type),
             last_tpdo: None,
-            sync_heard: false,
             syncs_since_tpdo: 0,
             interpolation: (1, -3),
             cycle_us: 0,
-            last_sync_s: None,
-            sync_lost: false,
+            sync: Watchdog::default(),
             target_od: params.initial_position_counts,
             fixed_mapping: false,
             rpdo_length_error: None,
@@ -323,14 +311,14 @@ impl EmulatedDrive {
     /// The supervised SYNC stopped and the drive reacted (0x6007). Cleared by the next SYNC.
     #[must_use]
     pub const fn sync_lost(&self) -> bool {
-        self.sync_lost
+        self.sync.lost
     }
 
     /// The monitored node's heartbeat timed out and the drive reacted (0x6007): its master is
     /// lost. Cleared when the node is heard again.
     #[must_use]
     pub const fn master_lost(&self) -> bool {
-        self.consumed_lost
+        self.consumed.lost
     }
 
     /// The abort connection option code (0x6007) in force.
@@ -445,7 +433,7 @@ impl EmulatedDrive {
             }
             Cob::Sync if self.nmt == NmtState::Operational => self.sync(out),
             Cob::Heartbeat(n) if self.consumed_heartbeat().is_some_and(|(node, _)| node == n.get()) => {
-                self.consumed_heard = true;
+                self.consumed.heard = true;
             }
             _ if self.nmt == NmtState::Operational && self.rpdo.valid() && frame.id() == self.rpdo.id() => {
                 self.rpdo1(frame, out);
@@ -463,8 +451,7 @@ impl EmulatedDrive {
 
     fn nmt_command(&mut self, command: NmtCommand, out: &mut dyn FnMut(CanFrame)) {
         // The SYNC is supervised from the first one after each NMT state change.
-        self.last_sync_s = None;
-        self.sync_heard = false;
+        self.sync.rearm();
         self.syncs_since_tpdo = 0;
         match command {
             NmtCommand::Start => self.nmt = NmtState::Operational,
@@ -478,14 +465,12 @@ impl EmulatedDrive {
                 let fresh = Self::new(self.node, self.params);
                 self.heartbeat_ms = 0;
                 self.consumer = 0;
-                self.consumed_last_s = None;
-                self.consumed_lost = false;
+                self.consumed = Watchdog::default();
                 self.rpdo = fresh.rpdo;
                 self.tpdo = fresh.tpdo;
                 self.last_tpdo = None;
                 self.cycle_us = 0;
-                self.last_sync_s = None;
-                self.sync_lost = false;
+                self.sync = Watchdog::default();
                 self.pending_rpdo = None;
                 self.nmt = NmtState::PreOperational;
                 self.emit(out, encode_heartbeat(self.node, NmtState::BootUp));
@@ -569,7 +554,7 @@ impl EmulatedDrive {
 
     fn sync(&mut self, out: &mut dyn FnMut(CanFrame)) {
         self.syncs += 1;
-        self.sync_heard = true;
+        self.sync.heard = true;
         if let Some(pdo) = self.pending_rpdo.take() {
             self.apply(pdo, out);
         }
@@ -689,8 +674,7 @@ impl EmulatedDrive {
                     }
                     (OD_HEARTBEAT_CONSUMER, 1, 4) => {
                         self.consumer = data.as_u32();
-                        self.consumed_last_s = None;
-                        self.consumed_lost = false;
+                        self.consumed = Watchdog::default();
                     }
                     (OD_ABORT_CONNECTION, 0, 2) => {
                         let v = i16::from_le_bytes([data.bytes()[0], data.bytes()[1]]);
@@ -845,8 +829,7 @@ impl EmulatedDrive {
             OD_COMM_CYCLE_PERIOD => match sub {
                 0 => want(4).map(|()| {
                     self.cycle_us = v;
-                    self.last_sync_s = None;
-                    self.sync_lost = false;
+                    self.sync = Watchdog::default();
                 }),
                 _ => Err(SDO_ABORT_NO_SUB),
             },
@@ -937,37 +920,20 @@ impl EmulatedDrive {
     /// Heartbeat consumer (0x1016): once the monitored node has been heard, silence longer than
     /// the consumer time is a heartbeat event: EMCY 0x8130 and the reaction of 0x6007.
     fn watch_consumed(&mut self, now_s: f64, out: &mut dyn FnMut(CanFrame)) {
-        if std::mem::take(&mut self.consumed_heard) {
-            self.consumed_last_s = Some(now_s);
-            self.consumed_lost = false;
-            return;
+        let timeout_s = self.consumed_heartbeat().map(|(_, ms)| f64::from(ms) / 1000.0);
+        if self.consumed.lost_at(now_s, timeout_s) {
+            self.connection_lost(now_s, EMCY_HEARTBEAT_ERROR, out);
         }
-        let Some((_, ms)) = self.consumed_heartbeat() else { return };
-        let Some(last) = self.consumed_last_s else { return };
-        if self.consumed_lost || now_s - last <= f64::from(ms) / 1000.0 {
-            return;
-        }
-        self.consumed_lost = true;
-        self.connection_lost(now_s, EMCY_HEARTBEAT_ERROR, out);
     }
 
     /// SYNC supervision (0x1006 written, operational, from the first SYNC on): no SYNC for
     /// `sync_loss_periods` periods is EMCY 0x8700 and the reaction of 0x6007.
     fn watch_sync(&mut self, now_s: f64, out: &mut dyn FnMut(CanFrame)) {
-        if std::mem::take(&mut self.sync_heard) {
-            self.last_sync_s = Some(now_s);
-            self.sync_lost = false;
-            return;
+        let supervised = self.cycle_us > 0 && self.nmt == NmtState::Operational;
+        let timeout_s = supervised.then(|| f64::from(self.cycle_us) * 1e-6 * self.params.sync_loss_periods);
+        if self.sync.lost_at(now_s, timeout_s) {
+            self.connection_lost(now_s, EMCY_SYNC_LOST, out);
         }
-        if self.cycle_us == 0 || self.nmt != NmtState::Operational || self.sync_lost {
-            return;
-        }
-        let Some(last) = self.last_sync_s else { return };
-        if now_s - last <= f64::from(self.cycle_us) * 1e-6 * self.params.sync_loss_periods {
-            return;
-        }
-        self.sync_lost = true;
-        self.connection_lost(now_s, EMCY_SYNC_LOST, out);
     }
 
     /// The master is lost (its heartbeat or its SYNC stopped): EMCY `code` with the
@@ -995,6 +961,43 @@ impl EmulatedDrive {
             }
             _ => self.state,
         };
+    }
+}
+
+/// Supervision of something that must keep coming (a consumed heartbeat, the SYNC): from the
+/// first time it is heard, silence longer than the timeout is a loss, reported once, until it
+/// is heard again.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Watchdog {
+    /// Heard since the last tick.
+    heard: bool,
+    /// When it was last heard, at a tick.
+    last_s: Option<f64>,
+    /// It fell silent and the drive reacted (until it is heard again).
+    lost: bool,
+}
+
+impl Watchdog {
+    /// Supervised again from the next time it is heard (a loss stays reported until then).
+    fn rearm(&mut self) {
+        self.heard = false;
+        self.last_s = None;
+    }
+
+    /// At a tick: whether it was lost just now, silent longer than `timeout_s` (`None`: not
+    /// supervised now).
+    fn lost_at(&mut self, now_s: f64, timeout_s: Option<f64>) -> bool {
+        if std::mem::take(&mut self.heard) {
+            self.last_s = Some(now_s);
+            self.lost = false;
+            return false;
+        }
+        let (Some(timeout_s), Some(last)) = (timeout_s, self.last_s) else { return false };
+        if self.lost || now_s - last <= timeout_s {
+            return false;
+        }
+        self.lost = true;
+        true
     }
 }
 

@@ -13,8 +13,8 @@
 //! called and its position is known: shutdown -> switch on -> enable operation, the target
 //! equal to its position actual (bumpless).
 //!
-//! Without fresh targets while a drive is enabled the master holds the last accepted ones;
-//! after `hold_timeout_s` it requests quick stop (latched until the next `request_enable`). A
+//! Without fresh targets the master holds the last accepted ones; `hold_timeout_s` after the
+//! last (once targets have come since `request_enable`) it requests quick stop (latched until the next `request_enable`). A
 //! target vector with a NaN, an out-of-limit or an unrepresentable value is refused whole:
 //! the master holds and flags the joint. SYNC goes out every cycle, whatever happens.
 //!
@@ -389,8 +389,6 @@ pub struct Master {
     rearm: bool,
     quick_stop: Option<QuickStopReason>,
     last_fresh_s: Option<f64>,
-    /// Since when some drive is in Operation enabled.
-    enabled_since: Option<f64>,
     last_now_s: f64,
     /// When the master last sent its own heartbeat.
     last_own_heartbeat_s: Option<f64>,
@@ -434,7 +432,6 @@ impl Master {
             rearm: false,
             quick_stop: None,
             last_fresh_s: None,
-            enabled_since: None,
             last_now_s: 0.0,
             last_own_heartbeat_s: None,
         })
@@ -539,18 +536,13 @@ impl Master {
         let command = self.accept_targets(now_s, targets);
 
         // 3. Supervision.
-        // The hold timer runs while a drive is enabled: from the later of its enabling and the
-        // last fresh targets (a start-up that takes long is no command timeout).
-        let any_enabled = self.nodes.iter().any(|n| n.state == Some(DriveState::OperationEnabled));
-        if !any_enabled {
-            self.enabled_since = None;
-        } else if self.enabled_since.is_none() {
-            self.enabled_since = Some(now_s);
-        }
+        // The hold timer runs once targets have come since `request_enable` (no drive is
+        // enabled before): a start-up that takes long is no command timeout.
         let goal_before = self.goal();
         if goal_before == Goal::Enabled
-            && let Some(enabled) = self.enabled_since
-            && now_s - self.last_fresh_s.map_or(enabled, |t| t.max(enabled)) > self.setup.hold_timeout_s
+            && self.commanded
+            && let Some(t) = self.last_fresh_s
+            && now_s - t > self.setup.hold_timeout_s
         {
             self.quick_stop = Some(QuickStopReason::CommandTimeout);
         }

@@ -9,6 +9,7 @@
 #[derive(Debug, Clone)]
 pub struct TickGrid {
     period_ns: u64,
+    sensor_period_ns: u64,
     early_ns: u64,
     /// The next slot (sensed time, ns); none before the first frame.
     next_ns: Option<u64>,
@@ -20,6 +21,7 @@ impl TickGrid {
     pub fn new(period_s: f64, sensor_rate_hz: f64) -> Self {
         Self {
             period_ns: (period_s * 1e9).round() as u64,
+            sensor_period_ns: ((1e9 / sensor_rate_hz).round() as u64).max(1),
             early_ns: (0.5e9 / sensor_rate_hz).round() as u64,
             next_ns: None,
         }
@@ -41,6 +43,17 @@ impl TickGrid {
             n += 1;
         }
         n
+    }
+
+    /// When the frame that ticks the next slot is expected (sensed time, ns), the last frame
+    /// having been sensed at `last_ns`: the first time a whole number of sensor periods after
+    /// it that reaches the slot. The frames keep their own phase, which need not be the slots'
+    /// (the grid starts on a frame that may have come late). None before the first frame.
+    #[must_use]
+    pub fn expected_ns(&self, last_ns: u64) -> Option<u64> {
+        let reach = self.next_ns?.saturating_sub(self.early_ns);
+        let periods = reach.saturating_sub(last_ns).div_ceil(self.sensor_period_ns);
+        Some(last_ns + periods * self.sensor_period_ns)
     }
 
     /// The fallback timer served the next slot (no fresh frame came for it).
@@ -85,6 +98,24 @@ mod tests {
             }
         }
         assert_eq!(ticks, (0..50).step_by(5).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn the_frame_of_the_next_slot_is_expected_on_the_frames_own_phase() {
+        let mut g = TickGrid::new(0.005, 1000.0);
+        assert_eq!(g.expected_ns(0), None, "no grid before the first frame");
+        // The grid starts on a frame 0.8 ms late; the frames after it are on time.
+        assert_eq!(slots(&mut g, 100 * MS + 800_000, 40).len(), 1);
+        // The slot is at 105.8 ms; the frame that reaches it (105.3 ms or later) is the one at
+        // 106 ms, five periods after 101 ms, not one at the slot.
+        assert_eq!(g.expected_ns(101 * MS), Some(106 * MS));
+        assert_eq!(g.expected_ns(104 * MS), Some(106 * MS));
+        assert!(slots(&mut g, 105 * MS, 40).is_empty());
+        assert_eq!(slots(&mut g, 106 * MS, 40).len(), 1, "the expected frame ticks");
+        // On time: the slot's own frame.
+        let mut on_time = TickGrid::new(0.005, 1000.0);
+        on_time.on_frame(200 * MS, 40, |_| {});
+        assert_eq!(on_time.expected_ns(203 * MS + 20_000), Some(205 * MS + 20_000));
     }
 
     #[test]

@@ -102,6 +102,10 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut grid = TickGrid::new(period_s, loaded.config.timing.sensor_rate_hz);
     let period_ns = (period_s * 1e9) as u64;
     let fallback = period.mul_f64(FALLBACK_PERIODS);
+    // The frame of the next slot is polled for around the time it is expected
+    // (`tick_poll_before_s`, `tick_poll_after_s`).
+    let poll_before_ns = (loaded.config.timing.tick_poll_before_s * 1e9).round() as u64;
+    let poll_after_ns = (loaded.config.timing.tick_poll_after_s * 1e9).round() as u64;
     let mut due = Instant::now() + fallback;
     let mut due_frames: Vec<(SensorFrame, u64)> = Vec::with_capacity(CATCH_UP_TICKS);
     let mut last_sensor: Option<SensorFrame> = None;
@@ -153,7 +157,12 @@ fn run(args: &Args) -> anyhow::Result<()> {
                 // Holding the posture until the exit: the timer is enough.
                 std::thread::sleep(due - now);
             } else {
-                arrivals.wait(due - now)?;
+                let deadline_ns = monotonic_ns() + u64::try_from((due - now).as_nanos()).unwrap_or(u64::MAX);
+                let window = match last_sensor.and_then(|f| grid.expected_ns(f.t_ns)) {
+                    Some(t) => loch_msg::PollWindow::around(t, poll_before_ns, poll_after_ns, deadline_ns),
+                    None => loch_msg::PollWindow::none(deadline_ns),
+                };
+                arrivals.wait_expecting(window, || sensors.has_samples())?;
                 if node.wait(Duration::ZERO).is_err() {
                     // Straight to the safe stop (the node keeps reporting the request),
                     // without a tick in between.

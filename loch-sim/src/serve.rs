@@ -143,8 +143,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             Ok(done) => warn!("fault on demand: {done}"),
             Err(e) => warn!("{e}"),
         })?;
-        let now_s = monotonic_ns() as f64 * 1e-9;
-        core.poll(now_s);
+        core.poll(monotonic_ns() as f64 * 1e-9);
         if let Some((lost, option)) = core.master_lost() {
             if lost > 0 {
                 warn!(
@@ -162,6 +161,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                 info!("the master is back (SYNC and heartbeat)");
             }
         }
+        // The robot is sensed after the drives took this period's frames: the time the frame
+        // carries is the time its state is of.
+        let now_s = monotonic_ns() as f64 * 1e-9;
         if let Some(out) = core.step(now_s, support, phase) {
             if let Some(mut frame) = out.sensors {
                 seq += 1;

@@ -88,11 +88,23 @@ pub struct TimingSection {
     pub control_rate_hz: f64,
     /// Sensor publishing rate (Hz).
     pub sensor_rate_hz: f64,
+    /// loch-planner polls for the sensor frame of its next tick from this long before the
+    /// time it is expected, instead of sleeping through the scheduler's wake-up latency and the
+    /// frame's announcement (s).
+    pub tick_poll_before_s: f64,
+    /// ... and until this long after that time (s). Both 0: it sleeps until the frame is
+    /// announced.
+    pub tick_poll_after_s: f64,
 }
 
 impl Default for TimingSection {
     fn default() -> Self {
-        Self { control_rate_hz: 200.0, sensor_rate_hz: 1000.0 }
+        Self {
+            control_rate_hz: 200.0,
+            sensor_rate_hz: 1000.0,
+            tick_poll_before_s: 0.0002,
+            tick_poll_after_s: 0.0002,
+        }
     }
 }
 
@@ -353,6 +365,23 @@ impl LochConfig {
                 control_rate_hz: t.control_rate_hz,
             });
         }
+        // Each side of the planner's poll at most half a sensor period.
+        let half_period_s = 0.5 / t.sensor_rate_hz;
+        for (key, value) in
+            [("tick_poll_before_s", t.tick_poll_before_s), ("tick_poll_after_s", t.tick_poll_after_s)]
+        {
+            if !(0.0..=half_period_s).contains(&value) {
+                return Err(ConfigError::OutOfRange {
+                    file: file.to_path_buf(),
+                    section: "timing",
+                    key,
+                    value,
+                    min: 0.0,
+                    max: half_period_s,
+                    unit: "s (half the sensor period)",
+                });
+            }
+        }
         Ok(())
     }
 
@@ -538,6 +567,9 @@ mod tests {
         let text = DEFAULT_TOML.replace("control_rate_hz = 200.0", "control_rate_hz = 5000.0");
         let err = LochConfig::from_toml(&text, Path::new("x.toml")).expect_err("rate").to_string();
         assert!(err.contains("[timing] control_rate_hz = 5000 is outside [50, 1000] Hz"), "{err}");
+        let text = DEFAULT_TOML.replace("tick_poll_after_s = 0.0002", "tick_poll_after_s = 0.0007");
+        let err = LochConfig::from_toml(&text, Path::new("x.toml")).expect_err("window").to_string();
+        assert!(err.contains("[timing] tick_poll_after_s = 0.0007 is outside [0, 0.0005] s (half"), "{err}");
         let text = DEFAULT_TOML.replace("ssp_s = 0.9", "ssp_s = \"slow\"");
         let err = LochConfig::from_toml(&text, Path::new("x.toml")).expect_err("type").to_string();
         assert!(err.contains("ssp_s") || err.contains("invalid type"), "{err}");

@@ -131,6 +131,9 @@ pub enum IpcError {
     /// Waiting for samples failed.
     #[error("waiting for samples failed: {0}")]
     Wait(ListenerWaitError),
+    /// Sleeping on the announcements failed: `ppoll`'s errno.
+    #[error("waiting for announced samples failed: {}", std::io::Error::from_raw_os_error(*.0))]
+    Poll(i32),
 }
 
 /// A failure while setting up the IPC: resolving the config, securing the root directory,

@@ -197,18 +197,133 @@ impl Arrivals {
     /// # Errors
     /// [`IpcError::Wait`] from iceoryx2.
     pub fn wait(&self, timeout: Duration) -> Result<u64, IpcError> {
-        let mut count = 0u64;
-        match self.listener.timed_wait(|a| count += a.count, timeout) {
-            Ok(_) => Ok(count),
-            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(count),
-            Err(e) => Err(IpcError::Wait(e)),
+        Ok(self.sleep(timeout)?.unwrap_or(0))
+    }
+
+    /// Waits for a sample until the deadline of `window`, polling `waiting` without sleeping
+    /// within the window, where the next sample is expected, so that a sample that comes then
+    /// is seen as soon as it is sent, without the scheduler's wake-up latency or the cost of
+    /// its announcement; between polls it yields the CPU. `waiting` says whether a sample is there to read (e.g.
+    /// [`Subscriber::has_samples`]). Before and after the window the wait sleeps on the
+    /// announcements as [`wait`](Self::wait) does, and an announcement of a sample already read
+    /// does not end it. Returns whether a sample is waiting (false: the deadline passed, or a
+    /// termination signal ended the wait: the caller's loop sees the signal).
+    ///
+    /// # Errors
+    /// [`IpcError::Wait`] or [`IpcError::Poll`].
+    pub fn wait_expecting(
+        &self,
+        window: PollWindow,
+        mut waiting: impl FnMut() -> bool,
+    ) -> Result<bool, IpcError> {
+        loop {
+            let now = crate::monotonic_ns();
+            match window.phase(now) {
+                PollPhase::SleepUntil(t) => match self.sleep(Duration::from_nanos(t - now))? {
+                    None => return Ok(false),
+                    Some(0) => {}
+                    Some(_) if waiting() => return Ok(true),
+                    // The announcement of a sample read while polling.
+                    Some(_) => {}
+                },
+                PollPhase::Poll => {
+                    if waiting() {
+                        return Ok(true);
+                    }
+                    // Any other thread runnable on this CPU (the sample's producer among
+                    // them) runs first.
+                    std::thread::yield_now();
+                }
+                PollPhase::Done => return Ok(waiting()),
+            }
         }
+    }
+
+    /// A sleeping wait: `None` when a signal ended it. It sleeps in `ppoll` on the listener's
+    /// descriptor, whose timeout is as fine as the kernel's high-resolution timers; iceoryx2's
+    /// own timed wait is a socket receive timeout, which the kernel rounds up to its tick (4 ms
+    /// at 250 Hz), far coarser than a sensor period.
+    #[allow(unsafe_code)]
+    fn sleep(&self, timeout: Duration) -> Result<Option<u64>, IpcError> {
+        use iceoryx2::prelude::FileDescriptorBased;
+        // SAFETY: the descriptor is the listener's, open for as long as `self` lives; ppoll
+        // only reads it.
+        let fd = unsafe { self.listener.file_descriptor().native_handle() };
+        let mut pfd = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+        let ts = libc::timespec {
+            tv_sec: libc::time_t::try_from(timeout.as_secs()).unwrap_or(libc::time_t::MAX),
+            tv_nsec: libc::c_long::from(timeout.subsec_nanos() as i32),
+        };
+        // SAFETY: one valid pollfd and a valid timespec, both on this stack frame; no signal
+        // mask is changed.
+        let rc = unsafe { libc::ppoll(&raw mut pfd, 1, &raw const ts, core::ptr::null()) };
+        if rc < 0 {
+            let e = std::io::Error::last_os_error();
+            return match e.raw_os_error() {
+                Some(libc::EINTR) => Ok(None),
+                errno => Err(IpcError::Poll(errno.unwrap_or(0))),
+            };
+        }
+        let mut count = 0u64;
+        self.listener.try_wait(|a| count += a.count).map_err(IpcError::Wait)?;
+        Ok(Some(count))
     }
 
     /// The announced service's name.
     #[must_use]
     pub fn service(&self) -> &str {
         &self.service
+    }
+}
+
+/// When a wait for an expected sample sleeps and when it polls
+/// ([`Arrivals::wait_expecting`]): it polls from some time before the expected time to some
+/// time after it, and sleeps before and after, up to the deadline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PollWindow {
+    start_ns: u64,
+    end_ns: u64,
+    deadline_ns: u64,
+}
+
+/// What a wait does at a given time ([`PollWindow::phase`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PollPhase {
+    /// Sleep on the event until this time (ns), or until a sample is announced.
+    SleepUntil(u64),
+    /// Poll without sleeping.
+    Poll,
+    /// The deadline has passed.
+    Done,
+}
+
+impl PollWindow {
+    /// Polling from `before_ns` before `expected_ns` to `after_ns` after it, cut at
+    /// `deadline_ns` (all on [`monotonic_ns`](crate::monotonic_ns)'s clock).
+    #[must_use]
+    pub fn around(expected_ns: u64, before_ns: u64, after_ns: u64, deadline_ns: u64) -> Self {
+        let end_ns = expected_ns.saturating_add(after_ns).min(deadline_ns);
+        Self { start_ns: expected_ns.saturating_sub(before_ns).min(end_ns), end_ns, deadline_ns }
+    }
+
+    /// No polling: sleep until `deadline_ns`.
+    #[must_use]
+    pub fn none(deadline_ns: u64) -> Self {
+        Self { start_ns: 0, end_ns: 0, deadline_ns }
+    }
+
+    /// What to do at `now_ns`.
+    #[must_use]
+    pub fn phase(&self, now_ns: u64) -> PollPhase {
+        if now_ns >= self.deadline_ns {
+            PollPhase::Done
+        } else if now_ns < self.start_ns {
+            PollPhase::SleepUntil(self.start_ns)
+        } else if now_ns < self.end_ns {
+            PollPhase::Poll
+        } else {
+            PollPhase::SleepUntil(self.deadline_ns)
+        }
     }
 }
 
@@ -364,6 +479,13 @@ enum Taken<T> {
 }
 
 impl<T: Message> Subscriber<T> {
+    /// Whether a sample is waiting to be read (connecting new publishers first). A failure to
+    /// connect counts as waiting: the read that follows reports it.
+    #[must_use]
+    pub fn has_samples(&self) -> bool {
+        self.port.has_samples().unwrap_or(true)
+    }
+
     /// Opens (or creates) `service` and a subscriber on it with a queue of `T::QOS.buffer`
     /// samples; it receives the publishers' history (`T::QOS.history`) once they next send.
     ///

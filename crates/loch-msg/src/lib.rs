@@ -24,8 +24,9 @@ pub use config::{
 };
 pub use error::{IpcError, IpcSetupError, MsgError, Problem};
 pub use ipc::{
-    Arrivals, CleanupReport, Drained, IpcNode, IsolatedIpc, NodeCounts, Publisher, PublisherId, RecvCounters,
-    Refusals, Rejected, Subscriber, cleanup_dead_nodes, list_nodes, open_node, remove_leftovers,
+    Arrivals, CleanupReport, Drained, IpcNode, IsolatedIpc, NodeCounts, PollPhase, PollWindow, Publisher,
+    PublisherId, RecvCounters, Refusals, Rejected, Subscriber, cleanup_dead_nodes, list_nodes, open_node,
+    remove_leftovers,
 };
 pub use lateness::{HEALTH_PERIOD_NS, Lateness, LoopReport};
 pub use messages::{

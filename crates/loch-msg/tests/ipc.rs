@@ -152,6 +152,76 @@ fn announced_samples_wake_the_waiting_reader() {
 }
 
 #[test]
+fn the_poll_window_sleeps_polls_and_sleeps_up_to_the_deadline() {
+    use loch_msg::{PollPhase, PollWindow};
+    let w = PollWindow::around(1000, 100, 100, 5000);
+    assert_eq!(w.phase(0), PollPhase::SleepUntil(900));
+    assert_eq!(w.phase(900), PollPhase::Poll);
+    assert_eq!(w.phase(1099), PollPhase::Poll);
+    assert_eq!(w.phase(1100), PollPhase::SleepUntil(5000));
+    assert_eq!(w.phase(5000), PollPhase::Done);
+    // No window: sleep to the deadline; a window past the deadline is cut at it.
+    assert_eq!(PollWindow::none(5000).phase(0), PollPhase::SleepUntil(5000));
+    let cut = PollWindow::around(4950, 100, 100, 5000);
+    assert_eq!(cut.phase(4800), PollPhase::SleepUntil(4850));
+    assert_eq!(cut.phase(4900), PollPhase::Poll);
+    assert_eq!(cut.phase(4999), PollPhase::Poll);
+    assert_eq!(cut.phase(5000), PollPhase::Done);
+    // Longer after than before.
+    let late = PollWindow::around(1000, 100, 400, 5000);
+    assert_eq!(late.phase(899), PollPhase::SleepUntil(900));
+    assert_eq!(late.phase(1399), PollPhase::Poll);
+    assert_eq!(late.phase(1400), PollPhase::SleepUntil(5000));
+    // Expected long ago: the window has passed.
+    assert_eq!(PollWindow::around(10, 100, 100, 5000).phase(200), PollPhase::SleepUntil(5000));
+}
+
+/// A wait that expects its sample polls around the expected time: a sample sent from another
+/// thread while it polls is seen, as is one announced while it sleeps before or after; with
+/// nothing sent it ends at its deadline, and the announcement of a sample already read does
+/// not end it.
+#[test]
+fn a_wait_expecting_a_sample_returns_it_whenever_it_comes() {
+    let cfg = IsolatedIpc::new("expecting");
+    let node = open_node(&cfg, "expecting").unwrap();
+    let arrivals = loch_msg::Arrivals::open(&node, SENSOR_SERVICE).unwrap();
+    let mut sub = node.subscriber::<SensorFrame>(SENSOR_SERVICE).unwrap();
+    let now = loch_msg::monotonic_ns;
+    let ms = 1_000_000u64;
+    let window = |expected, poll, deadline| loch_msg::PollWindow::around(expected, poll, poll, deadline);
+    assert!(
+        !arrivals.wait_expecting(window(now(), ms / 2, now() + ms), || sub.has_samples()).unwrap(),
+        "nothing sent"
+    );
+    // Sent 20 ms from now: polled for (the window holds it), slept before (the window is
+    // later), slept after (the window has passed).
+    for (expected_in, poll) in [(20 * ms, 30 * ms), (40 * ms, ms), (0, ms)] {
+        let start = now();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let cfg2 = cfg.config().clone();
+        let sender = std::thread::spawn(move || {
+            let node = open_node(&cfg2, "expecting-sender").unwrap();
+            let mut publ = node.publisher::<SensorFrame>(SENSOR_SERVICE).unwrap().announcing(&node).unwrap();
+            tx.send(()).unwrap();
+            std::thread::sleep(Duration::from_millis(20));
+            publ.publish_copy(&sensor(7)).unwrap();
+            std::thread::sleep(Duration::from_millis(200));
+        });
+        rx.recv().unwrap();
+        let waiting = arrivals
+            .wait_expecting(window(start + expected_in, poll, start + 5000 * ms), || sub.has_samples());
+        assert!(waiting.unwrap(), "sent (expected in {expected_in} ns, window {poll} ns)");
+        assert_eq!(sub.try_latest().unwrap().map(|f| f.seq), Some(7));
+        sender.join().unwrap();
+    }
+    // The last announcement is still pending (the sample was read while polling or on it):
+    // a wait that polls at once and then sleeps ends only at its deadline.
+    let start = now();
+    assert!(!arrivals.wait_expecting(window(start, ms, start + 30 * ms), || sub.has_samples()).unwrap());
+    assert!(now() >= start + 30 * ms, "ended at its deadline");
+}
+
+#[test]
 fn try_latest_returns_the_newest_and_drops_older() {
     let cfg = IsolatedIpc::new("latest");
     let node = open_node(&cfg, "latest").unwrap();

@@ -13,6 +13,7 @@
 //! every message plus `finish` (summary, fsync). "Real time" is simulated seconds over wall
 //! seconds: how many times faster than the robot produces the data the recorder keeps up.
 
+use loch_msg::WalkParam;
 use loch_trace::{
     CanRecord, CommandRecord, ControlState, JointStateRecord, Record, SensorRecord, SensorSource,
     StatusRecord, Support, Topic, TraceOptions, TraceReader, TraceWriter, WalkAction, WalkParamsRecord,
@@ -124,16 +125,16 @@ fn simulate(seconds: u64, with_can: bool) -> Vec<Msg> {
                 seq: tick / 2000,
                 t_ns: log_ns + 400_000,
                 action: WalkAction::SetParams,
-                params: WalkParamsRecord {
-                    step_length_m: 0.1,
-                    step_width_m: 0.18,
-                    step_height_m: 0.04,
-                    pelvis_height_m: 0.7,
-                    pelvis_lateral_m: 0.017,
-                    ssp_s: 0.9,
-                    dsp_s: 0.7,
-                    turn_rad: 0.0,
-                },
+                params: WalkParamsRecord::from_fn(|p| match p {
+                    WalkParam::StepLengthM => 0.1,
+                    WalkParam::StepWidthM => 0.18,
+                    WalkParam::StepHeightM => 0.04,
+                    WalkParam::PelvisHeightM => 0.7,
+                    WalkParam::PelvisLateralM => 0.017,
+                    WalkParam::SspS => 0.9,
+                    WalkParam::DspS => 0.7,
+                    WalkParam::TurnRad => 0.0,
+                }),
                 steps: 0,
             };
             out.push(Msg {

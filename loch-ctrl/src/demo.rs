@@ -64,7 +64,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<String> {
         crate::sim::load_config(args.config.as_deref())?
     };
     let mut params = args.params.apply(loaded.config.walk.params);
-    if args.params.step_length.is_none() {
+    if args.params.get(loch_msg::WalkParam::StepLengthM).is_none() {
         params.step_length_m = DEMO_STEP_LENGTH_M;
     }
     params.validate(&loch_gait::GaitLimits::from_model(&loaded.model))?;

@@ -70,11 +70,9 @@ impl RunOptions {
     /// The walk request of the run: its steps, every parameter given.
     #[must_use]
     pub fn walk_request(&self, t_ns: u64) -> WalkRequest {
-        let values = self.params.values();
         WalkParam::ALL
-            .iter()
-            .zip(values)
-            .fold(WalkRequest::walk(1, t_ns, self.steps), |r, (p, v)| r.with_param(*p, v))
+            .into_iter()
+            .fold(WalkRequest::walk(1, t_ns, self.steps), |r, p| r.with_param(p, self.params.get(p)))
     }
 }
 

@@ -149,7 +149,6 @@ pub fn sim_state(s: &SimState) -> SimStateRecord {
 /// A walk request as its record: a parameter the request leaves out is NaN.
 #[must_use]
 pub fn walk(w: &WalkRequest) -> WalkRecord {
-    let p = |param| w.param(param).unwrap_or(f64::NAN);
     WalkRecord {
         seq: w.seq,
         t_ns: w.t_ns,
@@ -160,16 +159,7 @@ pub fn walk(w: &WalkRequest) -> WalkRecord {
             Ok(WalkKind::ClearFault) => WalkAction::ClearFault,
             _ => WalkAction::Walk,
         },
-        params: WalkParamsRecord {
-            step_length_m: p(WalkParam::StepLengthM),
-            step_width_m: p(WalkParam::StepWidthM),
-            step_height_m: p(WalkParam::StepHeightM),
-            pelvis_height_m: p(WalkParam::PelvisHeightM),
-            pelvis_lateral_m: p(WalkParam::PelvisLateralM),
-            ssp_s: p(WalkParam::SspS),
-            dsp_s: p(WalkParam::DspS),
-            turn_rad: p(WalkParam::TurnRad),
-        },
+        params: WalkParamsRecord::from_fn(|param| w.param(param).unwrap_or(f64::NAN)),
         steps: w.steps,
     }
 }
@@ -184,20 +174,12 @@ pub fn walk_request(r: &WalkRecord) -> WalkRequest {
         WalkAction::SetParams => WalkKind::SetParams,
         WalkAction::ClearFault => WalkKind::ClearFault,
     };
-    let p = &r.params;
-    let values = [
-        (WalkParam::StepLengthM, p.step_length_m),
-        (WalkParam::StepWidthM, p.step_width_m),
-        (WalkParam::StepHeightM, p.step_height_m),
-        (WalkParam::PelvisHeightM, p.pelvis_height_m),
-        (WalkParam::PelvisLateralM, p.pelvis_lateral_m),
-        (WalkParam::SspS, p.ssp_s),
-        (WalkParam::DspS, p.dsp_s),
-        (WalkParam::TurnRad, p.turn_rad),
-    ];
     let mut req = WalkRequest::new(r.seq, r.t_ns, kind);
     req.steps = r.steps;
-    values.into_iter().filter(|(_, v)| !v.is_nan()).fold(req, |req, (param, v)| req.with_param(param, v))
+    WalkParam::ALL
+        .into_iter()
+        .filter(|&param| !r.params.get(param).is_nan())
+        .fold(req, |req, param| req.with_param(param, r.params.get(param)))
 }
 
 #[cfg(test)]
@@ -208,7 +190,7 @@ mod tests {
     fn every_request_kind_and_parameter_comes_back() {
         for &kind in WalkKind::ALL {
             for param in WalkParam::ALL {
-                let (lo, hi) = param.range();
+                let (lo, hi) = param.wire_range();
                 let mut req = WalkRequest::new(3, 99, kind).with_param(param, lo + 0.3 * (hi - lo));
                 req.steps = 4;
                 // NaN (not given) is not equal to itself: compare the text.

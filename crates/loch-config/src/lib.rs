@@ -552,6 +552,15 @@ mod tests {
     }
 
     #[test]
+    fn the_shipped_walking_parameters_are_the_tables_defaults() {
+        let c = LochConfig::from_toml(DEFAULT_TOML, Path::new("configs/loch.toml")).expect("parses");
+        for p in loch_gait::WalkParam::ALL {
+            assert_eq!(c.walk.params.get(p), p.default_value(), "[walk] {p}");
+            assert!(DEFAULT_TOML.contains(&format!("\n{} = ", p.name())), "[walk] {p} is in the file");
+        }
+    }
+
+    #[test]
     fn out_of_range_names_key_value_range() {
         let text = DEFAULT_TOML.replace("step_length_m = 0.10", "step_length_m = 0.75");
         let c = LochConfig::from_toml(&text, Path::new("x.toml")).expect("parses");

@@ -185,10 +185,9 @@ impl PlannerCore {
     #[must_use]
     pub fn request_params(&self, req: &WalkRequest) -> WalkParams {
         let mut p = self.params;
-        let fields = p.values_mut();
-        for (param, field) in WalkParam::ALL.iter().zip(fields) {
-            if let Some(v) = req.param(*param) {
-                *field = v;
+        for param in WalkParam::ALL {
+            if let Some(v) = req.param(param) {
+                *p.get_mut(param) = v;
             }
         }
         self.sets.choose(&p)

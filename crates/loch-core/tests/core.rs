@@ -151,7 +151,7 @@ fn the_first_commands_start_from_where_the_drives_are() {
 fn each_request_parameter_lands_in_its_own_field() {
     let c = core();
     for p in WalkParam::ALL {
-        let (lo, hi) = p.range();
+        let (lo, hi) = p.wire_range();
         let v = lo + 0.37 * (hi - lo);
         let got = c.request_params(&WalkRequest::walk(1, 0, 2).with_param(p, v));
         let field = match p {
@@ -165,6 +165,7 @@ fn each_request_parameter_lands_in_its_own_field() {
             WalkParam::TurnRad => got.turn_rad,
         };
         assert_eq!(field, v, "{}", p.name());
+        assert_eq!(got.get(p), v, "{}: get", p.name());
     }
 }
 

@@ -14,7 +14,7 @@ pub mod zmp;
 
 pub use error::GaitError;
 pub use evaluate::{CheckReport, PhaseReport, TickRecord, WalkCheck, WalkEvaluation, evaluate_walk};
-pub use params::{GaitLimits, ParamRange, PlannerConfig, SwingLanding, WalkParams};
+pub use params::{GaitLimits, ParamRange, PlannerConfig, SwingLanding, WalkParam, WalkParams};
 pub use phase::{Phase, PhaseKind, Role};
 pub use planner::{GaitPlanner, GaitSample, Landing, WalkState};
 pub use sets::{ParamSet, ParamSets};

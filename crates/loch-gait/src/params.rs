@@ -3,6 +3,7 @@
 use crate::error::GaitError;
 use crate::zmp::STANDARD_GRAVITY_M_S2;
 use loch_model::{RobotModel, Side};
+pub use loch_params::WalkParam;
 use serde::{Deserialize, Serialize};
 
 /// The walking parameters of Section III.B that the user sets, also while walking (a change
@@ -31,17 +32,22 @@ pub struct WalkParams {
 }
 
 impl Default for WalkParams {
+    /// Each parameter's [`WalkParam::default_value`].
     fn default() -> Self {
-        Self {
-            step_length_m: 0.10,
-            step_width_m: 0.18,
-            step_height_m: 0.04,
-            pelvis_height_m: 0.70,
-            pelvis_lateral_m: 0.017,
-            ssp_s: 0.9,
-            dsp_s: 0.7,
+        let mut p = Self {
+            step_length_m: 0.0,
+            step_width_m: 0.0,
+            step_height_m: 0.0,
+            pelvis_height_m: 0.0,
+            pelvis_lateral_m: 0.0,
+            ssp_s: 0.0,
+            dsp_s: 0.0,
             turn_rad: 0.0,
+        };
+        for param in WalkParam::ALL {
+            *p.get_mut(param) = param.default_value();
         }
+        p
     }
 }
 
@@ -107,25 +113,33 @@ impl GaitLimits {
 }
 
 impl WalkParams {
-    /// The operator's option of each parameter (`loch-ctrl walk --ssp 0.9`, without the
-    /// dashes), in the order of [`WalkParams::values`].
-    pub const FLAGS: [&'static str; 8] =
-        ["step-length", "step-width", "step-height", "pelvis-height", "pelvis-lateral", "ssp", "dsp", "turn"];
+    /// The value of `param`.
+    #[must_use]
+    pub fn get(&self, param: WalkParam) -> f64 {
+        match param {
+            WalkParam::StepLengthM => self.step_length_m,
+            WalkParam::StepWidthM => self.step_width_m,
+            WalkParam::StepHeightM => self.step_height_m,
+            WalkParam::PelvisHeightM => self.pelvis_height_m,
+            WalkParam::PelvisLateralM => self.pelvis_lateral_m,
+            WalkParam::SspS => self.ssp_s,
+            WalkParam::DspS => self.dsp_s,
+            WalkParam::TurnRad => self.turn_rad,
+        }
+    }
 
-    /// Every parameter, in field order (step length, step width, step height, pelvis height,
-    /// pelvis lateral, SSP, DSP, turn: the order of the wire's `WalkParam` codes), to set by
-    /// position.
-    pub fn values_mut(&mut self) -> [&mut f64; 8] {
-        [
-            &mut self.step_length_m,
-            &mut self.step_width_m,
-            &mut self.step_height_m,
-            &mut self.pelvis_height_m,
-            &mut self.pelvis_lateral_m,
-            &mut self.ssp_s,
-            &mut self.dsp_s,
-            &mut self.turn_rad,
-        ]
+    /// The field of `param`, to set.
+    pub fn get_mut(&mut self, param: WalkParam) -> &mut f64 {
+        match param {
+            WalkParam::StepLengthM => &mut self.step_length_m,
+            WalkParam::StepWidthM => &mut self.step_width_m,
+            WalkParam::StepHeightM => &mut self.step_height_m,
+            WalkParam::PelvisHeightM => &mut self.pelvis_height_m,
+            WalkParam::PelvisLateralM => &mut self.pelvis_lateral_m,
+            WalkParam::SspS => &mut self.ssp_s,
+            WalkParam::DspS => &mut self.dsp_s,
+            WalkParam::TurnRad => &mut self.turn_rad,
+        }
     }
 
     /// ω = sqrt(g / z_c) of the cart-table model, with z_c the pelvis height above the floor.
@@ -144,7 +158,7 @@ impl WalkParams {
     /// The feasible range of every parameter, given the others (the ranges of step length,
     /// step height and pelvis offset depend on the pelvis height, step width and SSP time).
     #[must_use]
-    pub fn ranges(&self, limits: &GaitLimits) -> [ParamRange; 8] {
+    pub fn ranges(&self, limits: &GaitLimits) -> [ParamRange; loch_params::COUNT] {
         let reach_max = MAX_REACH_FRACTION * limits.leg_reach_m;
         let reach_min = MIN_REACH_FRACTION * limits.leg_reach_m;
         let hip_height = (self.pelvis_height_m - limits.hip_drop_m).max(0.0);
@@ -152,51 +166,24 @@ impl WalkParams {
         let horizontal =
             (reach_max * reach_max - hip_height * hip_height - lateral * lateral).max(0.0).sqrt();
         let width_min = limits.sole_width_m + SOLE_CLEARANCE_M;
+        let range =
+            |p: WalkParam, min: f64, max: f64| ParamRange { name: p.name(), min, max, unit: p.unit() };
         [
-            ParamRange { name: "step_length_m", min: 0.0, max: horizontal, unit: "m" },
-            ParamRange {
-                name: "step_width_m",
-                min: width_min,
-                max: limits.hip_spacing_m + 0.3 * limits.leg_reach_m,
-                unit: "m",
-            },
-            ParamRange {
-                name: "step_height_m",
-                min: 0.0,
-                max: (hip_height - reach_min).clamp(0.0, 0.2),
-                unit: "m",
-            },
-            ParamRange {
-                name: "pelvis_height_m",
-                min: limits.hip_drop_m + reach_min,
-                max: limits.hip_drop_m + reach_max,
-                unit: "m",
-            },
-            ParamRange {
-                name: "pelvis_lateral_m",
-                min: 0.0,
-                max: self.max_pelvis_lateral_m(limits),
-                unit: "m",
-            },
-            ParamRange { name: "ssp_s", min: 0.3, max: 5.0, unit: "s" },
-            ParamRange { name: "dsp_s", min: 0.1, max: 5.0, unit: "s" },
-            ParamRange { name: "turn_rad", min: -limits.max_turn_rad, max: limits.max_turn_rad, unit: "rad" },
+            range(WalkParam::StepLengthM, 0.0, horizontal),
+            range(WalkParam::StepWidthM, width_min, limits.hip_spacing_m + 0.3 * limits.leg_reach_m),
+            range(WalkParam::StepHeightM, 0.0, (hip_height - reach_min).clamp(0.0, 0.2)),
+            range(WalkParam::PelvisHeightM, limits.hip_drop_m + reach_min, limits.hip_drop_m + reach_max),
+            range(WalkParam::PelvisLateralM, 0.0, self.max_pelvis_lateral_m(limits)),
+            range(WalkParam::SspS, 0.3, 5.0),
+            range(WalkParam::DspS, 0.1, 5.0),
+            range(WalkParam::TurnRad, -limits.max_turn_rad, limits.max_turn_rad),
         ]
     }
 
-    /// The values in the order of [`WalkParams::ranges`].
+    /// The values in [`WalkParam`] order (that of [`WalkParams::ranges`]).
     #[must_use]
-    pub fn values(&self) -> [f64; 8] {
-        [
-            self.step_length_m,
-            self.step_width_m,
-            self.step_height_m,
-            self.pelvis_height_m,
-            self.pelvis_lateral_m,
-            self.ssp_s,
-            self.dsp_s,
-            self.turn_rad,
-        ]
+    pub fn values(&self) -> [f64; loch_params::COUNT] {
+        WalkParam::ALL.map(|p| self.get(p))
     }
 
     /// Refuses a parameter set with any value outside its feasible range (or not finite),

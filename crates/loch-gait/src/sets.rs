@@ -68,14 +68,12 @@ impl ParamSets {
         let chosen = self.choose(requested);
         let mut tried = *requested;
         let mut hint = String::from("try");
-        for ((flag, field), (old, new)) in WalkParams::FLAGS
-            .iter()
-            .zip(tried.values_mut())
-            .zip(requested.values().into_iter().zip(chosen.values()))
-        {
-            if new != old {
+        for param in crate::WalkParam::ALL {
+            let new = chosen.get(param);
+            if new != requested.get(param) {
+                let field = tried.get_mut(param);
                 *field = (new * 1e4).round() / 1e4;
-                hint.push_str(&format!(" --{flag} {}", *field));
+                hint.push_str(&format!(" --{} {}", param.flag(), *field));
             }
         }
         (tried != *requested && accept(&tried))

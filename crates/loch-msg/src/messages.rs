@@ -376,79 +376,9 @@ impl JointState {
 // WalkRequest
 // ---------------------------------------------------------------------------------------------
 
-/// One walking parameter of [`WalkRequest::params`]; the discriminant is the array index and
-/// the bit number in [`WalkRequest::mask`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[repr(u8)]
-pub enum WalkParam {
-    /// Step length l_s (m), forward: 0 steps in place. Walking backwards is not supported
-    /// (the planner's range starts at 0, `loch_gait::WalkParams::ranges`), so a negative
-    /// length is refused here, at the edge.
-    StepLengthM = 0,
-    /// Step width w_s (m).
-    StepWidthM = 1,
-    /// Step height h_s (m).
-    StepHeightM = 2,
-    /// Pelvis height h_p (m).
-    PelvisHeightM = 3,
-    /// Lateral pelvis magnitude m_p (m).
-    PelvisLateralM = 4,
-    /// Single-support time (s).
-    SspS = 5,
-    /// Double-support time (s).
-    DspS = 6,
-    /// Turn per step (rad) (positive: to the left).
-    TurnRad = 7,
-}
-
-impl WalkParam {
-    /// Every parameter in index order.
-    pub const ALL: [Self; 8] = [
-        Self::StepLengthM,
-        Self::StepWidthM,
-        Self::StepHeightM,
-        Self::PelvisHeightM,
-        Self::PelvisLateralM,
-        Self::SspS,
-        Self::DspS,
-        Self::TurnRad,
-    ];
-
-    /// Index in `params` and bit number in `mask`.
-    #[must_use]
-    pub const fn index(self) -> usize {
-        self as usize
-    }
-
-    /// The config-style name, e.g. `"step_length_m"`.
-    #[must_use]
-    pub const fn name(self) -> &'static str {
-        match self {
-            Self::StepLengthM => "step_length_m",
-            Self::StepWidthM => "step_width_m",
-            Self::StepHeightM => "step_height_m",
-            Self::PelvisHeightM => "pelvis_height_m",
-            Self::PelvisLateralM => "pelvis_lateral_m",
-            Self::SspS => "ssp_s",
-            Self::DspS => "dsp_s",
-            Self::TurnRad => "turn_rad",
-        }
-    }
-
-    /// The wire plausibility range `[min, max]` (the config's limits are narrower).
-    #[must_use]
-    pub const fn range(self) -> (f64, f64) {
-        match self {
-            Self::StepLengthM => (0.0, 1.0),
-            Self::StepWidthM => (0.0, 1.0),
-            Self::StepHeightM => (0.0, 0.5),
-            Self::PelvisHeightM => (0.0, 2.0),
-            Self::PelvisLateralM => (0.0, 0.5),
-            Self::SspS | Self::DspS => (0.01, 10.0),
-            Self::TurnRad => (-core::f64::consts::PI, core::f64::consts::PI),
-        }
-    }
-}
+/// One walking parameter of [`WalkRequest::params`]: its index is the array index and the bit
+/// number in [`WalkRequest::mask`] (the table of the parameters is loch-params').
+pub use loch_params::WalkParam;
 
 /// An operator's request, published by loch-ctrl on `loch/walk`, taken by loch-planner.
 ///
@@ -469,7 +399,7 @@ pub struct WalkRequest {
     /// The publisher's monotonic timestamp (ns).
     pub t_ns: u64,
     /// Walking parameters in [`WalkParam`] order; NaN: keep the configured value.
-    pub params: [f64; 8],
+    pub params: [f64; loch_params::COUNT],
     /// Steps to walk, 0: until a stop (for `walk`).
     pub steps: u32,
     /// A [`WalkKind`] code.
@@ -494,7 +424,15 @@ impl WalkRequest {
     /// A request of `kind` with no parameters (all NaN, mask 0) and `steps` 0.
     #[must_use]
     pub const fn new(seq: u64, t_ns: u64, kind: WalkKind) -> Self {
-        Self { seq, t_ns, params: [f64::NAN; 8], steps: 0, kind: kind as u8, mask: 0, reserved: [0; 2] }
+        Self {
+            seq,
+            t_ns,
+            params: [f64::NAN; loch_params::COUNT],
+            steps: 0,
+            kind: kind as u8,
+            mask: 0,
+            reserved: [0; 2],
+        }
     }
 
     /// Walk `steps` steps (0: until a stop).
@@ -528,7 +466,7 @@ impl WalkRequest {
     }
 
     /// Checks: `kind` a valid code; for `walk` and `set-params` every given parameter finite and
-    /// within [`WalkParam::range`], every other one NaN, reserved bytes zero. For `stop`,
+    /// within [`WalkParam::wire_range`], every other one NaN, reserved bytes zero. For `stop`,
     /// `emergency-stop` and `clear-fault` only `kind` is checked.
     ///
     /// # Errors
@@ -543,7 +481,7 @@ impl WalkRequest {
             let i = p.index();
             let v = self.params.get(i).copied().unwrap_or(f64::NAN);
             if self.mask & (1 << i) != 0 {
-                let (min, max) = p.range();
+                let (min, max) = p.wire_range();
                 c.range("params", Some(index(i)), v, min, max)?;
             } else if !v.is_nan() {
                 return Err(c.err(

@@ -6,6 +6,7 @@
 //! written as `null` and read back as NaN (see [`json_f64`]). `-0.0` is kept.
 
 use crate::topic::RecordKind;
+use loch_msg::WalkParam;
 use serde::{Deserialize, Serialize};
 
 /// The number of walking joints (the order is the project's joint order, index 0..13).
@@ -149,33 +150,78 @@ pub enum WalkAction {
     ClearFault,
 }
 
-/// The walking parameters of a request (Section III.B of the paper).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct WalkParamsRecord {
-    /// l_s: forward distance between the ankles in double support (m).
-    #[serde(with = "json_f64")]
-    pub step_length_m: f64,
-    /// w_s: lateral distance between the ankles (m).
-    #[serde(with = "json_f64")]
-    pub step_width_m: f64,
-    /// h_s: height of the swing ankle at mid-swing (m).
-    #[serde(with = "json_f64")]
-    pub step_height_m: f64,
-    /// h_p: pelvis height above the base ankle (m).
-    #[serde(with = "json_f64")]
-    pub pelvis_height_m: f64,
-    /// m_p: lateral pelvis offset at mid single support (m).
-    #[serde(with = "json_f64")]
-    pub pelvis_lateral_m: f64,
-    /// Single support time (s).
-    #[serde(with = "json_f64")]
-    pub ssp_s: f64,
-    /// Double support time (s).
-    #[serde(with = "json_f64")]
-    pub dsp_s: f64,
-    /// Change of heading per step, positive to the left (rad).
-    #[serde(with = "json_f64")]
-    pub turn_rad: f64,
+/// The walking parameters of a request (Section III.B of the paper), indexed by
+/// [`WalkParam`]: in JSON an object with one number per parameter, named by
+/// [`WalkParam::name`] (NaN, "not given", as `null`). The parameters, their names and units
+/// are loch-msg's; nothing here lists them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WalkParamsRecord(pub [f64; WalkParam::ALL.len()]);
+
+impl WalkParamsRecord {
+    /// Each parameter's value from `value`.
+    #[must_use]
+    pub fn from_fn(mut value: impl FnMut(WalkParam) -> f64) -> Self {
+        Self(WalkParam::ALL.map(&mut value))
+    }
+
+    /// The value of `param` (NaN: not given).
+    #[must_use]
+    pub fn get(&self, param: WalkParam) -> f64 {
+        self.0[param.index()]
+    }
+}
+
+impl Serialize for WalkParamsRecord {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = s.serialize_map(Some(WalkParam::ALL.len()))?;
+        for p in WalkParam::ALL {
+            m.serialize_entry(p.name(), &Nullable(self.get(p)))?;
+        }
+        m.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for WalkParamsRecord {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Params;
+        impl<'de> serde::de::Visitor<'de> for Params {
+            type Value = WalkParamsRecord;
+
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("an object with every walking parameter")
+            }
+
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+                use serde::de::Error;
+                const NAMES: [&str; WalkParam::ALL.len()] = {
+                    let mut names = [""; WalkParam::ALL.len()];
+                    let mut i = 0;
+                    while i < names.len() {
+                        names[i] = WalkParam::ALL[i].name();
+                        i += 1;
+                    }
+                    names
+                };
+                let mut values = [None; WalkParam::ALL.len()];
+                while let Some(key) = map.next_key::<String>()? {
+                    let p =
+                        WalkParam::from_name(&key).ok_or_else(|| A::Error::unknown_field(&key, &NAMES))?;
+                    let slot = &mut values[p.index()];
+                    if slot.is_some() {
+                        return Err(A::Error::custom(format_args!("duplicate field `{}`", p.name())));
+                    }
+                    *slot = Some(map.next_value::<Nullable>()?.0);
+                }
+                let mut out = [f64::NAN; WalkParam::ALL.len()];
+                for (p, (v, o)) in WalkParam::ALL.iter().zip(values.iter().zip(out.iter_mut())) {
+                    *o = v.ok_or_else(|| A::Error::missing_field(p.name()))?;
+                }
+                Ok(WalkParamsRecord(out))
+            }
+        }
+        d.deserialize_map(Params)
+    }
 }
 
 /// `loch/walk` (schema `loch.WalkRequest`): an operator request.
@@ -667,6 +713,34 @@ mod tests {
         assert!(back.gyro_rate.iter().all(|v| v.is_nan()));
         assert_eq!(back.ft_right[1].to_bits(), (-0.0f64).to_bits());
         assert_eq!(back.ft_right[4].to_bits(), 5e-324f64.to_bits());
+    }
+
+    #[test]
+    fn walking_parameters_are_named_by_loch_msg_and_every_one_is_required() {
+        let params =
+            WalkParamsRecord::from_fn(|p| if p == WalkParam::TurnRad { f64::NAN } else { p.index() as f64 });
+        let json = serde_json::to_string(&params).unwrap();
+        assert_eq!(
+            json,
+            r#"{"step_length_m":0.0,"step_width_m":1.0,"step_height_m":2.0,"pelvis_height_m":3.0,"pelvis_lateral_m":4.0,"ssp_s":5.0,"dsp_s":6.0,"turn_rad":null}"#
+        );
+        let back: WalkParamsRecord = serde_json::from_str(&json).unwrap();
+        assert_eq!(back.0[..7], params.0[..7]);
+        assert!(back.get(WalkParam::TurnRad).is_nan(), "null is not given");
+        // In any order.
+        let shuffled = r#"{"turn_rad":7,"dsp_s":6,"ssp_s":5,"pelvis_lateral_m":4,"pelvis_height_m":3,"step_height_m":2,"step_width_m":1,"step_length_m":0}"#;
+        let back: WalkParamsRecord = serde_json::from_str(shuffled).unwrap();
+        assert_eq!(back, WalkParamsRecord::from_fn(|p| p.index() as f64));
+        // A missing, an unknown or a repeated parameter is refused, by name.
+        let missing = json.replace(r#","turn_rad":null"#, "");
+        let e = serde_json::from_str::<WalkParamsRecord>(&missing).unwrap_err().to_string();
+        assert!(e.contains("missing field `turn_rad`"), "{e}");
+        let unknown = json.replace("turn_rad", "turn_deg");
+        let e = serde_json::from_str::<WalkParamsRecord>(&unknown).unwrap_err().to_string();
+        assert!(e.contains("unknown field `turn_deg`") && e.contains("step_length_m"), "{e}");
+        let twice = json.replace(r#""turn_rad":null"#, r#""turn_rad":null,"ssp_s":1"#);
+        let e = serde_json::from_str::<WalkParamsRecord>(&twice).unwrap_err().to_string();
+        assert!(e.contains("duplicate field `ssp_s`"), "{e}");
     }
 
     #[test]

@@ -68,37 +68,50 @@ pub const JOINT_STATE: &str = r#"{
   "additionalProperties": false
 }"#;
 
-/// `loch.WalkRequest` on `loch/walk`.
-pub const WALK: &str = r#"{
+/// `loch.WalkRequest` on `loch/walk`. Its walking parameters are loch-msg's
+/// [`WalkParam`](loch_msg::WalkParam)s: names, units and descriptions.
+pub static WALK: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
+    use loch_msg::WalkParam;
+    let properties: Vec<String> = WalkParam::ALL
+        .iter()
+        .map(|p| {
+            format!(
+                r#"        "{}": {{ "type": "number", "description": "{} ({})" }}"#,
+                p.name(),
+                p.description(),
+                p.unit()
+            )
+        })
+        .collect();
+    let required: Vec<String> = WalkParam::ALL.iter().map(|p| format!(r#""{}""#, p.name())).collect();
+    format!(
+        r#"{{
   "$schema": "http://json-schema.org/draft-07/schema#",
   "title": "loch.WalkRequest",
   "description": "An operator request (loch/walk). A null number stands for NaN.",
   "type": "object",
-  "properties": {
-    "seq": { "type": "integer", "minimum": 0, "description": "Publisher's sequence number" },
-    "t_ns": { "type": "integer", "minimum": 0, "description": "Request time on the publisher's clock (ns)" },
-    "action": { "type": "string", "enum": ["walk", "stop", "emergency_stop", "set_params", "clear_fault"], "description": "What is asked for" },
-    "params": {
+  "properties": {{
+    "seq": {{ "type": "integer", "minimum": 0, "description": "Publisher's sequence number" }},
+    "t_ns": {{ "type": "integer", "minimum": 0, "description": "Request time on the publisher's clock (ns)" }},
+    "action": {{ "type": "string", "enum": ["walk", "stop", "emergency_stop", "set_params", "clear_fault"], "description": "What is asked for" }},
+    "params": {{
       "type": "object",
-      "description": "Walking parameters",
-      "properties": {
-        "step_length_m": { "type": "number", "description": "l_s: forward distance between the ankles in double support (m)" },
-        "step_width_m": { "type": "number", "description": "w_s: lateral distance between the ankles (m)" },
-        "step_height_m": { "type": "number", "description": "h_s: swing ankle height at mid-swing (m)" },
-        "pelvis_height_m": { "type": "number", "description": "h_p: pelvis height above the base ankle (m)" },
-        "pelvis_lateral_m": { "type": "number", "description": "m_p: lateral pelvis offset at mid single support (m)" },
-        "ssp_s": { "type": "number", "description": "Single support time (s)" },
-        "dsp_s": { "type": "number", "description": "Double support time (s)" },
-        "turn_rad": { "type": "number", "description": "Change of heading per step, positive left (rad)" }
-      },
-      "required": ["step_length_m", "step_width_m", "step_height_m", "pelvis_height_m", "pelvis_lateral_m", "ssp_s", "dsp_s", "turn_rad"],
+      "description": "Walking parameters; null: not given",
+      "properties": {{
+{}
+      }},
+      "required": [{}],
       "additionalProperties": false
-    },
-    "steps": { "type": "integer", "minimum": 0, "description": "Steps to walk; 0 until a stop request" }
-  },
+    }},
+    "steps": {{ "type": "integer", "minimum": 0, "description": "Steps to walk; 0 until a stop request" }}
+  }},
   "required": ["seq", "t_ns", "action", "params", "steps"],
   "additionalProperties": false
-}"#;
+}}"#,
+        properties.join(",\n"),
+        required.join(", ")
+    )
+});
 
 /// `loch.PlannerStatus` on `loch/status`.
 pub const STATUS: &str = r#"{

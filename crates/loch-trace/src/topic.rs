@@ -78,7 +78,7 @@ impl RecordKind {
             RecordKind::Sensor => schema::SENSOR,
             RecordKind::Command => schema::COMMAND,
             RecordKind::JointState => schema::JOINT_STATE,
-            RecordKind::Walk => schema::WALK,
+            RecordKind::Walk => schema::WALK.as_str(),
             RecordKind::Status => schema::STATUS,
             RecordKind::SimState => schema::SIM_STATE,
             RecordKind::Can => schema::CAN,

@@ -2,6 +2,7 @@
 //! and comparisons that treat NaN as documented (written as null, read back as NaN).
 #![allow(dead_code, missing_docs, clippy::unwrap_used, reason = "test helpers")]
 
+use loch_msg::WalkParam;
 use loch_trace::{
     CanRecord, CommandRecord, ControlState, JointStateRecord, Record, SensorRecord, SensorSource,
     SimStateRecord, StatusRecord, Support, Topic, TraceMessage, TraceOptions, TraceWriter, WalkAction,
@@ -172,16 +173,15 @@ pub fn walk(n: &mut Numbers, seq: u64, t_ns: u64) -> WalkRecord {
             WalkAction::EmergencyStop,
             WalkAction::ClearFault,
         ][(seq % 4) as usize],
-        params: WalkParamsRecord {
-            step_length_m: n.f64(),
-            step_width_m: 0.18,
-            step_height_m: 0.04,
-            pelvis_height_m: 0.7,
-            pelvis_lateral_m: 0.017,
-            ssp_s: 0.9,
-            dsp_s: 0.7,
-            turn_rad: n.f64(),
-        },
+        params: WalkParamsRecord::from_fn(|p| match p {
+            WalkParam::StepLengthM | WalkParam::TurnRad => n.f64(),
+            WalkParam::StepWidthM => 0.18,
+            WalkParam::StepHeightM => 0.04,
+            WalkParam::PelvisHeightM => 0.7,
+            WalkParam::PelvisLateralM => 0.017,
+            WalkParam::SspS => 0.9,
+            WalkParam::DspS => 0.7,
+        }),
         steps: (seq % 10) as u32,
     }
 }
@@ -313,14 +313,7 @@ pub fn same_record(sent: &Record, read: &Record) -> bool {
                 && a.t_ns == b.t_ns
                 && a.action == b.action
                 && a.steps == b.steps
-                && same_slice(
-                    &[p.step_length_m, p.step_width_m, p.step_height_m, p.pelvis_height_m],
-                    &[q.step_length_m, q.step_width_m, q.step_height_m, q.pelvis_height_m],
-                )
-                && same_slice(
-                    &[p.pelvis_lateral_m, p.ssp_s, p.dsp_s, p.turn_rad],
-                    &[q.pelvis_lateral_m, q.ssp_s, q.dsp_s, q.turn_rad],
-                )
+                && same_slice(&p.0, &q.0)
         }
         (Record::Status(a), Record::Status(b)) => {
             a.seq == b.seq

@@ -104,8 +104,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let fallback = period.mul_f64(FALLBACK_PERIODS);
     // The frame of the next slot is polled for around the time it is expected
     // (`tick_poll_before_s`, `tick_poll_after_s`).
-    let poll_before_ns = (loaded.config.timing.tick_poll_before_s * 1e9).round() as u64;
-    let poll_after_ns = (loaded.config.timing.tick_poll_after_s * 1e9).round() as u64;
+    let (poll_before_ns, poll_after_ns) = loaded.config.timing.tick_poll_ns();
     let mut due = Instant::now() + fallback;
     let mut due_frames: Vec<(SensorFrame, u64)> = Vec::with_capacity(CATCH_UP_TICKS);
     let mut last_sensor: Option<SensorFrame> = None;

@@ -108,7 +108,20 @@ impl Default for TimingSection {
     }
 }
 
+/// The longest each side of the planner's poll may be configured (s).
+pub const MAX_TICK_POLL_S: f64 = 0.0005;
+
 impl TimingSection {
+    /// The planner's poll before and after the time its tick's frame is expected (ns): the
+    /// configured times, each cut to half a sensor period, so that at any sensor rate the
+    /// planner polls for one frame at a time.
+    #[must_use]
+    pub fn tick_poll_ns(&self) -> (u64, u64) {
+        let half_period_s = 0.5 / self.sensor_rate_hz;
+        let ns = |s: f64| (s.min(half_period_s) * 1e9).round() as u64;
+        (ns(self.tick_poll_before_s), ns(self.tick_poll_after_s))
+    }
+
     /// The control period (s).
     #[must_use]
     pub fn control_period_s(&self) -> f64 {
@@ -365,20 +378,20 @@ impl LochConfig {
                 control_rate_hz: t.control_rate_hz,
             });
         }
-        // Each side of the planner's poll at most half a sensor period.
-        let half_period_s = 0.5 / t.sensor_rate_hz;
+        // Each side of the planner's poll: at most MAX_TICK_POLL_S (the planner cuts it to half a
+        // sensor period, see `tick_poll_ns`).
         for (key, value) in
             [("tick_poll_before_s", t.tick_poll_before_s), ("tick_poll_after_s", t.tick_poll_after_s)]
         {
-            if !(0.0..=half_period_s).contains(&value) {
+            if !(0.0..=MAX_TICK_POLL_S).contains(&value) {
                 return Err(ConfigError::OutOfRange {
                     file: file.to_path_buf(),
                     section: "timing",
                     key,
                     value,
                     min: 0.0,
-                    max: half_period_s,
-                    unit: "s (half the sensor period)",
+                    max: MAX_TICK_POLL_S,
+                    unit: "s",
                 });
             }
         }
@@ -578,7 +591,13 @@ mod tests {
         assert!(err.contains("[timing] control_rate_hz = 5000 is outside [50, 1000] Hz"), "{err}");
         let text = DEFAULT_TOML.replace("tick_poll_after_s = 0.0002", "tick_poll_after_s = 0.0007");
         let err = LochConfig::from_toml(&text, Path::new("x.toml")).expect_err("window").to_string();
-        assert!(err.contains("[timing] tick_poll_after_s = 0.0007 is outside [0, 0.0005] s (half"), "{err}");
+        assert!(err.contains("[timing] tick_poll_after_s = 0.0007 is outside [0, 0.0005] s"), "{err}");
+        // The shipped poll at the highest sensor rate: taken, and cut to half its period.
+        let text = DEFAULT_TOML.replace("sensor_rate_hz = 1000.0", "sensor_rate_hz = 5000.0");
+        let fast = LochConfig::from_toml(&text, Path::new("x.toml")).expect("5 kHz with the default poll");
+        assert_eq!(fast.timing.tick_poll_ns(), (100_000, 100_000));
+        let c = LochConfig::from_toml(DEFAULT_TOML, Path::new("x.toml")).unwrap();
+        assert_eq!(c.timing.tick_poll_ns(), (200_000, 200_000));
         let text = DEFAULT_TOML.replace("ssp_s = 0.9", "ssp_s = \"slow\"");
         let err = LochConfig::from_toml(&text, Path::new("x.toml")).expect_err("type").to_string();
         assert!(err.contains("ssp_s") || err.contains("invalid type"), "{err}");

@@ -195,7 +195,7 @@ impl Arrivals {
     /// loop condition sees the signal).
     ///
     /// # Errors
-    /// [`IpcError::Wait`] from iceoryx2.
+    /// [`IpcError::Wait`] from iceoryx2, [`IpcError::Poll`] from the sleep.
     pub fn wait(&self, timeout: Duration) -> Result<u64, IpcError> {
         Ok(self.sleep(timeout)?.unwrap_or(0))
     }
@@ -244,8 +244,18 @@ impl Arrivals {
     /// own timed wait is a socket receive timeout, which the kernel rounds up to its tick (4 ms
     /// at 250 Hz), far coarser than a sensor period.
     #[allow(unsafe_code)]
+    ///
+    /// It drains the listener first, as iceoryx2's own waits do: a notifier sends nothing on
+    /// the socket while the listener's "notified" flag is still set, and an announcement that
+    /// came while the last drain was under way can leave the flag set with the socket empty.
+    /// Sleeping then would miss every announcement until the timeout.
     fn sleep(&self, timeout: Duration) -> Result<Option<u64>, IpcError> {
         use iceoryx2::prelude::FileDescriptorBased;
+        let mut count = 0u64;
+        self.listener.try_wait(|a| count += a.count).map_err(IpcError::Wait)?;
+        if count > 0 {
+            return Ok(Some(count));
+        }
         // SAFETY: the descriptor is the listener's, open for as long as `self` lives; ppoll
         // only reads it.
         let fd = unsafe { self.listener.file_descriptor().native_handle() };
@@ -264,7 +274,6 @@ impl Arrivals {
                 errno => Err(IpcError::Poll(errno.unwrap_or(0))),
             };
         }
-        let mut count = 0u64;
         self.listener.try_wait(|a| count += a.count).map_err(IpcError::Wait)?;
         Ok(Some(count))
     }

@@ -125,16 +125,7 @@ fn simulate(seconds: u64, with_can: bool) -> Vec<Msg> {
                 seq: tick / 2000,
                 t_ns: log_ns + 400_000,
                 action: WalkAction::SetParams,
-                params: WalkParamsRecord::from_fn(|p| match p {
-                    WalkParam::StepLengthM => 0.1,
-                    WalkParam::StepWidthM => 0.18,
-                    WalkParam::StepHeightM => 0.04,
-                    WalkParam::PelvisHeightM => 0.7,
-                    WalkParam::PelvisLateralM => 0.017,
-                    WalkParam::SspS => 0.9,
-                    WalkParam::DspS => 0.7,
-                    WalkParam::TurnRad => 0.0,
-                }),
+                params: WalkParamsRecord::from_fn(WalkParam::default_value),
                 steps: 0,
             };
             out.push(Msg {

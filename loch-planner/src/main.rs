@@ -156,7 +156,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
                 // Holding the posture until the exit: the timer is enough.
                 std::thread::sleep(due - now);
             } else {
-                let deadline_ns = monotonic_ns() + u64::try_from((due - now).as_nanos()).unwrap_or(u64::MAX);
+                let deadline_ns =
+                    monotonic_ns().saturating_add(u64::try_from((due - now).as_nanos()).unwrap_or(u64::MAX));
                 let window = match last_sensor.and_then(|f| grid.expected_ns(f.t_ns)) {
                     Some(t) => loch_msg::PollWindow::around(t, poll_before_ns, poll_after_ns, deadline_ns),
                     None => loch_msg::PollWindow::none(deadline_ns),

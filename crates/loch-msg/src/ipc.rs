@@ -203,8 +203,8 @@ impl Arrivals {
     /// Waits for a sample until the deadline of `window`, polling `waiting` without sleeping
     /// within the window, where the next sample is expected, so that a sample that comes then
     /// is seen as soon as it is sent, without the scheduler's wake-up latency or the cost of
-    /// its announcement; between polls it yields the CPU. `waiting` says whether a sample is there to read (e.g.
-    /// [`Subscriber::has_samples`]). Before and after the window the wait sleeps on the
+    /// its announcement; between polls it yields the CPU. `waiting` says whether a sample is
+    /// there to read (e.g. [`Subscriber::has_samples`]). Before and after the window the wait sleeps on the
     /// announcements as [`wait`](Self::wait) does, and an announcement of a sample already read
     /// does not end it. Returns whether a sample is waiting (false: the deadline passed, or a
     /// termination signal ended the wait: the caller's loop sees the signal).
@@ -243,12 +243,12 @@ impl Arrivals {
     /// descriptor, whose timeout is as fine as the kernel's high-resolution timers; iceoryx2's
     /// own timed wait is a socket receive timeout, which the kernel rounds up to its tick (4 ms
     /// at 250 Hz), far coarser than a sensor period.
-    #[allow(unsafe_code)]
     ///
     /// It drains the listener first, as iceoryx2's own waits do: a notifier sends nothing on
     /// the socket while the listener's "notified" flag is still set, and an announcement that
     /// came while the last drain was under way can leave the flag set with the socket empty.
     /// Sleeping then would miss every announcement until the timeout.
+    #[allow(unsafe_code)]
     fn sleep(&self, timeout: Duration) -> Result<Option<u64>, IpcError> {
         use iceoryx2::prelude::FileDescriptorBased;
         let mut count = 0u64;

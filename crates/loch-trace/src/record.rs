@@ -6,7 +6,7 @@
 //! written as `null` and read back as NaN (see [`json_f64`]). `-0.0` is kept.
 
 use crate::topic::RecordKind;
-use loch_msg::WalkParam;
+use loch_params::WalkParam;
 use serde::{Deserialize, Serialize};
 
 /// The number of walking joints (the order is the project's joint order, index 0..13).
@@ -194,19 +194,10 @@ impl<'de> Deserialize<'de> for WalkParamsRecord {
 
             fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
                 use serde::de::Error;
-                const NAMES: [&str; WalkParam::ALL.len()] = {
-                    let mut names = [""; WalkParam::ALL.len()];
-                    let mut i = 0;
-                    while i < names.len() {
-                        names[i] = WalkParam::ALL[i].name();
-                        i += 1;
-                    }
-                    names
-                };
                 let mut values = [None; WalkParam::ALL.len()];
                 while let Some(key) = map.next_key::<String>()? {
-                    let p =
-                        WalkParam::from_name(&key).ok_or_else(|| A::Error::unknown_field(&key, &NAMES))?;
+                    let p = WalkParam::from_name(&key)
+                        .ok_or_else(|| A::Error::unknown_field(&key, &loch_params::NAMES))?;
                     let slot = &mut values[p.index()];
                     if slot.is_some() {
                         return Err(A::Error::custom(format_args!("duplicate field `{}`", p.name())));

@@ -175,12 +175,7 @@ pub fn walk(n: &mut Numbers, seq: u64, t_ns: u64) -> WalkRecord {
         ][(seq % 4) as usize],
         params: WalkParamsRecord::from_fn(|p| match p {
             WalkParam::StepLengthM | WalkParam::TurnRad => n.f64(),
-            WalkParam::StepWidthM => 0.18,
-            WalkParam::StepHeightM => 0.04,
-            WalkParam::PelvisHeightM => 0.7,
-            WalkParam::PelvisLateralM => 0.017,
-            WalkParam::SspS => 0.9,
-            WalkParam::DspS => 0.7,
+            _ => p.default_value(),
         }),
         steps: (seq % 10) as u32,
     }

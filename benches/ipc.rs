@@ -19,8 +19,9 @@ use std::os::unix::net::UnixDatagram;
 use std::sync::{Arc, Barrier};
 use std::time::{Duration, Instant};
 
+use loch_model::JOINT_COUNT;
 use loch_msg::{
-    IpcConfig, IsolatedIpc, JOINTS, JointCommand, Message, SensorFrame, SensorSource, open_node, sensor_flags,
+    IpcConfig, IsolatedIpc, JointCommand, Message, SensorFrame, SensorSource, open_node, sensor_flags,
 };
 
 /// Warm-up round trips (not measured).
@@ -66,7 +67,7 @@ fn sensor_frame() -> SensorFrame {
 }
 
 fn joint_command() -> JointCommand {
-    JointCommand { q: [0.1; JOINTS], sensor_seq: 1, ..JointCommand::default() }
+    JointCommand { q: [0.1; JOINT_COUNT], sensor_seq: 1, ..JointCommand::default() }
 }
 
 trait SetSeq {

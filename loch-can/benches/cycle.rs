@@ -9,28 +9,27 @@ use divan::{Bencher, black_box};
 use loch_can::cia301::encode_sync;
 use loch_can::cia402::{Command, DriveState, Rpdo1, Tpdo1, decode_tpdo1, encode_rpdo1, encode_tpdo1};
 use loch_can::transmission::check_target;
-use loch_can::{
-    CanBus, CanConfig, CanFrame, CanSetup, DriveBank, DriveParams, JOINTS, JointLimit, Loopback, Master,
-};
+use loch_can::{CanBus, CanConfig, CanFrame, CanSetup, DriveBank, DriveParams, JointLimit, Loopback, Master};
+use loch_model::JOINT_COUNT;
 
 fn main() {
     divan::main();
 }
 
-fn setup() -> (CanSetup, [JointLimit; JOINTS]) {
-    (CanConfig::default().validate().unwrap(), [JointLimit::new(-2.0, 2.0); JOINTS])
+fn setup() -> (CanSetup, [JointLimit; JOINT_COUNT]) {
+    (CanConfig::default().validate().unwrap(), [JointLimit::new(-2.0, 2.0); JOINT_COUNT])
 }
 
 /// Targets (rad) -> checked counts -> 14 RPDO1 frames + SYNC.
 #[divan::bench]
 fn encode_cycle(bencher: Bencher) {
     let (setup, limits) = setup();
-    let targets: [f64; JOINTS] = std::array::from_fn(|j| 0.01 * j as f64 - 0.05);
+    let targets: [f64; JOINT_COUNT] = std::array::from_fn(|j| 0.01 * j as f64 - 0.05);
     let cw = Command::EnableOperation.controlword();
     bencher.bench_local(|| {
-        let mut frames = [CanFrame::empty(loch_can::CanId::standard_masked(0)); JOINTS + 1];
+        let mut frames = [CanFrame::empty(loch_can::CanId::standard_masked(0)); JOINT_COUNT + 1];
         let targets = black_box(&targets);
-        for (j, f) in frames.iter_mut().take(JOINTS).enumerate() {
+        for (j, f) in frames.iter_mut().take(JOINT_COUNT).enumerate() {
             let joint = &setup.joints[j];
             let counts = check_target(targets[j], &limits[j], &joint.transmission).unwrap();
             *f = encode_rpdo1(
@@ -40,7 +39,7 @@ fn encode_cycle(bencher: Bencher) {
                 false,
             );
         }
-        frames[JOINTS] = encode_sync(None, false);
+        frames[JOINT_COUNT] = encode_sync(None, false);
         frames
     });
 }
@@ -49,12 +48,12 @@ fn encode_cycle(bencher: Bencher) {
 #[divan::bench]
 fn decode_cycle(bencher: Bencher) {
     let (setup, _) = setup();
-    let frames: [CanFrame; JOINTS] = std::array::from_fn(|j| {
+    let frames: [CanFrame; JOINT_COUNT] = std::array::from_fn(|j| {
         let t = Tpdo1 { statusword: 0x1237, position_actual: 1000 * j as i32 - 7000 };
         encode_tpdo1(setup.joints[j].node, &setup.pdo, &t, false)
     });
     bencher.bench_local(|| {
-        let mut out = [(DriveState::NotReadyToSwitchOn, 0.0f64); JOINTS];
+        let mut out = [(DriveState::NotReadyToSwitchOn, 0.0f64); JOINT_COUNT];
         for (j, f) in black_box(&frames).iter().enumerate() {
             let (_, t) = decode_tpdo1(f, &setup.pdo).unwrap();
             let state = DriveState::from_statusword(t.statusword).unwrap();
@@ -75,7 +74,7 @@ fn master_cycle(bencher: Bencher) {
     let mut bank = DriveBank::for_bus(&setup, 0, DriveParams::default(), |_| 0);
     master.request_enable();
     let mut t = 0.0;
-    let targets = [0.0; JOINTS];
+    let targets = [0.0; JOINT_COUNT];
     for _ in 0..(2 * master.startup_cycles() + 50) {
         master.cycle(t, Some(&targets), std::slice::from_mut(&mut m));
         bank.step(t, &mut d);
@@ -84,7 +83,7 @@ fn master_cycle(bencher: Bencher) {
     let r = master.cycle(t, Some(&targets), std::slice::from_mut(&mut m));
     assert!(r.all_enabled);
     while let Ok(Some(_)) = d.try_recv() {}
-    let tpdos: [CanFrame; JOINTS] = std::array::from_fn(|j| {
+    let tpdos: [CanFrame; JOINT_COUNT] = std::array::from_fn(|j| {
         let t = Tpdo1 { statusword: 0x1237, position_actual: 0 };
         encode_tpdo1(setup.joints[j].node, &setup.pdo, &t, false)
     });
@@ -108,7 +107,7 @@ fn master_and_emulated_drives(bencher: Bencher) {
     let mut bank = DriveBank::for_bus(&setup, 0, DriveParams::default(), |_| 0);
     master.request_enable();
     let mut t = 0.0;
-    let targets = [0.01; JOINTS];
+    let targets = [0.01; JOINT_COUNT];
     bencher.bench_local(|| {
         let r = master.cycle(t, Some(black_box(&targets)), std::slice::from_mut(&mut m));
         bank.step(t, &mut d);

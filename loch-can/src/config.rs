@@ -2,10 +2,11 @@
 //! supervision times, as a typed serde struct; validated into [`CanSetup`] (fixed arrays,
 //! indices resolved) before anything goes on a bus.
 
+use crate::MAX_BUSES;
 use crate::cia301::NodeId;
 use crate::cia402::PdoLayout;
 use crate::transmission::Transmission;
-use crate::{JOINT_NAMES, JOINTS, MAX_BUSES};
+use loch_model::{JOINT_COUNT, JOINT_NAMES};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -487,14 +488,14 @@ impl CanConfig {
                 *slot = BusSetup { bitrate_bps: b.bitrate_bps, fd: b.fd, data_bitrate_bps, nodes: 0 };
             }
         }
-        if self.joints.len() != JOINTS {
+        if self.joints.len() != JOINT_COUNT {
             return Err(invalid(
                 "joint".into(),
                 self.joints.len().to_string(),
                 "need exactly 14 joints, in joint order",
             ));
         }
-        let mut joints = [JointSetup::default(); JOINTS];
+        let mut joints = [JointSetup::default(); JOINT_COUNT];
         for (i, j) in self.joints.iter().enumerate() {
             let field = |f: &str| format!("joint[{i}] ({}).{f}", j.name);
             let expected = JOINT_NAMES.get(i).copied().unwrap_or("?");
@@ -598,7 +599,7 @@ pub struct CanSetup {
     /// The buses, in config order.
     pub buses: [BusSetup; MAX_BUSES],
     /// The joints, in joint order.
-    pub joints: [JointSetup; JOINTS],
+    pub joints: [JointSetup; JOINT_COUNT],
     /// PDO layout.
     pub pdo: PdoLayout,
     /// See [`CanConfig::heartbeat_producer_ms`].
@@ -748,7 +749,7 @@ mod tests {
                 let setup = CanConfig::loch(split, fd).validate().unwrap();
                 assert_eq!(setup.joints[3].node.get(), 4);
                 let nodes: usize = setup.buses.iter().map(|b| b.nodes).sum();
-                assert_eq!(nodes, JOINTS);
+                assert_eq!(nodes, JOINT_COUNT);
             }
         }
         let two = CanConfig::loch(BusSplit::TwoBuses, false).validate().unwrap();

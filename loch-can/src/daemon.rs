@@ -7,8 +7,9 @@ use crate::config::CanSetup;
 use crate::drive::{DriveBank, DriveParams};
 use crate::master::{CycleReport, Master, MasterError};
 use crate::transmission::JointLimit;
-use crate::{CanBus, JOINTS, Loopback};
+use crate::{CanBus, Loopback};
 use loch_buffer::{AdaptiveBuffer, AdaptiveConfig, ConfigError as BufferConfigError};
+use loch_model::JOINT_COUNT;
 use loch_msg::{DriveStateCode, JointCommand, JointState, MsgError};
 
 use crate::config::BUFFER_CAPACITY;
@@ -16,7 +17,7 @@ use crate::config::BUFFER_CAPACITY;
 /// A joint command waiting in the buffer: the targets and the planner's timestamp.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Timed {
-    q: [f64; JOINTS],
+    q: [f64; JOINT_COUNT],
     t_ns: u64,
 }
 
@@ -61,7 +62,7 @@ pub struct ActuationCore<B: CanBus> {
     seq: u64,
     rejected: u64,
     last: Option<CycleReport>,
-    last_q: [f64; JOINTS],
+    last_q: [f64; JOINT_COUNT],
 }
 
 impl<B: CanBus> ActuationCore<B> {
@@ -71,8 +72,8 @@ impl<B: CanBus> ActuationCore<B> {
     /// for none).
     pub fn loopback(
         setup: CanSetup,
-        limits: [JointLimit; JOINTS],
-        start_q: [f64; JOINTS],
+        limits: [JointLimit; JOINT_COUNT],
+        start_q: [f64; JOINT_COUNT],
         drive_lag_s: f64,
         buffer: AdaptiveConfig,
         mut wrap: impl FnMut(usize, Loopback) -> B,
@@ -104,7 +105,7 @@ impl<B: CanBus> ActuationCore<B> {
     /// A core on real buses (in config order).
     pub fn new(
         setup: CanSetup,
-        limits: [JointLimit; JOINTS],
+        limits: [JointLimit; JOINT_COUNT],
         buses: Vec<B>,
         buffer: AdaptiveConfig,
     ) -> Result<Self, DaemonError> {
@@ -120,7 +121,7 @@ impl<B: CanBus> ActuationCore<B> {
             seq: 0,
             rejected: 0,
             last: None,
-            last_q: [0.0; JOINTS],
+            last_q: [0.0; JOINT_COUNT],
         })
     }
 

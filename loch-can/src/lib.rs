@@ -30,11 +30,5 @@ pub use master::{CycleReport, JointFlags, JointReport, Master};
 pub use socketcan_bus::SocketCanBus;
 pub use transmission::{JointLimit, TargetError, Transmission};
 
-/// Number of walking joints (mirrors `loch_model::JOINT_COUNT`, checked in the tests).
-pub const JOINTS: usize = 14;
-
 /// Most buses a configuration may use.
 pub const MAX_BUSES: usize = 4;
-
-/// Joint names by index, the DESIGN.md joint order.
-pub use loch_model::JOINT_NAMES;

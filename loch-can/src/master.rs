@@ -20,6 +20,7 @@
 //!
 //! Nothing here allocates or blocks: the state and the report are fixed-size arrays.
 
+use crate::MAX_BUSES;
 use crate::bus::{BusError, CanBus, CanFrame, SendStatus};
 use crate::cia301::{
     COB_RPDO1, COB_TPDO1, Cob, Emcy, IDENTITY_PRODUCT, IDENTITY_VENDOR, NmtCommand, NmtState, NodeId,
@@ -39,7 +40,7 @@ use crate::pdo::{
     TRANSMISSION_SYNC_EVERY,
 };
 use crate::transmission::{JointLimit, TargetError, check_target};
-use crate::{JOINTS, MAX_BUSES};
+use loch_model::JOINT_COUNT;
 
 /// Frames read per bus per cycle at most (a babbling bus cannot stall the cycle).
 pub const RX_BUDGET_PER_BUS: usize = 256;
@@ -254,7 +255,7 @@ pub struct CycleReport {
     /// The cycle's time (s).
     pub now_s: f64,
     /// Per joint, in joint order.
-    pub joints: [JointReport; JOINTS],
+    pub joints: [JointReport; JOINT_COUNT],
     /// Per bus, the first `bus_count` in config order.
     pub buses: [BusStatus; MAX_BUSES],
     /// Number of buses.
@@ -376,10 +377,10 @@ pub enum MasterError {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Master {
     setup: CanSetup,
-    limits: [JointLimit; JOINTS],
-    nodes: [Node; JOINTS],
+    limits: [JointLimit; JOINT_COUNT],
+    nodes: [Node; JOINT_COUNT],
     /// Each drive's start-up SDOs.
-    plans: [StartupPlan; JOINTS],
+    plans: [StartupPlan; JOINT_COUNT],
     /// `node_index[bus][node id]`: joint index + 1, 0 for none.
     node_index: [[u8; 128]; MAX_BUSES],
     bus_off: [bool; MAX_BUSES],
@@ -399,7 +400,7 @@ impl Master {
     ///
     /// # Errors
     /// [`MasterError`] for limits that are not finite intervals or do not fit the counts.
-    pub fn new(setup: CanSetup, limits: [JointLimit; JOINTS]) -> Result<Self, MasterError> {
+    pub fn new(setup: CanSetup, limits: [JointLimit; JOINT_COUNT]) -> Result<Self, MasterError> {
         let mut node_index = [[0u8; 128]; MAX_BUSES];
         for (i, (joint, limit)) in setup.joints.iter().zip(limits.iter()).enumerate() {
             if !limit.is_valid() {
@@ -423,7 +424,7 @@ impl Master {
         Ok(Self {
             setup,
             limits,
-            nodes: [Node::new(); JOINTS],
+            nodes: [Node::new(); JOINT_COUNT],
             plans: setup.joints.map(|j| startup_plan(&setup, j.node)),
             node_index,
             bus_off: [false; MAX_BUSES],
@@ -508,7 +509,7 @@ impl Master {
     pub fn cycle<B: CanBus>(
         &mut self,
         now_s: f64,
-        targets: Option<&[f64; JOINTS]>,
+        targets: Option<&[f64; JOINT_COUNT]>,
         buses: &mut [B],
     ) -> CycleReport {
         let now_s = if now_s.is_finite() { now_s } else { self.last_now_s };
@@ -550,7 +551,7 @@ impl Master {
 
         // 4. Transmit: start-up frames and RPDO1 per node, then SYNC per bus.
         let goal = self.goal();
-        let mut target_rad = [None; JOINTS];
+        let mut target_rad = [None; JOINT_COUNT];
         for (j, target) in target_rad.iter_mut().enumerate() {
             let joint = self.setup.joints[j];
             let Some(bus) = buses.get_mut(joint.bus) else { continue };
@@ -593,7 +594,7 @@ impl Master {
             nmt: None,
             phase: NodePhase::Configuring,
             flags: JointFlags::default(),
-        }; JOINTS];
+        }; JOINT_COUNT];
         let mut all_enabled = true;
         let mut safe_stop_required = false;
         for (j, js) in joints.iter_mut().enumerate() {
@@ -753,7 +754,7 @@ impl Master {
         }
     }
 
-    fn accept_targets(&mut self, now_s: f64, targets: Option<&[f64; JOINTS]>) -> CommandStatus {
+    fn accept_targets(&mut self, now_s: f64, targets: Option<&[f64; JOINT_COUNT]>) -> CommandStatus {
         for n in &mut self.nodes {
             n.flags.target_rejected = None;
         }
@@ -761,7 +762,7 @@ impl Master {
         let Some(targets) = targets else {
             return CommandStatus::Held { age_s: age(self.last_fresh_s) };
         };
-        let mut counts = [0i32; JOINTS];
+        let mut counts = [0i32; JOINT_COUNT];
         let mut first_error = None;
         for (j, (&q, c)) in targets.iter().zip(counts.iter_mut()).enumerate() {
             match check_target(q, &self.limits[j], &self.setup.joints[j].transmission) {

@@ -66,7 +66,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         loaded.config.planner,
         loaded.config.walk.params,
     )?;
-    let mut start = [0.0; crate::JOINTS];
+    let mut start = [0.0; loch_model::JOINT_COUNT];
     start.copy_from_slice(standing.as_slice());
     let (ipc, node) = loch_msg::start_daemon(
         "loch-can",
@@ -230,7 +230,7 @@ fn serve<B: crate::CanBus>(
                         let node = core.master().setup().joints.get(k).map_or(0, |s| s.node.get());
                         format!(
                             "{} (node {node}: {})",
-                            crate::JOINT_NAMES.get(k).unwrap_or(&"?"),
+                            loch_model::JOINT_NAMES.get(k).unwrap_or(&"?"),
                             j.flags.describe()
                         )
                     })

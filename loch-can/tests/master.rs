@@ -11,11 +11,12 @@ use loch_can::cia301::{
 };
 use loch_can::cia402::{DriveState, MODE_CSP};
 use loch_can::master::{CommandStatus, Master, NodePhase, QuickStopReason, SdoFailure};
-use loch_can::{BusError, BusSplit, CanBus, CanConfig, JOINTS, Loopback, TargetError};
+use loch_can::{BusError, BusSplit, CanBus, CanConfig, Loopback, TargetError};
+use loch_model::JOINT_COUNT;
 
 #[test]
 fn joint_count_matches_loch_model() {
-    assert_eq!(JOINTS, loch_model::JOINT_COUNT);
+    assert_eq!(JOINT_COUNT, loch_model::JOINT_COUNT);
 }
 
 #[test]
@@ -45,7 +46,7 @@ fn start_up_configures_enables_and_tracks() {
     let r = rig.enable_all();
     // Bumpless: the first target is where each drive stands.
     let start = mid_positions(&rig.limits);
-    for j in 0..JOINTS {
+    for j in 0..JOINT_COUNT {
         let p = r.joints[j].position_rad.unwrap();
         assert!((p - start[j]).abs() < 1e-4, "joint {j}: {p} vs {}", start[j]);
     }
@@ -57,7 +58,7 @@ fn start_up_configures_enables_and_tracks() {
         last = rig.step(Some(&targets));
         assert_eq!(last.command, CommandStatus::Applied);
     }
-    for j in 0..JOINTS {
+    for j in 0..JOINT_COUNT {
         let p = last.joints[j].position_rad.unwrap();
         assert!((p - targets[j]).abs() < 1e-3, "joint {j}: {p} vs {}", targets[j]);
         assert_eq!(last.joints[j].target_rad.map(|t| (t - targets[j]).abs() < 1e-5), Some(true));
@@ -89,7 +90,7 @@ fn a_lost_master_quick_stops_every_drive_within_its_timeout() {
         rig.enable_all();
         let timeout_s = if supervises_sync { sync_periods * rig.dt } else { heartbeat_s };
         let case = if supervises_sync { "SYNC supervised" } else { "heartbeat only" };
-        for j in 0..JOINTS {
+        for j in 0..JOINT_COUNT {
             let d = rig.drive(j);
             assert_eq!(
                 d.consumed_heartbeat(),
@@ -105,7 +106,7 @@ fn a_lost_master_quick_stops_every_drive_within_its_timeout() {
             rig.step(Some(&targets));
         }
         // The master stops; the drives run on.
-        let held: Vec<i32> = (0..JOINTS).map(|j| rig.drive(j).position_counts()).collect();
+        let held: Vec<i32> = (0..JOINT_COUNT).map(|j| rig.drive(j).position_counts()).collect();
         let mut stopped_after = None;
         for i in 0..200 {
             for (bank, end) in rig.banks.iter_mut().zip(rig.drive_ends.iter_mut()) {
@@ -113,13 +114,13 @@ fn a_lost_master_quick_stops_every_drive_within_its_timeout() {
             }
             rig.t += rig.dt;
             let enabled =
-                (0..JOINTS).filter(|j| rig.drive(*j).state() == DriveState::OperationEnabled).count();
+                (0..JOINT_COUNT).filter(|j| rig.drive(*j).state() == DriveState::OperationEnabled).count();
             if enabled == 0 {
                 stopped_after = Some(f64::from(i + 1) * rig.dt);
                 break;
             }
             assert!(
-                enabled == JOINTS || f64::from(i) * rig.dt > timeout_s - 0.05,
+                enabled == JOINT_COUNT || f64::from(i) * rig.dt > timeout_s - 0.05,
                 "{case}: {enabled} enabled after {} s",
                 f64::from(i) * rig.dt
             );
@@ -129,7 +130,7 @@ fn a_lost_master_quick_stops_every_drive_within_its_timeout() {
             after <= timeout_s + 0.05 + 2.0 * rig.dt,
             "{case}: quick-stopped {after} s after the master's last cycle"
         );
-        for j in 0..JOINTS {
+        for j in 0..JOINT_COUNT {
             let d = rig.drive(j);
             assert_eq!(d.state(), DriveState::QuickStopActive, "{case}: joint {j}");
             assert_eq!(
@@ -147,7 +148,7 @@ fn a_lost_master_quick_stops_every_drive_within_its_timeout() {
             }
             rig.t += rig.dt;
         }
-        assert!((0..JOINTS).all(|j| rig.drive(j).state() == DriveState::SwitchOnDisabled));
+        assert!((0..JOINT_COUNT).all(|j| rig.drive(j).state() == DriveState::SwitchOnDisabled));
         // A master that comes back (the daemon restarted) enables them again.
         let mut master = Master::new(rig.setup, rig.limits).unwrap();
         master.request_enable();
@@ -156,7 +157,7 @@ fn a_lost_master_quick_stops_every_drive_within_its_timeout() {
         let (n, r) = rig.run_until(rig.startup_budget() + 200, Some(&hold), |r| r.all_enabled);
         assert!(r.all_enabled, "{case}: {:?}", r.joints[0]);
         let lost: Vec<_> =
-            (0..JOINTS).map(|j| (rig.drive(j).master_lost(), rig.drive(j).sync_lost())).collect();
+            (0..JOINT_COUNT).map(|j| (rig.drive(j).master_lost(), rig.drive(j).sync_lost())).collect();
         assert!(
             lost.iter().all(|&l| l == (false, false)),
             "{case}: after {n} cycles: {lost:?} {:?}",
@@ -180,7 +181,7 @@ fn a_drive_whose_identity_does_not_match_is_refused() {
         rig.run_until(rig.startup_budget(), None, |r| r.joints.iter().all(|j| j.phase == NodePhase::Failed));
     let expected =
         loch_can::master::Readback { addr: OdAddress::new(0x1018, 2), expected: product + 1, read: product };
-    for j in 0..JOINTS {
+    for j in 0..JOINT_COUNT {
         assert_eq!(r.joints[j].phase, NodePhase::Failed, "joint {j}");
         assert_eq!(r.joints[j].flags.readback, Some(expected), "joint {j}");
         assert_eq!(rig.drive(j).nmt(), NmtState::PreOperational, "joint {j}: never started");
@@ -270,7 +271,7 @@ fn stale_commands_hold_then_quick_stop_and_sync_never_stops() {
     }
     let at = quick_stop_at.expect("no quick stop");
     assert!((19..=22).contains(&at), "quick stop after {at} cycles");
-    for j in 0..JOINTS {
+    for j in 0..JOINT_COUNT {
         assert_eq!(rig.drive(j).state(), DriveState::QuickStopActive, "joint {j}");
     }
     // Fresh targets alone do not re-enable: the latch needs request_enable.
@@ -290,7 +291,7 @@ fn nan_and_out_of_limit_targets_never_reach_the_bus() {
     for _ in 0..5 {
         rig.step(Some(&good));
     }
-    let before: Vec<i32> = (0..JOINTS).map(|j| rig.drive(j).target_counts()).collect();
+    let before: Vec<i32> = (0..JOINT_COUNT).map(|j| rig.drive(j).target_counts()).collect();
 
     let mut bad = good;
     bad[2] = f64::NAN;
@@ -311,7 +312,7 @@ fn nan_and_out_of_limit_targets_never_reach_the_bus() {
     assert!(matches!(r.joints[9].flags.target_rejected, Some(TargetError::BelowLower { .. })));
     rig.step(None);
     // Nothing moved: every drive still follows the last good vector.
-    let after: Vec<i32> = (0..JOINTS).map(|j| rig.drive(j).target_counts()).collect();
+    let after: Vec<i32> = (0..JOINT_COUNT).map(|j| rig.drive(j).target_counts()).collect();
     assert_eq!(before, after);
     let r = rig.step(Some(&good));
     assert_eq!(r.command, CommandStatus::Applied);
@@ -355,7 +356,7 @@ fn two_buses_one_per_leg() {
     for _ in 0..60 {
         r = rig.step(Some(&targets));
     }
-    for j in 0..JOINTS {
+    for j in 0..JOINT_COUNT {
         assert!((r.joints[j].position_rad.unwrap() - targets[j]).abs() < 1e-3, "joint {j}");
     }
     // 7 RPDO1 + SYNC per bus, and the master's heartbeat on both when it is due.
@@ -509,7 +510,7 @@ fn a_drive_is_remapped_from_its_factory_mapping_and_one_that_cannot_be_is_refuse
     for _ in 0..60 {
         r = rig.step(Some(&targets));
     }
-    for j in 0..JOINTS {
+    for j in 0..JOINT_COUNT {
         assert_eq!(rig.drive(j).tpdo1_mapping(), layout.tpdo1_mapping(), "joint {j}");
         assert!(
             (r.joints[j].position_rad.unwrap() - targets[j]).abs() < 1e-3,
@@ -606,7 +607,7 @@ fn no_drive_is_enabled_before_targets_come_and_a_long_start_up_is_no_timeout() {
     for _ in 0..wait {
         r = rig.step(None);
         assert!(
-            (0..JOINTS).all(|j| rig.drive(j).state() != DriveState::OperationEnabled),
+            (0..JOINT_COUNT).all(|j| rig.drive(j).state() != DriveState::OperationEnabled),
             "{:?}",
             r.joints[0]
         );
@@ -616,7 +617,7 @@ fn no_drive_is_enabled_before_targets_come_and_a_long_start_up_is_no_timeout() {
     let start = mid_positions(&rig.limits);
     let (_, r) = rig.run_until(20, Some(&start), |r| r.all_enabled);
     assert!(r.all_enabled && r.quick_stop.is_none());
-    for j in 0..JOINTS {
+    for j in 0..JOINT_COUNT {
         assert!((r.joints[j].position_rad.unwrap() - start[j]).abs() < 1e-4, "joint {j}: bumpless");
     }
     let (n, r) = rig.run_until(100, None, |r| r.quick_stop.is_some());

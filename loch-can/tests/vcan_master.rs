@@ -7,7 +7,8 @@
 mod common;
 
 use loch_can::cia402::DriveState;
-use loch_can::{BusSplit, CanConfig, DriveBank, DriveParams, JOINTS, Master, SocketCanBus};
+use loch_can::{BusSplit, CanConfig, DriveBank, DriveParams, Master, SocketCanBus};
+use loch_model::JOINT_COUNT;
 
 #[test]
 fn master_and_drives_over_socketcan() {
@@ -56,7 +57,7 @@ fn master_and_drives_over_socketcan() {
         }
     }
     let r = last.unwrap_or_else(|| panic!("drives not enabled over {iface}"));
-    for j in 0..JOINTS {
+    for j in 0..JOINT_COUNT {
         assert_eq!(r.joints[j].drive_state, Some(DriveState::OperationEnabled), "joint {j}");
         assert!(
             (r.joints[j].position_rad.unwrap() - targets[j]).abs() < 1e-3,

@@ -19,7 +19,8 @@ use loch_can::cia301::{
     decode_sdo_response, encode_sdo_request,
 };
 use loch_can::cia402::{DriveState, OD_STATUSWORD, decode_tpdo1};
-use loch_can::{CanBus, CanSetup, DriveBank, DriveParams, JOINTS, Master, SocketCanBus};
+use loch_can::{CanBus, CanSetup, DriveBank, DriveParams, Master, SocketCanBus};
+use loch_model::JOINT_COUNT;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -48,7 +49,7 @@ fn setup(iface: &str, fd: bool) -> CanSetup {
     common::vm_setup(iface, fd)
 }
 
-fn start_positions() -> [f64; JOINTS] {
+fn start_positions() -> [f64; JOINT_COUNT] {
     common::mid_positions(&common::urdf_limits())
 }
 
@@ -122,13 +123,13 @@ fn drain(watch: &mut SocketCanBus, mut seen: impl FnMut(&loch_can::CanFrame)) {
 fn watch(iface: &str, fd: bool) {
     let setup = setup(iface, fd);
     let node_of = |j: usize| setup.joints[j].node;
-    let joint_of = |n: NodeId| (0..JOINTS).find(|&j| node_of(j) == n);
+    let joint_of = |n: NodeId| (0..JOINT_COUNT).find(|&j| node_of(j) == n);
     let mut watch = SocketCanBus::open(iface, fd).unwrap();
     let _drives = ChildProcess::spawn("drives");
     let mut master = ChildProcess::spawn("master");
 
     // 1. Every drive enabled, as its TPDO1 says.
-    let mut state = [None; JOINTS];
+    let mut state = [None; JOINT_COUNT];
     let t = Instant::now();
     while !state.iter().all(|s| *s == Some(DriveState::OperationEnabled)) {
         assert!(t.elapsed() < WAIT_MAX, "drives not all enabled: {state:?}");
@@ -148,7 +149,7 @@ fn watch(iface: &str, fd: bool) {
     let killed = Instant::now();
     let status = master.0.wait().unwrap();
     assert_eq!(std::os::unix::process::ExitStatusExt::signal(&status), Some(9), "{status}");
-    let mut noticed: [Option<(u16, Duration)>; JOINTS] = [None; JOINTS];
+    let mut noticed: [Option<(u16, Duration)>; JOINT_COUNT] = [None; JOINT_COUNT];
     while !noticed.iter().all(Option::is_some) {
         assert!(killed.elapsed() < WAIT_MAX, "not every drive noticed the loss: {noticed:?}");
         drain(&mut watch, |f| {
@@ -166,7 +167,7 @@ fn watch(iface: &str, fd: bool) {
     // 3. After their braking, every drive is switched off (read by SDO: no master sends SYNC,
     //    so no TPDO1 comes).
     std::thread::sleep(Duration::from_millis(200));
-    for j in 0..JOINTS {
+    for j in 0..JOINT_COUNT {
         let addr = OdAddress::new(OD_STATUSWORD, 0);
         let mut read = None;
         for _ in 0..5 {
@@ -201,7 +202,7 @@ fn watch(iface: &str, fd: bool) {
     let by = |code| noticed.iter().flatten().filter(|(c, _)| *c == code).count();
     let latest = noticed.iter().flatten().map(|(_, d)| *d).max().unwrap();
     println!(
-        "master process killed under {JOINTS} enabled drives on {iface} (fd: {fd}; enabled {:.2} s after start): \
+        "master process killed under {JOINT_COUNT} enabled drives on {iface} (fd: {fd}; enabled {:.2} s after start): \
          every drive noticed within {:.0} ms of the SIGKILL (heartbeat 0x8130: {}, SYNC 0x8700: {}; consumer time {} ms) \
          and is switched off after its quick stop",
         enabled_after.as_secs_f64(),

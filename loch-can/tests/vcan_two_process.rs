@@ -20,7 +20,8 @@ mod common;
 use loch_can::cia301::Cob;
 use loch_can::cia402::DriveState;
 use loch_can::master::{CommandStatus, CycleReport};
-use loch_can::{CanBus, CanSetup, DriveBank, DriveParams, JOINTS, Master, SocketCanBus};
+use loch_can::{CanBus, CanSetup, DriveBank, DriveParams, Master, SocketCanBus};
+use loch_model::JOINT_COUNT;
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::ExitStatusExt;
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -263,7 +264,7 @@ struct MasterSide {
 
 impl MasterSide {
     /// One cycle at the next period boundary (no catching up after a late one).
-    fn cycle(&mut self, targets: Option<&[f64; JOINTS]>) -> CycleReport {
+    fn cycle(&mut self, targets: Option<&[f64; JOINT_COUNT]>) -> CycleReport {
         let now = Instant::now();
         if self.next > now {
             std::thread::sleep(self.next - now);
@@ -284,7 +285,7 @@ impl MasterSide {
     /// [`PHASE_MAX_TIME`]: the number of cycles and the last report, `Err` on the limit.
     fn run_until(
         &mut self,
-        targets: &[f64; JOINTS],
+        targets: &[f64; JOINT_COUNT],
         mut done: impl FnMut(&CycleReport) -> bool,
     ) -> Result<(usize, CycleReport), Box<(usize, CycleReport)>> {
         let started = Instant::now();
@@ -302,7 +303,7 @@ impl MasterSide {
     }
 }
 
-fn within(report: &CycleReport, targets: &[f64; JOINTS]) -> bool {
+fn within(report: &CycleReport, targets: &[f64; JOINT_COUNT]) -> bool {
     report
         .joints
         .iter()
@@ -311,8 +312,8 @@ fn within(report: &CycleReport, targets: &[f64; JOINTS]) -> bool {
 }
 
 /// Every joint enabled, at its target, nothing that calls for a safe stop, targets applied.
-fn assert_tracking(what: &str, report: &CycleReport, targets: &[f64; JOINTS]) {
-    for j in 0..JOINTS {
+fn assert_tracking(what: &str, report: &CycleReport, targets: &[f64; JOINT_COUNT]) {
+    for j in 0..JOINT_COUNT {
         let js = &report.joints[j];
         assert_eq!(js.drive_state, Some(DriveState::OperationEnabled), "{what}: joint {j}: {js:?}");
         let p = js.position_rad.unwrap();
@@ -359,9 +360,12 @@ fn master_process(iface: &str, fd: bool) {
     });
     let enabled_s = secs(side.t0);
     let w = side.wire;
-    assert!(w.nmt >= 1 && w.sdo_requests >= 2 * JOINTS as u64 && w.sdo_replies >= 2 * JOINTS as u64, "{w:?}");
+    assert!(
+        w.nmt >= 1 && w.sdo_requests >= 2 * JOINT_COUNT as u64 && w.sdo_replies >= 2 * JOINT_COUNT as u64,
+        "{w:?}"
+    );
     assert!(w.sync >= 1 && w.rpdo1 >= 1, "{w:?}");
-    for j in 0..JOINTS {
+    for j in 0..JOINT_COUNT {
         let node = usize::from(setup.joints[j].node.get());
         assert!(w.heartbeats[node] >= 1, "joint {j}: no boot-up or heartbeat seen on the wire: {w:?}");
         assert!(w.tpdo1[node] >= 1, "joint {j}: no TPDO1 seen on the wire: {w:?}");
@@ -400,7 +404,7 @@ fn master_process(iface: &str, fd: bool) {
     std::thread::sleep(silent);
     side.next = Instant::now();
     side.last = None;
-    let mut seen = [None; JOINTS];
+    let mut seen = [None; JOINT_COUNT];
     for _ in 0..20 {
         let r = side.cycle(Some(&targets));
         for (j, js) in r.joints.iter().enumerate() {
@@ -418,7 +422,7 @@ fn master_process(iface: &str, fd: bool) {
         panic!("not enabled again after the master's silence: {} cycles: {:#?}", e.0, e.1.joints)
     });
     let before_kill = side.wire;
-    for j in 0..JOINTS {
+    for j in 0..JOINT_COUNT {
         let node = usize::from(setup.joints[j].node.get());
         assert!(
             before_kill.heartbeats[node] >= 3,
@@ -457,7 +461,7 @@ fn master_process(iface: &str, fd: bool) {
         let r = side.cycle(Some(&targets));
         cycles_after_kill += 1;
         sync_cycles += u64::from(r.buses[0].sync_sent);
-        for j in 0..JOINTS {
+        for j in 0..JOINT_COUNT {
             assert!(r.joints[j].flags.heartbeat_lost, "joint {j}: {:?}", r.joints[j].flags);
         }
         assert!(r.safe_stop_required);
@@ -478,7 +482,7 @@ fn master_process(iface: &str, fd: bool) {
     println!(
         "master + 14 drives in two processes over {iface} (fd: {fd}): enabled after {enable_cycles} \
          cycles ({enabled_s:.3} s), targets reached after {settle:?} cycles; drive process killed at \
-         {killed_s:.3} s, all {JOINTS} heartbeats flagged lost after {loss_cycles} cycles ({:.3} s), \
+         {killed_s:.3} s, all {JOINT_COUNT} heartbeats flagged lost after {loss_cycles} cycles ({:.3} s), \
          {sync_after_kill} SYNC on the wire over {cycles_after_kill} cycles after the kill; before the \
          kill {exchange_cycles} cycles, longest gap between cycles {exchange_max_gap:?} ({:?} after), \
          {flagged_cycles} held cycles with a safe-stop flag; wire: {} NMT, {} SYNC, {} SDO requests, \

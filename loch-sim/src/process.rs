@@ -12,9 +12,9 @@
 use crate::SimError;
 use crate::plant::{ControllerView, Engine, Plant, PlantSpec, make_plant};
 use crate::robot::{SimConfig, Truth};
-use loch_can::{CanBus, CanSetup, DriveBank, DriveParams, JOINTS};
+use loch_can::{CanBus, CanSetup, DriveBank, DriveParams};
 use loch_control::SensorSample;
-use loch_model::{JointVector, Side};
+use loch_model::{JOINT_COUNT, JointVector, Side};
 use loch_msg::{SensorFrame, SensorSource, SimCommand, SimCommandKind, SimState, nanos};
 
 /// Most robot steps taken in one [`SimCore::step`] after a stall; past that the clock starts
@@ -71,7 +71,7 @@ impl<B: CanBus> SimCore<B> {
         if !(1e-4..=0.1).contains(&period_s) {
             return Err(SimError::OutOfRange { name: "period_s", value: period_s, min: 1e-4, max: 0.1 });
         }
-        let mut counts = [0i32; JOINTS];
+        let mut counts = [0i32; JOINT_COUNT];
         for (j, c) in counts.iter_mut().enumerate() {
             *c = setup.joints[j]
                 .transmission

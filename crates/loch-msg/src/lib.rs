@@ -31,7 +31,7 @@ pub use ipc::{
 pub use lateness::{HEALTH_PERIOD_NS, Lateness, LoopReport};
 pub use messages::{
     CAN_MAX_CLASSIC_DATA, CAN_MAX_DATA, CAN_MAX_EXTENDED_ID, CAN_MAX_STANDARD_ID, CanFrameMsg,
-    FAULT_TEXT_LEN, JOINTS, JointCommand, JointState, LoopHealth, Message, PlannerStatus, Qos, SensorFrame,
+    FAULT_TEXT_LEN, JointCommand, JointState, LoopHealth, Message, PlannerStatus, Qos, SensorFrame,
     SimCommand, SimState, WalkParam, WalkRequest,
 };
 pub use names::{

@@ -16,9 +16,8 @@ use crate::validate::{
     Checker, MAX_ANGLE_RAD, MAX_FORCE_N, MAX_JOINT_RAD, MAX_MARGIN_M, MAX_PERIOD_S, MAX_POSITION_M,
     MAX_RATE_RAD_S, MAX_TORQUE_NM, index,
 };
+use loch_model::JOINT_COUNT;
 
-/// Number of walking joints (DESIGN.md "Frames and conventions" gives the order).
-pub const JOINTS: usize = 14;
 /// Capacity of `PlannerStatus::last_fault` in bytes: a refusal names the phase, the margin,
 /// the limit and the parameters to try instead.
 pub const FAULT_TEXT_LEN: usize = 384;
@@ -228,7 +227,7 @@ pub struct JointCommand {
     /// The publisher's monotonic timestamp of the tick (ns).
     pub t_ns: u64,
     /// Joint targets (rad).
-    pub q: [f64; JOINTS],
+    pub q: [f64; JOINT_COUNT],
     /// The `seq` of the sensor frame the tick used.
     pub sensor_seq: u64,
     /// The `seq` of the joint state the tick used.
@@ -259,7 +258,7 @@ impl Default for JointCommand {
         Self {
             seq: 0,
             t_ns: 0,
-            q: [0.0; JOINTS],
+            q: [0.0; JOINT_COUNT],
             sensor_seq: 0,
             joint_seq: 0,
             walks_served: 0,
@@ -309,15 +308,15 @@ pub struct JointState {
     /// The publisher's monotonic timestamp (ns).
     pub t_ns: u64,
     /// Actual joint angles (rad).
-    pub q: [f64; JOINTS],
+    pub q: [f64; JOINT_COUNT],
     /// The current actuation period (s).
     pub actuation_period_s: f64,
     /// Periods that found the adaptive buffer empty, since start.
     pub buffer_underruns: u64,
     /// Last EMCY error code per drive (0: none).
-    pub fault_code: [u16; JOINTS],
+    pub fault_code: [u16; JOINT_COUNT],
     /// CiA 402 state per drive: [`DriveStateCode`] codes.
-    pub state: [u8; JOINTS],
+    pub state: [u8; JOINT_COUNT],
     /// [`bus_flags`].
     pub bus_flags: u16,
     /// Commands waiting in the adaptive buffer.
@@ -336,11 +335,11 @@ impl Default for JointState {
         Self {
             seq: 0,
             t_ns: 0,
-            q: [0.0; JOINTS],
+            q: [0.0; JOINT_COUNT],
             actuation_period_s: 0.0,
             buffer_underruns: 0,
-            fault_code: [0; JOINTS],
-            state: [DriveStateCode::Unknown.code(); JOINTS],
+            fault_code: [0; JOINT_COUNT],
+            state: [DriveStateCode::Unknown.code(); JOINT_COUNT],
             bus_flags: 0,
             buffer_fill: 0,
         }
@@ -968,7 +967,7 @@ impl SimCommand {
         SimCommandKind::try_from(self.kind)
     }
 
-    /// Checks: `kind` a valid code, `joint` below [`JOINTS`], a non-zero `code` for a drive
+    /// Checks: `kind` a valid code, `joint` below [`JOINT_COUNT`], a non-zero `code` for a drive
     /// fault, reserved bytes zero.
     ///
     /// # Errors
@@ -976,11 +975,11 @@ impl SimCommand {
     pub fn validate(&self) -> Result<(), MsgError> {
         let c = Self::CHECK;
         let kind = c.code::<SimCommandKind>("kind", None, self.kind)?;
-        if usize::from(self.joint) >= JOINTS {
+        if usize::from(self.joint) >= JOINT_COUNT {
             return Err(c.err(
                 "joint",
                 None,
-                Problem::OutOfRange { value: f64::from(self.joint), min: 0.0, max: (JOINTS - 1) as f64 },
+                Problem::OutOfRange { value: f64::from(self.joint), min: 0.0, max: (JOINT_COUNT - 1) as f64 },
             ));
         }
         if kind == SimCommandKind::DriveFault && self.code == 0 {
@@ -1197,7 +1196,7 @@ mod tests {
 
     #[test]
     fn joint_command_validation() {
-        let ok = JointCommand { seq: 1, q: [0.1; JOINTS], sensor_seq: 5, ..JointCommand::default() };
+        let ok = JointCommand { seq: 1, q: [0.1; JOINT_COUNT], sensor_seq: 5, ..JointCommand::default() };
         assert_eq!(ok.validate(), Ok(()));
         let mut c = ok;
         c.q[13] = f64::NAN;
@@ -1216,7 +1215,7 @@ mod tests {
     #[test]
     fn joint_state_validation() {
         let ok = JointState {
-            state: [DriveStateCode::OperationEnabled.code(); JOINTS],
+            state: [DriveStateCode::OperationEnabled.code(); JOINT_COUNT],
             actuation_period_s: 0.005,
             bus_flags: bus_flags::ENABLED,
             ..JointState::default()

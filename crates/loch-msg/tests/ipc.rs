@@ -9,12 +9,12 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
+use loch_model::JOINT_COUNT;
 use loch_msg::{
     COMMAND_SERVICE, CanFrameMsg, DriveStateCode, IpcConfig, IpcError, IpcSetupError, IsolatedIpc,
-    JOINT_STATE_SERVICE, JOINTS, JointCommand, JointState, PlannerState, PlannerStatus, Problem,
-    SENSOR_SERVICE, STATUS_SERVICE, SensorFrame, SensorSource, Side, WALK_SERVICE, WalkKind, WalkParam,
-    WalkRequest, can_flags, can_service_name, cleanup_dead_nodes, list_nodes, open_node, remove_leftovers,
-    sensor_flags,
+    JOINT_STATE_SERVICE, JointCommand, JointState, PlannerState, PlannerStatus, Problem, SENSOR_SERVICE,
+    STATUS_SERVICE, SensorFrame, SensorSource, Side, WALK_SERVICE, WalkKind, WalkParam, WalkRequest,
+    can_flags, can_service_name, cleanup_dead_nodes, list_nodes, open_node, remove_leftovers, sensor_flags,
 };
 
 fn sensor(seq: u64) -> SensorFrame {
@@ -34,7 +34,7 @@ fn sensor(seq: u64) -> SensorFrame {
 }
 
 fn command(seq: u64) -> JointCommand {
-    let mut q = [0.0; JOINTS];
+    let mut q = [0.0; JOINT_COUNT];
     for (i, v) in q.iter_mut().enumerate() {
         *v = 0.01 * i as f64 + 1e-6 * seq as f64;
     }
@@ -82,11 +82,11 @@ fn round_trip_of_every_message_type() {
     let state = JointState {
         seq: 3,
         t_ns: 33,
-        q: [0.25; JOINTS],
+        q: [0.25; JOINT_COUNT],
         actuation_period_s: 0.004_9,
         buffer_underruns: 7,
-        fault_code: [0x2310; JOINTS],
-        state: [DriveStateCode::OperationEnabled.code(); JOINTS],
+        fault_code: [0x2310; JOINT_COUNT],
+        state: [DriveStateCode::OperationEnabled.code(); JOINT_COUNT],
         bus_flags: loch_msg::bus_flags::ENABLED,
         buffer_fill: 5,
     };

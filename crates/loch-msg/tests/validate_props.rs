@@ -2,7 +2,8 @@
 //! values (any f64 bit pattern, NaN and infinities included; any byte), as a message read from
 //! a hostile or broken process would be. And what it accepts is finite.
 
-use loch_msg::{CanFrameMsg, JOINTS, JointCommand, JointState, PlannerStatus, SensorFrame, WalkRequest};
+use loch_model::JOINT_COUNT;
+use loch_msg::{CanFrameMsg, JointCommand, JointState, PlannerStatus, SensorFrame, WalkRequest};
 use proptest::prelude::*;
 
 /// Any f64 bit pattern, with extra weight on the special values.
@@ -65,7 +66,7 @@ proptest! {
 
     #[test]
     fn joint_command(
-        seq in any::<u64>(), t_ns in any::<u64>(), q in f64s::<JOINTS>(), sensor_seq in any::<u64>(),
+        seq in any::<u64>(), t_ns in any::<u64>(), q in f64s::<JOINT_COUNT>(), sensor_seq in any::<u64>(),
         joint_seq in any::<u64>(), walks_served in any::<u64>(), walk_t_ns in any::<u64>(), core_t0_ns in any::<u64>(),
         flags in any::<u32>(), reserved in bytes::<4>(),
     ) {
@@ -77,9 +78,9 @@ proptest! {
 
     #[test]
     fn joint_state(
-        seq in any::<u64>(), t_ns in any::<u64>(), q in f64s::<JOINTS>(), actuation_period_s in any_f64(),
-        buffer_underruns in any::<u64>(), fault_code in proptest::collection::vec(any::<u16>(), JOINTS),
-        state in proptest::collection::vec(code(), JOINTS), bus_flags in any::<u16>(), buffer_fill in any::<u32>(),
+        seq in any::<u64>(), t_ns in any::<u64>(), q in f64s::<JOINT_COUNT>(), actuation_period_s in any_f64(),
+        buffer_underruns in any::<u64>(), fault_code in proptest::collection::vec(any::<u16>(), JOINT_COUNT),
+        state in proptest::collection::vec(code(), JOINT_COUNT), bus_flags in any::<u16>(), buffer_fill in any::<u32>(),
     ) {
         let mut m = JointState {
             seq, t_ns, q, actuation_period_s, buffer_underruns, bus_flags, buffer_fill, ..JointState::default()

@@ -15,7 +15,7 @@ pub use reader::{
     TraceMetadata, TraceReader,
 };
 pub use record::{
-    CanRecord, CommandRecord, ControlState, JOINT_COUNT, JointStateRecord, MAX_CAN_DATA, Record, RecordError,
+    CanRecord, CommandRecord, ControlState, JointStateRecord, MAX_CAN_DATA, Record, RecordError,
     SensorRecord, SensorSource, SimStateRecord, StatusRecord, Support, TraceRecord, WalkAction,
     WalkParamsRecord, WalkRecord, can_flags,
 };

@@ -9,8 +9,7 @@ use crate::topic::RecordKind;
 use loch_params::WalkParam;
 use serde::{Deserialize, Serialize};
 
-/// The number of walking joints (the order is the project's joint order, index 0..13).
-pub const JOINT_COUNT: usize = loch_msg::JOINTS;
+use loch_model::JOINT_COUNT;
 
 /// The most data bytes of a CAN FD frame.
 pub const MAX_CAN_DATA: usize = 64;

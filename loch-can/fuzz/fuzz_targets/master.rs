@@ -9,11 +9,12 @@
 
 use libfuzzer_sys::fuzz_target;
 use loch_can::bus::{CanBus, CanFrame, CanId};
-use loch_can::{CanConfig, JOINTS, JointLimit, Loopback, Master};
+use loch_can::{CanConfig, JointLimit, Loopback, Master};
+use loch_model::JOINT_COUNT;
 
 fuzz_target!(|input: &[u8]| {
     let Ok(setup) = CanConfig::default().validate() else { return };
-    let limits = [JointLimit::new(-1.0, 1.0); JOINTS];
+    let limits = [JointLimit::new(-1.0, 1.0); JOINT_COUNT];
     let Ok(mut master) = Master::new(setup, limits) else { return };
     master.request_enable();
     let (mut m, mut d) = Loopback::pair(4096);
@@ -33,7 +34,7 @@ fuzz_target!(|input: &[u8]| {
             let _ = d.try_send(&f);
         }
         if head & 0x10 != 0 {
-            let targets = [0.5; JOINTS];
+            let targets = [0.5; JOINT_COUNT];
             let r = master.cycle(t, (head & 0x20 != 0).then_some(&targets), std::slice::from_mut(&mut m));
             assert!(r.buses[0].sync_sent);
             t += 0.005;

@@ -6,7 +6,8 @@
 use loch_can::cia301::NodeId;
 use loch_can::drive::{DriveBank, DriveParams};
 use loch_can::master::{CycleReport, Master};
-use loch_can::{BusSplit, CanConfig, CanSetup, JOINTS, JointLimit, Loopback};
+use loch_can::{BusSplit, CanConfig, CanSetup, JointLimit, Loopback};
+use loch_model::JOINT_COUNT;
 
 /// The vcan interface of the SocketCAN tests and whether to open FD sockets
 /// (`LOCH_VCAN_IFACE`, `LOCH_VCAN_FD=1`); `None` with a note naming `what` was skipped when
@@ -43,13 +44,13 @@ pub fn vm_setup(iface: &str, fd: bool) -> CanSetup {
 }
 
 /// The joint limits of the nominal LOCH URDF, as the daemon passes them.
-pub fn urdf_limits() -> [JointLimit; JOINTS] {
+pub fn urdf_limits() -> [JointLimit; JOINT_COUNT] {
     let model = loch_model::RobotModel::from_urdf_str(loch_model::NOMINAL_URDF, "loch.urdf").unwrap();
     model.limits.map(|l| JointLimit::new(l.lower_rad, l.upper_rad))
 }
 
 /// Midpoint of each joint's range (rad): where the emulated drives start.
-pub fn mid_positions(limits: &[JointLimit; JOINTS]) -> [f64; JOINTS] {
+pub fn mid_positions(limits: &[JointLimit; JOINT_COUNT]) -> [f64; JOINT_COUNT] {
     limits.map(|l| 0.5 * (l.lower_rad + l.upper_rad))
 }
 
@@ -59,7 +60,7 @@ pub struct Rig {
     pub drive_ends: Vec<Loopback>,
     pub banks: Vec<DriveBank>,
     pub setup: CanSetup,
-    pub limits: [JointLimit; JOINTS],
+    pub limits: [JointLimit; JOINT_COUNT],
     pub t: f64,
     pub dt: f64,
 }
@@ -94,7 +95,7 @@ impl Rig {
     }
 
     /// One control cycle: the master, then the drives (which answer its SYNC).
-    pub fn step(&mut self, targets: Option<&[f64; JOINTS]>) -> CycleReport {
+    pub fn step(&mut self, targets: Option<&[f64; JOINT_COUNT]>) -> CycleReport {
         let report = self.master.cycle(self.t, targets, &mut self.master_ends);
         for (bank, end) in self.banks.iter_mut().zip(self.drive_ends.iter_mut()) {
             bank.step(self.t, end);
@@ -107,7 +108,7 @@ impl Rig {
     pub fn run_until(
         &mut self,
         max: usize,
-        targets: Option<&[f64; JOINTS]>,
+        targets: Option<&[f64; JOINT_COUNT]>,
         mut done: impl FnMut(&CycleReport) -> bool,
     ) -> (usize, CycleReport) {
         let mut last = self.step(targets);
@@ -151,7 +152,7 @@ impl Rig {
     }
 
     /// Positions reported now (rad).
-    pub fn positions(report: &CycleReport) -> [f64; JOINTS] {
+    pub fn positions(report: &CycleReport) -> [f64; JOINT_COUNT] {
         report.joints.map(|j| j.position_rad.unwrap())
     }
 }

@@ -15,11 +15,6 @@ use loch_can::{BusError, BusSplit, CanBus, CanConfig, Loopback, TargetError};
 use loch_model::JOINT_COUNT;
 
 #[test]
-fn joint_count_matches_loch_model() {
-    assert_eq!(JOINT_COUNT, loch_model::JOINT_COUNT);
-}
-
-#[test]
 fn start_up_configures_enables_and_tracks() {
     let mut rig = Rig::new(BusSplit::OneBus, false);
     // Not enabled until asked: the drives are configured and started, no torque.

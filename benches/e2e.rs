@@ -18,7 +18,8 @@
 //!
 //! Run with `cargo bench --bench e2e`; it builds the release binaries first.
 
-use loch_can::{CanConfig, ipc_bus};
+use loch_can::ipc_bus;
+use loch_canopen::CanConfig;
 use loch_msg::{
     CanFrameMsg, IpcConfig, JointCommand, PlannerState, PlannerStatus, SensorFrame, WalkRequest, monotonic_ns,
 };
@@ -124,7 +125,7 @@ fn main() {
         frames
             .try_recv_all(|m| {
                 let Some(frame) = ipc_bus::from_msg(&m) else { return };
-                if frame.id().raw() == u32::from(loch_can::cia301::COB_SYNC) {
+                if frame.id().raw() == u32::from(loch_canopen::cia301::COB_SYNC) {
                     if walking {
                         sync_ns.push(m.t_ns);
                     }
@@ -133,7 +134,7 @@ fn main() {
                     }
                     return;
                 }
-                let Ok((n, pdo)) = loch_can::cia402::decode_rpdo1(&frame, &setup.pdo) else { return };
+                let Ok((n, pdo)) = loch_canopen::cia402::decode_rpdo1(&frame, &setup.pdo) else { return };
                 first_rpdo_ns.get_or_insert(m.t_ns);
                 if n != joint.node
                     || last_frame_target.replace(pdo.target_position) == Some(pdo.target_position)

@@ -2,17 +2,17 @@
 //! one master cycle per (adapted) period onto the buses, the drives' state out. A plain struct
 //! stepped with injected time; the binary moves the messages and keeps the clock.
 
-use crate::cia402::DriveState;
-use crate::config::CanSetup;
-use crate::drive::{DriveBank, DriveParams};
-use crate::master::{CycleReport, Master, MasterError};
-use crate::transmission::JointLimit;
-use crate::{CanBus, Loopback};
 use loch_buffer::{AdaptiveBuffer, AdaptiveConfig, ConfigError as BufferConfigError};
+use loch_canopen::cia402::DriveState;
+use loch_canopen::config::CanSetup;
+use loch_canopen::drive::{DriveBank, DriveParams};
+use loch_canopen::master::{CycleReport, Master, MasterError};
+use loch_canopen::transmission::JointLimit;
+use loch_canopen::{CanBus, Loopback};
 use loch_model::JOINT_COUNT;
 use loch_msg::{DriveStateCode, JointCommand, JointState, MsgError};
 
-use crate::config::BUFFER_CAPACITY;
+use loch_canopen::config::BUFFER_CAPACITY;
 
 /// A joint command waiting in the buffer: the targets and the planner's timestamp.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -68,7 +68,7 @@ pub struct ActuationCore<B: CanBus> {
 impl<B: CanBus> ActuationCore<B> {
     /// A core whose buses are loopbacks answered by 14 emulated CiA 402 drives that track their
     /// targets with the time constant `drive_lag_s`, starting at `start_q` (rad). The master's
-    /// end of bus `b` is `wrap(b, end)` (e.g. a [`crate::candump::TapBus`]; `|_, end| end`
+    /// end of bus `b` is `wrap(b, end)` (e.g. a [`loch_canopen::candump::TapBus`]; `|_, end| end`
     /// for none).
     pub fn loopback(
         setup: CanSetup,
@@ -127,7 +127,7 @@ impl<B: CanBus> ActuationCore<B> {
 
     /// Drop commands older than `max_age_s` at their period instead of sending them (by
     /// their timestamps against the `now_s` of [`cycle`](Self::cycle), one clock); `None`
-    /// (the default) sends every command. See [`crate::CanConfig::max_command_age_s`].
+    /// (the default) sends every command. See [`loch_canopen::CanConfig::max_command_age_s`].
     pub fn set_max_command_age_s(&mut self, max_age_s: Option<f64>) {
         self.max_age_ns = max_age_s.filter(|a| a.is_finite() && *a > 0.0).map(loch_msg::nanos);
     }

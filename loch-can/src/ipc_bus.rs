@@ -2,7 +2,7 @@
 //! it sends and receives everyone else's, as on a wire (a node does not hear itself). Sending
 //! never blocks; like a real bus, a receiver that does not keep up loses its oldest frames.
 
-use crate::bus::{BusError, CanBus, CanFrame, CanId, SendStatus};
+use loch_canopen::bus::{BusError, CanBus, CanFrame, CanId, SendStatus};
 use loch_msg::{
     CanFrameMsg, IpcNode, IpcSetupError, Publisher, Subscriber, can_flags, can_service_name, monotonic_ns,
 };

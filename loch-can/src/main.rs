@@ -5,8 +5,8 @@
 
 use anyhow::Context as _;
 use clap::{Parser, Subcommand};
-use loch_can::CanConfig;
-use loch_can::busload::{self, LoadError};
+use loch_canopen::CanConfig;
+use loch_canopen::busload::{self, LoadError};
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -1,11 +1,11 @@
 //! The actuation daemon's loop (`loch-can run`): its own timer at the adapted period, iceoryx2
 //! in and out, the [`ActuationCore`] in between.
 
-use crate::candump::{CandumpRecorder, TapBus};
 use crate::daemon::ActuationCore;
-use crate::{CanConfig, JointLimit};
 use anyhow::Context;
 use loch_buffer::AdaptiveConfig;
+use loch_canopen::candump::{CandumpRecorder, TapBus};
+use loch_canopen::{CanConfig, JointLimit};
 use loch_msg::{
     COMMAND_SERVICE, DriveStateCode, IpcConfig, JOINT_STATE_SERVICE, JointCommand, JointState, WALK_SERVICE,
     WalkKind, WalkRequest, monotonic_ns,
@@ -48,11 +48,11 @@ pub struct RunArgs {
 pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let loaded = loch_config::load(args.config.as_deref())?;
     let (can, setup) = CanConfig::load(args.can_config.as_deref()).context("loading the CAN config")?;
-    let limits = loaded.model.limits.map(|l| JointLimit::new(l.lower_rad, l.upper_rad));
+    let limits = loaded.model.limits.map(JointLimit::from);
     let period_s = loaded.config.timing.control_period_s();
     let setup = setup.with_cycle_period_s(period_s).context("the drives' cycle period")?;
     // A bus the cycle would overload is refused before anything is sent.
-    crate::busload::check(&can, loaded.config.timing.control_rate_hz)
+    loch_canopen::busload::check(&can, loaded.config.timing.control_rate_hz)
         .map_err(|e| anyhow::anyhow!("{e}"))
         .context("checking the bus load at the control rate")?;
     let buffer = AdaptiveConfig {
@@ -109,7 +109,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         "socketcan" => {
             let mut buses = Vec::new();
             for (b, bus) in can.buses.iter().enumerate() {
-                let end = crate::SocketCanBus::open(&bus.name, bus.fd)
+                let end = loch_canopen::SocketCanBus::open(&bus.name, bus.fd)
                     .with_context(|| format!("opening {}", bus.name))?;
                 buses.push(TapBus::new(end, b, tap.clone()));
             }
@@ -137,7 +137,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
 }
 
 /// The loop, over any bus.
-fn serve<B: crate::CanBus>(
+fn serve<B: loch_canopen::CanBus>(
     args: &RunArgs,
     ipc: &IpcConfig,
     node: &loch_msg::IpcNode,
@@ -257,7 +257,7 @@ const SHUTDOWN_QUICK_STOP: Duration = Duration::from_millis(200);
 /// holds position, as configured by its quick-stop option code), the cycles go on until none
 /// is in Operation enabled any more or [`SHUTDOWN_QUICK_STOP`] has passed, and the log says
 /// how many confirmed. The joint states of those cycles are still published.
-fn shut_down<B: crate::CanBus>(
+fn shut_down<B: loch_canopen::CanBus>(
     core: &mut ActuationCore<B>,
     pacer: &mut loch_msg::Pacer,
     states: &mut loch_msg::Publisher<JointState>,

@@ -1,26 +1,27 @@
 //! The actuation core: commands through the adaptive buffer to the emulated drives, and the
 //! commands too old to send.
 
-mod common;
-
 use loch_buffer::AdaptiveConfig;
 use loch_can::daemon::ActuationCore;
-use loch_can::{BusSplit, CanConfig};
+use loch_canopen::{BusSplit, CanConfig, JointLimit, Loopback};
+use loch_model::JOINT_COUNT;
 use loch_msg::JointCommand;
 
 /// The core on loopback drives with a small band (target 2.5 commands), and the targets it
 /// accepts: the middle of each joint's range.
-fn core(max_age_s: Option<f64>) -> (ActuationCore<loch_can::Loopback>, [f64; 14]) {
+fn core(max_age_s: Option<f64>) -> (ActuationCore<Loopback>, [f64; JOINT_COUNT]) {
     let setup = CanConfig::loch(BusSplit::OneBus, false).validate().expect("config");
-    let limits = common::urdf_limits();
-    let q = common::mid_positions(&limits);
+    let model = loch_model::RobotModel::from_urdf_str(loch_model::NOMINAL_URDF, "loch.urdf").expect("urdf");
+    let limits = model.limits.map(JointLimit::from);
+    // Midway in each joint's range.
+    let q = limits.map(|l| 0.5 * (l.lower_rad + l.upper_rad));
     let buffer = AdaptiveConfig { low_fill: 1, high_fill: 4, ..AdaptiveConfig::default() };
     let mut core = ActuationCore::loopback(setup, limits, q, 0.0, buffer, |_, end| end).expect("core");
     core.set_max_command_age_s(max_age_s);
     (core, q)
 }
 
-fn command(seq: u64, t_s: f64, q: [f64; 14]) -> JointCommand {
+fn command(seq: u64, t_s: f64, q: [f64; JOINT_COUNT]) -> JointCommand {
     JointCommand { seq, t_ns: loch_msg::nanos(t_s), q, ..JointCommand::default() }
 }
 

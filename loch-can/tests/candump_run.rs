@@ -4,8 +4,8 @@
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 
-use loch_can::candump::{Direction, parse_line};
-use loch_can::cia301::{Cob, NmtCommand, SdoRequest, decode_nmt, decode_sdo_request};
+use loch_canopen::candump::{Direction, parse_line};
+use loch_canopen::cia301::{Cob, NmtCommand, SdoRequest, decode_nmt, decode_sdo_request};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -117,7 +117,7 @@ fn the_daemons_candump_has_every_frame_both_ways_and_reads_with_python_can() {
     assert!(entries.iter().all(|e| e.iface == "can0" && e.dir.is_some()));
     // Each kind of frame, each its way: SYNC, NMT, RPDO1, SDO requests out; boot-up,
     // heartbeats, SDO replies, TPDO1 in.
-    let dir_of = |e: &loch_can::candump::CandumpEntry<'_>| e.dir.unwrap();
+    let dir_of = |e: &loch_canopen::candump::CandumpEntry<'_>| e.dir.unwrap();
     let mut sync = 0;
     let mut tpdo = 0;
     let mut mapping_writes = 0;

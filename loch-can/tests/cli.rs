@@ -59,7 +59,7 @@ fn check_names_a_bad_config_and_rate() {
 fn table_prints_the_readme_table() {
     let (code, stdout, _) = loch_can(&["table"]);
     assert_eq!(code, 0);
-    assert_eq!(stdout, loch_can::busload::readme_table());
+    assert_eq!(stdout, loch_canopen::busload::readme_table());
 }
 
 #[test]

@@ -8,7 +8,7 @@
 //! load at the configured control rate is under its limit (loch-can). A check whose input
 //! failed is skipped, not failed twice.
 
-use loch_can::{CanConfig, LoadError};
+use loch_canopen::{CanConfig, LoadError};
 use loch_config::{DEFAULT_TOML, LochConfig};
 use loch_gait::GaitLimits;
 use loch_model::RobotModel;
@@ -129,7 +129,7 @@ fn can_check(can_file: Option<&Path>, config: &LochConfig, file: &Path) -> Resul
     let (can, _) = CanConfig::load(can_file).map_err(|e| e.to_string())?;
     let rate_hz = config.timing.control_rate_hz;
     let rate = format!("[timing] control_rate_hz = {rate_hz} Hz of {}", file.display());
-    match loch_can::check(&can, rate_hz) {
+    match loch_canopen::check(&can, rate_hz) {
         Ok(report) => {
             let worst = report.buses.iter().max_by(|a, b| a.load.total_cmp(&b.load));
             Ok(format!(

@@ -12,7 +12,7 @@
 use crate::SimError;
 use crate::plant::{ControllerView, Engine, Plant, PlantSpec, make_plant};
 use crate::robot::{SimConfig, Truth};
-use loch_can::{CanBus, CanSetup, DriveBank, DriveParams};
+use loch_canopen::{CanBus, CanSetup, DriveBank, DriveParams};
 use loch_control::SensorSample;
 use loch_model::{JOINT_COUNT, JointVector, Side};
 use loch_msg::{SensorFrame, SensorSource, SimCommand, SimCommandKind, SimState, nanos};
@@ -109,7 +109,7 @@ impl<B: CanBus> SimCore<B> {
         if count == self.master_lost_told {
             return None;
         }
-        let option = lost().next().map_or(0, loch_can::EmulatedDrive::abort_option);
+        let option = lost().next().map_or(0, loch_canopen::EmulatedDrive::abort_option);
         self.master_lost_told = count;
         Some((count, option))
     }

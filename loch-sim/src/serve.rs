@@ -6,7 +6,8 @@
 use crate::process::SimCore;
 use crate::{Floor, SimConfig};
 use anyhow::Context;
-use loch_can::{CanConfig, IpcCanBus};
+use loch_can::IpcCanBus;
+use loch_canopen::CanConfig;
 use loch_msg::{
     PlannerStatus, SIM_CONTROL_SERVICE, SIM_SENSOR_SERVICE, SIM_STATE_SERVICE, STATUS_SERVICE, SensorFrame,
     SimCommand, SimState, monotonic_ns,
@@ -150,10 +151,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                     "the master is lost (its SYNC or heartbeat stopped): {lost} of {} drive(s) reacted as 0x6007 = {option} sets ({})",
                     setup.joints.len(),
                     match option {
-                        loch_can::cia402::ABORT_CONNECTION_QUICK_STOP =>
+                        loch_canopen::cia402::ABORT_CONNECTION_QUICK_STOP =>
                             "quick stop, then switch on disabled",
-                        loch_can::cia402::ABORT_CONNECTION_DISABLE_VOLTAGE => "disable voltage",
-                        loch_can::cia402::ABORT_CONNECTION_FAULT => "fault",
+                        loch_canopen::cia402::ABORT_CONNECTION_DISABLE_VOLTAGE => "disable voltage",
+                        loch_canopen::cia402::ABORT_CONNECTION_FAULT => "fault",
                         _ => "no action",
                     }
                 );

@@ -2,7 +2,7 @@
 //! master over loopback buses, the robot follows the drives, faults on demand reach the
 //! master as they would from real drives.
 
-use loch_can::{CanConfig, JointLimit, Loopback, Master};
+use loch_canopen::{CanConfig, JointLimit, Loopback, Master};
 use loch_model::{JointVector, Side};
 use loch_msg::{SimCommand, SimCommandKind};
 use loch_sim::{Floor, SimConfig, SimCore};
@@ -21,7 +21,7 @@ impl Rig {
     fn new() -> Self {
         let loaded = loch_config::load(None).expect("the built-in config");
         let setup = CanConfig::default().validate().expect("the built-in CAN config");
-        let limits = loaded.model.limits.map(|l| JointLimit::new(l.lower_rad, l.upper_rad));
+        let limits = loaded.model.limits.map(JointLimit::from);
         let standing = loch_gait::evaluate::standing_posture(
             &loaded.model,
             loaded.config.planner,
@@ -45,7 +45,7 @@ impl Rig {
     }
 
     /// One actuation period: the master's cycle, then the simulator at its own rate.
-    fn period(&mut self, target: Option<&[f64; 14]>) -> loch_can::CycleReport {
+    fn period(&mut self, target: Option<&[f64; 14]>) -> loch_canopen::CycleReport {
         let report = self.master.cycle(self.t_s, target, &mut self.master_bus);
         for _ in 0..5 {
             self.t_s += SIM_PERIOD_S;

@@ -1,4 +1,4 @@
-//! Every decoder of loch-can on arbitrary bytes: must never panic.
+//! Every decoder of loch-canopen on arbitrary bytes: must never panic.
 //!
 //! Input: byte 0 flags (bit 0 extended ID, bit 1 FD, bit 2 BRS, bit 3 swapped PDO layout),
 //! bytes 1..5 the ID (little-endian, masked), the rest the data (cut to a valid length).
@@ -7,12 +7,12 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use loch_can::bus::{CanFrame, CanId, fd_len_at_least};
-use loch_can::candump::parse_line;
-use loch_can::cia301::{
+use loch_canopen::bus::{CanFrame, CanId, fd_len_at_least};
+use loch_canopen::candump::parse_line;
+use loch_canopen::cia301::{
     Cob, decode_emcy, decode_heartbeat, decode_nmt, decode_sdo_request, decode_sdo_response, decode_sync,
 };
-use loch_can::cia402::{
+use loch_canopen::cia402::{
     Command, DriveState, PdoLayout, RxObject, TxObject, decode_rpdo1, decode_tpdo1,
 };
 

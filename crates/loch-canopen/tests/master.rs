@@ -5,13 +5,13 @@
 mod common;
 
 use common::{Rig, mid_positions};
-use loch_can::cia301::{
+use loch_canopen::cia301::{
     COB_SDO_RX, Cob, NmtState, OdAddress, SDO_ABORT_NO_OBJECT, SDO_ABORT_TIMEOUT, SdoResponse,
     decode_sdo_request, encode_sdo_response,
 };
-use loch_can::cia402::{DriveState, MODE_CSP};
-use loch_can::master::{CommandStatus, Master, NodePhase, QuickStopReason, SdoFailure};
-use loch_can::{BusError, BusSplit, CanBus, CanConfig, Loopback, TargetError};
+use loch_canopen::cia402::{DriveState, MODE_CSP};
+use loch_canopen::master::{CommandStatus, Master, NodePhase, QuickStopReason, SdoFailure};
+use loch_canopen::{BusError, BusSplit, CanBus, CanConfig, Loopback, TargetError};
 use loch_model::JOINT_COUNT;
 
 #[test]
@@ -29,7 +29,7 @@ fn start_up_configures_enables_and_tracks() {
         assert_eq!(rig.drive(j).nmt(), NmtState::Operational);
         // The PDOs as configured, over the drives' factory mapping, and the cycle.
         let d = rig.drive(j);
-        assert_ne!(loch_can::drive::FactoryPdo::default().tpdo1, rig.setup.pdo.tpdo1_mapping());
+        assert_ne!(loch_canopen::drive::FactoryPdo::default().tpdo1, rig.setup.pdo.tpdo1_mapping());
         assert_eq!(d.rpdo1_mapping(), rig.setup.pdo.rpdo1_mapping(), "joint {j}");
         assert_eq!(d.tpdo1_mapping(), rig.setup.pdo.tpdo1_mapping(), "joint {j}");
         assert_eq!(d.transmission_types(), (1, 1), "joint {j}: synchronous, every SYNC");
@@ -74,12 +74,12 @@ fn start_up_configures_enables_and_tracks() {
 fn a_lost_master_quick_stops_every_drive_within_its_timeout() {
     let config = CanConfig::default();
     let heartbeat_s = f64::from(config.master_timeout_ms) / 1000.0;
-    let sync_periods = loch_can::drive::DEFAULT_SYNC_LOSS_PERIODS;
+    let sync_periods = loch_canopen::drive::DEFAULT_SYNC_LOSS_PERIODS;
     for supervises_sync in [true, false] {
-        let params = loch_can::DriveParams {
+        let params = loch_canopen::DriveParams {
             lag_tau_s: 0.01,
             sync_loss_periods: if supervises_sync { sync_periods } else { f64::INFINITY },
-            ..loch_can::DriveParams::default()
+            ..loch_canopen::DriveParams::default()
         };
         let mut rig = Rig::with_drives(config.clone(), params);
         rig.enable_all();
@@ -92,7 +92,7 @@ fn a_lost_master_quick_stops_every_drive_within_its_timeout() {
                 Some((config.master_node_id, config.master_timeout_ms)),
                 "joint {j}"
             );
-            assert_eq!(d.abort_option(), loch_can::cia402::ABORT_CONNECTION_QUICK_STOP, "joint {j}");
+            assert_eq!(d.abort_option(), loch_canopen::cia402::ABORT_CONNECTION_QUICK_STOP, "joint {j}");
             assert_eq!(d.cycle_period_us(), 5000, "joint {j}: 0x1006");
             assert_eq!(d.state(), DriveState::OperationEnabled);
         }
@@ -166,7 +166,7 @@ fn a_lost_master_quick_stops_every_drive_within_its_timeout() {
 /// message naming the node, the object and both values; the matching ones run.
 #[test]
 fn a_drive_whose_identity_does_not_match_is_refused() {
-    let (vendor, product) = loch_can::drive::EMULATED_IDENTITY;
+    let (vendor, product) = loch_canopen::drive::EMULATED_IDENTITY;
     let config = CanConfig { vendor_id: Some(vendor), product_code: Some(product), ..CanConfig::default() };
     let mut rig = Rig::with_config(config.clone());
     let r = rig.enable_all();
@@ -174,8 +174,11 @@ fn a_drive_whose_identity_does_not_match_is_refused() {
     let mut rig = Rig::with_config(CanConfig { product_code: Some(product + 1), ..config });
     let (_, r) =
         rig.run_until(rig.startup_budget(), None, |r| r.joints.iter().all(|j| j.phase == NodePhase::Failed));
-    let expected =
-        loch_can::master::Readback { addr: OdAddress::new(0x1018, 2), expected: product + 1, read: product };
+    let expected = loch_canopen::master::Readback {
+        addr: OdAddress::new(0x1018, 2),
+        expected: product + 1,
+        read: product,
+    };
     for j in 0..JOINT_COUNT {
         assert_eq!(r.joints[j].phase, NodePhase::Failed, "joint {j}");
         assert_eq!(r.joints[j].flags.readback, Some(expected), "joint {j}");
@@ -407,10 +410,10 @@ fn sdo_abort_and_timeout_fail_the_start_up() {
     let mut t = 0.0;
     // Every node boots; answer node 1's first SDO with an abort; never answer the others.
     for node in 1..=14 {
-        let node = loch_can::cia301::NodeId::new(node).unwrap();
+        let node = loch_canopen::cia301::NodeId::new(node).unwrap();
         assert_eq!(
-            d.try_send(&loch_can::cia301::encode_heartbeat(node, NmtState::BootUp)),
-            Ok(loch_can::SendStatus::Sent)
+            d.try_send(&loch_canopen::cia301::encode_heartbeat(node, NmtState::BootUp)),
+            Ok(loch_canopen::SendStatus::Sent)
         );
     }
     let mut answered = false;
@@ -424,12 +427,15 @@ fn sdo_abort_and_timeout_fail_the_start_up() {
             {
                 let (_, req) = decode_sdo_request(&f).unwrap();
                 // The first: reading the device type.
-                let loch_can::cia301::SdoRequest::Upload { addr } = req else {
+                let loch_canopen::cia301::SdoRequest::Upload { addr } = req else {
                     panic!("the first start-up SDO reads 0x1000, not {req:?}")
                 };
                 assert_eq!(f.id().raw(), u32::from(COB_SDO_RX) + 1);
                 let abort = SdoResponse::Abort { addr, code: SDO_ABORT_NO_OBJECT };
-                assert_eq!(d.try_send(&encode_sdo_response(node, &abort)), Ok(loch_can::SendStatus::Sent));
+                assert_eq!(
+                    d.try_send(&encode_sdo_response(node, &abort)),
+                    Ok(loch_canopen::SendStatus::Sent)
+                );
                 answered = true;
             }
         }
@@ -451,12 +457,12 @@ fn sdo_abort_and_timeout_fail_the_start_up() {
 
 #[test]
 fn candump_log_of_the_traffic() {
-    use loch_can::candump::{LoggingBus, parse_line};
+    use loch_canopen::candump::{LoggingBus, parse_line};
     let setup = CanConfig::default().validate().unwrap();
     let mut master = Master::new(setup, common::urdf_limits()).unwrap();
     let (m, mut d) = Loopback::pair(256);
     let mut buses = [LoggingBus::new(m, "can0", Vec::new())];
-    let mut bank = loch_can::DriveBank::for_bus(&setup, 0, loch_can::DriveParams::default(), |_| 0);
+    let mut bank = loch_canopen::DriveBank::for_bus(&setup, 0, loch_canopen::DriveParams::default(), |_| 0);
     for i in 0..(2 * master.startup_cycles() as u64) {
         buses[0].set_time(std::time::Duration::from_millis(5 * i));
         master.cycle(0.005 * i as f64, None, &mut buses);
@@ -492,7 +498,7 @@ fn candump_log_of_the_traffic() {
 /// others run.
 #[test]
 fn a_drive_is_remapped_from_its_factory_mapping_and_one_that_cannot_be_is_refused() {
-    use loch_can::cia402::{PdoLayout, RxObject, TxObject};
+    use loch_canopen::cia402::{PdoLayout, RxObject, TxObject};
     let layout = PdoLayout {
         rpdo1: [RxObject::TargetPosition, RxObject::Controlword],
         tpdo1: [TxObject::PositionActual, TxObject::Statusword],
@@ -535,7 +541,7 @@ fn a_drive_is_remapped_from_its_factory_mapping_and_one_that_cannot_be_is_refuse
 /// the second; its boot-up then starts its set-up.
 #[test]
 fn no_sdo_before_the_boot_up_and_a_mute_node_is_asked_again() {
-    use loch_can::cia301::{NmtCommand, decode_nmt, encode_heartbeat};
+    use loch_canopen::cia301::{NmtCommand, decode_nmt, encode_heartbeat};
     let setup = CanConfig::default().validate().unwrap();
     let mut master = Master::new(setup, common::urdf_limits()).unwrap();
     let (mut m, mut d) = Loopback::pair(256);
@@ -550,8 +556,11 @@ fn no_sdo_before_the_boot_up_and_a_mute_node_is_asked_again() {
     let mut node1_first_sdo = None;
     while t < 2.2 * boot {
         if !node1_booted && t >= 1.5 * boot {
-            let node = loch_can::cia301::NodeId::new(1).unwrap();
-            assert_eq!(d.try_send(&encode_heartbeat(node, NmtState::BootUp)), Ok(loch_can::SendStatus::Sent));
+            let node = loch_canopen::cia301::NodeId::new(1).unwrap();
+            assert_eq!(
+                d.try_send(&encode_heartbeat(node, NmtState::BootUp)),
+                Ok(loch_canopen::SendStatus::Sent)
+            );
             node1_booted = true;
         }
         let r = master.cycle(t, None, std::slice::from_mut(&mut m));
@@ -626,7 +635,7 @@ fn no_drive_is_enabled_before_targets_come_and_a_long_start_up_is_no_timeout() {
 /// set-up.
 #[test]
 fn a_drive_found_running_or_stopped_goes_to_pre_operational_first() {
-    use loch_can::cia301::{NmtCommand, NodeId, decode_nmt, encode_heartbeat};
+    use loch_canopen::cia301::{NmtCommand, NodeId, decode_nmt, encode_heartbeat};
     for found in [NmtState::Stopped, NmtState::Operational] {
         let setup = CanConfig::default().validate().unwrap();
         let mut master = Master::new(setup, common::urdf_limits()).unwrap();
@@ -646,7 +655,7 @@ fn a_drive_found_running_or_stopped_goes_to_pre_operational_first() {
             }
             out
         };
-        assert_eq!(d.try_send(&encode_heartbeat(node, found)), Ok(loch_can::SendStatus::Sent));
+        assert_eq!(d.try_send(&encode_heartbeat(node, found)), Ok(loch_canopen::SendStatus::Sent));
         for _ in 0..5 {
             master.cycle(t, None, std::slice::from_mut(&mut m));
             t += 0.005;
@@ -654,7 +663,7 @@ fn a_drive_found_running_or_stopped_goes_to_pre_operational_first() {
         assert_eq!(heard(&mut d), (0, 1), "{found:?}: to pre-operational, no SDO");
         assert_eq!(
             d.try_send(&encode_heartbeat(node, NmtState::PreOperational)),
-            Ok(loch_can::SendStatus::Sent)
+            Ok(loch_canopen::SendStatus::Sent)
         );
         master.cycle(t, None, std::slice::from_mut(&mut m));
         let r = master.cycle(t + 0.005, None, std::slice::from_mut(&mut m));

@@ -14,12 +14,12 @@
 
 mod common;
 
-use loch_can::cia301::{
+use loch_canopen::cia301::{
     Cob, EMCY_HEARTBEAT_ERROR, EMCY_SYNC_LOST, NodeId, OdAddress, SdoRequest, SdoResponse, decode_emcy,
     decode_sdo_response, encode_sdo_request,
 };
-use loch_can::cia402::{DriveState, OD_STATUSWORD, decode_tpdo1};
-use loch_can::{CanBus, CanSetup, DriveBank, DriveParams, Master, SocketCanBus};
+use loch_canopen::cia402::{DriveState, OD_STATUSWORD, decode_tpdo1};
+use loch_canopen::{CanBus, CanSetup, DriveBank, DriveParams, Master, SocketCanBus};
 use loch_model::JOINT_COUNT;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -110,7 +110,7 @@ fn master_process(iface: &str, fd: bool) {
 }
 
 /// Reads every pending frame of the watching socket into `seen`.
-fn drain(watch: &mut SocketCanBus, mut seen: impl FnMut(&loch_can::CanFrame)) {
+fn drain(watch: &mut SocketCanBus, mut seen: impl FnMut(&loch_canopen::CanFrame)) {
     for _ in 0..4096 {
         match watch.try_recv() {
             Ok(Some(f)) => seen(&f),
@@ -173,7 +173,7 @@ fn watch(iface: &str, fd: bool) {
         for _ in 0..5 {
             assert_eq!(
                 watch.try_send(&encode_sdo_request(node_of(j), &SdoRequest::Upload { addr })),
-                Ok(loch_can::SendStatus::Sent)
+                Ok(loch_canopen::SendStatus::Sent)
             );
             let asked = Instant::now();
             while read.is_none() && asked.elapsed() < Duration::from_millis(500) {

@@ -3,7 +3,7 @@
 //! in a VM, the simulator's bus in `loch-sim`).
 //!
 //! ```
-//! use loch_can::{Loopback, conformance};
+//! use loch_canopen::{Loopback, conformance};
 //! let report = conformance::run_all(|| Loopback::pair(64), &conformance::Options::in_process(64)).unwrap();
 //! assert!(report.passed.contains(&"round_trip"));
 //! ```
@@ -108,6 +108,20 @@ pub fn run_all<B: CanBus>(
         }
     }
     Ok(report)
+}
+
+/// The suite as a test: runs [`run_all`] and prints what passed and what was skipped.
+///
+/// # Panics
+/// On a [`Failure`] (naming `name` and the check), or when fewer than four checks ran.
+pub fn assert_conforms<B: CanBus>(name: &str, make_pair: impl FnMut() -> (B, B), options: &Options) {
+    match run_all(make_pair, options) {
+        Ok(report) => {
+            println!("{name}: passed {:?}, skipped {:?}", report.passed, report.skipped);
+            assert!(report.passed.len() >= 4, "{name}: too few checks ran: {report:?}");
+        }
+        Err(failure) => panic!("{name}: {failure}"),
+    }
 }
 
 fn std_id(raw: u16) -> Result<CanId, String> {

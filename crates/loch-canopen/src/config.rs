@@ -790,9 +790,12 @@ mod tests {
     #[test]
     fn shipped_example_files_equal_the_built_ins() {
         let files = [
-            (include_str!("../../configs/can/one-bus.toml"), CanConfig::loch(BusSplit::OneBus, false)),
-            (include_str!("../../configs/can/two-buses.toml"), CanConfig::loch(BusSplit::TwoBuses, false)),
-            (include_str!("../../configs/can/two-buses-fd.toml"), CanConfig::loch(BusSplit::TwoBuses, true)),
+            (include_str!("../../../configs/can/one-bus.toml"), CanConfig::loch(BusSplit::OneBus, false)),
+            (include_str!("../../../configs/can/two-buses.toml"), CanConfig::loch(BusSplit::TwoBuses, false)),
+            (
+                include_str!("../../../configs/can/two-buses-fd.toml"),
+                CanConfig::loch(BusSplit::TwoBuses, true),
+            ),
         ];
         for (text, built_in) in files {
             assert_eq!(CanConfig::from_toml_str(text, None).unwrap(), built_in);
@@ -801,7 +804,7 @@ mod tests {
 
     #[test]
     fn the_simulator_file_is_the_one_bus_config_with_tolerant_timeouts_and_the_emulated_identity() {
-        let sim = CanConfig::from_toml_str(include_str!("../../configs/can/sim.toml"), None).unwrap();
+        let sim = CanConfig::from_toml_str(include_str!("../../../configs/can/sim.toml"), None).unwrap();
         sim.validate().unwrap();
         let tolerant = CanConfig {
             heartbeat_timeout_s: 1.0,

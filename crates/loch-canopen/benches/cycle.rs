@@ -1,15 +1,17 @@
 //! One 14-joint CAN cycle: encoding (bus-edge check, counts, 14 RPDO1 + SYNC), decoding
 //! (14 TPDO1 -> state and radians), and the whole master cycle over a loopback bus.
 //!
-//! `cargo bench -p loch-can --bench cycle`
+//! `cargo bench -p loch-canopen --bench cycle`
 
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use divan::{Bencher, black_box};
-use loch_can::cia301::encode_sync;
-use loch_can::cia402::{Command, DriveState, Rpdo1, Tpdo1, decode_tpdo1, encode_rpdo1, encode_tpdo1};
-use loch_can::transmission::check_target;
-use loch_can::{CanBus, CanConfig, CanFrame, CanSetup, DriveBank, DriveParams, JointLimit, Loopback, Master};
+use loch_canopen::cia301::encode_sync;
+use loch_canopen::cia402::{Command, DriveState, Rpdo1, Tpdo1, decode_tpdo1, encode_rpdo1, encode_tpdo1};
+use loch_canopen::transmission::check_target;
+use loch_canopen::{
+    CanBus, CanConfig, CanFrame, CanSetup, DriveBank, DriveParams, JointLimit, Loopback, Master,
+};
 use loch_model::JOINT_COUNT;
 
 fn main() {
@@ -27,7 +29,7 @@ fn encode_cycle(bencher: Bencher) {
     let targets: [f64; JOINT_COUNT] = std::array::from_fn(|j| 0.01 * j as f64 - 0.05);
     let cw = Command::EnableOperation.controlword();
     bencher.bench_local(|| {
-        let mut frames = [CanFrame::empty(loch_can::CanId::standard_masked(0)); JOINT_COUNT + 1];
+        let mut frames = [CanFrame::empty(loch_canopen::CanId::standard_masked(0)); JOINT_COUNT + 1];
         let targets = black_box(&targets);
         for (j, f) in frames.iter_mut().take(JOINT_COUNT).enumerate() {
             let joint = &setup.joints[j];

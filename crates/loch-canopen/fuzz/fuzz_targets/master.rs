@@ -8,8 +8,8 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use loch_can::bus::{CanBus, CanFrame, CanId};
-use loch_can::{CanConfig, JointLimit, Loopback, Master};
+use loch_canopen::bus::{CanBus, CanFrame, CanId};
+use loch_canopen::{CanConfig, JointLimit, Loopback, Master};
 use loch_model::JOINT_COUNT;
 
 fuzz_target!(|input: &[u8]| {

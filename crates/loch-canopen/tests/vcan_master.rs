@@ -6,8 +6,8 @@
 
 mod common;
 
-use loch_can::cia402::DriveState;
-use loch_can::{BusSplit, CanConfig, DriveBank, DriveParams, Master, SocketCanBus};
+use loch_canopen::cia402::DriveState;
+use loch_canopen::{BusSplit, CanConfig, DriveBank, DriveParams, Master, SocketCanBus};
 use loch_model::JOINT_COUNT;
 
 #[test]

@@ -1,7 +1,7 @@
-//! Prints a built-in configuration as TOML: `cargo run -p loch-can --example print_config --
+//! Prints a built-in configuration as TOML: `cargo run -p loch-canopen --example print_config --
 //! [one-bus|two-buses|two-buses-fd|one-bus-fd]`.
 
-use loch_can::{BusSplit, CanConfig};
+use loch_canopen::{BusSplit, CanConfig};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let which = std::env::args().nth(1).unwrap_or_else(|| "one-bus".to_owned());

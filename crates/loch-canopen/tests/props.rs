@@ -2,19 +2,19 @@
 
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 
-use loch_can::bus::{CanFrame, CanId, fd_len_at_least};
-use loch_can::candump::{CandumpLine, parse_line};
-use loch_can::cia301::Cob;
-use loch_can::cia301::{
+use loch_canopen::bus::{CanFrame, CanId, fd_len_at_least};
+use loch_canopen::candump::{CandumpLine, parse_line};
+use loch_canopen::cia301::Cob;
+use loch_canopen::cia301::{
     Emcy, NmtCommand, NmtState, NodeId, OdAddress, SdoData, SdoRequest, SdoResponse, decode_emcy,
     decode_heartbeat, decode_nmt, decode_sdo_request, decode_sdo_response, decode_sync, encode_emcy,
     encode_heartbeat, encode_nmt, encode_sdo_request, encode_sdo_response,
 };
-use loch_can::cia402::{
+use loch_canopen::cia402::{
     Command, DriveState, PdoLayout, Rpdo1, RxObject, Tpdo1, TxObject, decode_rpdo1, decode_tpdo1,
     encode_rpdo1, encode_tpdo1,
 };
-use loch_can::transmission::{JointLimit, Transmission, check_target};
+use loch_canopen::transmission::{JointLimit, Transmission, check_target};
 use proptest::prelude::*;
 use std::time::Duration;
 

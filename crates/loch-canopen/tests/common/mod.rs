@@ -3,10 +3,10 @@
 #![allow(clippy::unwrap_used)] // test helpers outside #[test] functions
 #![allow(dead_code)]
 
-use loch_can::cia301::NodeId;
-use loch_can::drive::{DriveBank, DriveParams};
-use loch_can::master::{CycleReport, Master};
-use loch_can::{BusSplit, CanConfig, CanSetup, JointLimit, Loopback};
+use loch_canopen::cia301::NodeId;
+use loch_canopen::drive::{DriveBank, DriveParams};
+use loch_canopen::master::{CycleReport, Master};
+use loch_canopen::{BusSplit, CanConfig, CanSetup, JointLimit, Loopback};
 use loch_model::JOINT_COUNT;
 
 /// The vcan interface of the SocketCAN tests and whether to open FD sockets
@@ -46,7 +46,7 @@ pub fn vm_setup(iface: &str, fd: bool) -> CanSetup {
 /// The joint limits of the nominal LOCH URDF, as the daemon passes them.
 pub fn urdf_limits() -> [JointLimit; JOINT_COUNT] {
     let model = loch_model::RobotModel::from_urdf_str(loch_model::NOMINAL_URDF, "loch.urdf").unwrap();
-    model.limits.map(|l| JointLimit::new(l.lower_rad, l.upper_rad))
+    model.limits.map(JointLimit::from)
 }
 
 /// Midpoint of each joint's range (rad): where the emulated drives start.
@@ -137,12 +137,12 @@ impl Rig {
         2 * self.master.startup_cycles() + 10
     }
 
-    pub fn drive(&self, joint: usize) -> &loch_can::EmulatedDrive {
+    pub fn drive(&self, joint: usize) -> &loch_canopen::EmulatedDrive {
         let j = self.setup.joints[joint];
         self.banks[j.bus].drive(j.node).unwrap()
     }
 
-    pub fn drive_mut(&mut self, joint: usize) -> &mut loch_can::EmulatedDrive {
+    pub fn drive_mut(&mut self, joint: usize) -> &mut loch_canopen::EmulatedDrive {
         let j = self.setup.joints[joint];
         self.banks[j.bus].drive_mut(j.node).unwrap()
     }

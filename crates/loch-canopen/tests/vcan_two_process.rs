@@ -17,10 +17,10 @@
 
 mod common;
 
-use loch_can::cia301::Cob;
-use loch_can::cia402::DriveState;
-use loch_can::master::{CommandStatus, CycleReport};
-use loch_can::{CanBus, CanSetup, DriveBank, DriveParams, Master, SocketCanBus};
+use loch_canopen::cia301::Cob;
+use loch_canopen::cia402::DriveState;
+use loch_canopen::master::{CommandStatus, CycleReport};
+use loch_canopen::{CanBus, CanSetup, DriveBank, DriveParams, Master, SocketCanBus};
 use loch_model::JOINT_COUNT;
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::ExitStatusExt;
@@ -242,7 +242,7 @@ impl Wire {
     /// The frames the drives sent: their TPDO1s, SDO replies, EMCYs and heartbeats (not the
     /// master's own heartbeat).
     fn drive_frames(&self) -> u64 {
-        let master = usize::from(loch_can::config::DEFAULT_MASTER_NODE_ID);
+        let master = usize::from(loch_canopen::config::DEFAULT_MASTER_NODE_ID);
         let heartbeats: u64 =
             self.heartbeats.iter().enumerate().filter(|(n, _)| *n != master).map(|(_, c)| c).sum();
         self.tpdo1.iter().sum::<u64>() + heartbeats + self.sdo_replies + self.emcy

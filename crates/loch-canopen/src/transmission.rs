@@ -94,6 +94,13 @@ pub struct JointLimit {
     pub upper_rad: f64,
 }
 
+impl From<loch_model::JointLimits> for JointLimit {
+    /// The position range of a model's joint.
+    fn from(l: loch_model::JointLimits) -> Self {
+        Self::new(l.lower_rad, l.upper_rad)
+    }
+}
+
 impl JointLimit {
     /// `[lower, upper]`.
     #[must_use]

@@ -13,11 +13,10 @@
 //! every message plus `finish` (summary, fsync). "Real time" is simulated seconds over wall
 //! seconds: how many times faster than the robot produces the data the recorder keeps up.
 
-use loch_msg::WalkParam;
+use loch_msg::{PlannerState, SensorSource, Side, WalkKind, WalkParam};
 use loch_trace::{
-    CanRecord, CommandRecord, ControlState, JointStateRecord, Record, SensorRecord, SensorSource,
-    StatusRecord, Support, Topic, TraceOptions, TraceReader, TraceWriter, WalkAction, WalkParamsRecord,
-    WalkRecord,
+    CanRecord, CommandRecord, JointStateRecord, Record, SensorRecord, StatusRecord, Topic, TraceOptions,
+    TraceReader, TraceWriter, WalkParamsRecord, WalkRecord,
 };
 use std::time::Instant;
 
@@ -73,9 +72,9 @@ fn simulate(seconds: u64, with_can: bool) -> Vec<Msg> {
             let status = StatusRecord {
                 seq: cycle,
                 t_ns: tc,
-                state: ControlState::Walking,
+                state: PlannerState::Walking,
                 phase: (1 + cycle / 32 % 4) as u8,
-                support: if cycle / 32 % 2 == 0 { Support::Double } else { Support::Right },
+                base_foot: if cycle / 32 % 2 == 0 { Side::Left } else { Side::Right },
                 zmp_ref: [signal(t, 50, 0.05, 0.0), signal(t, 51, 0.09, 0.0)],
                 zmp_meas: [signal(t, 52, 0.05, 0.0), signal(t, 53, 0.09, 0.0)],
                 com: [signal(t, 54, 0.05, 0.0), signal(t, 55, 0.05, 0.0), 0.82],
@@ -124,7 +123,7 @@ fn simulate(seconds: u64, with_can: bool) -> Vec<Msg> {
             let walk = WalkRecord {
                 seq: tick / 2000,
                 t_ns: log_ns + 400_000,
-                action: WalkAction::SetParams,
+                action: WalkKind::SetParams,
                 params: WalkParamsRecord::from_fn(WalkParam::default_value),
                 steps: 0,
             };

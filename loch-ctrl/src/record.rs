@@ -108,44 +108,56 @@ pub fn record_until(
             last_log = last_log.max(t).max(monotonic_ns());
             last_log
         };
-        let mut put =
-            |w: &mut TraceWriter, topic: Topic, rec: &loch_trace::Record, t: u64, n: &mut Recorded| {
-                if failed.is_none()
-                    && let Err(e) = w.write(topic, log(t), t, rec)
-                {
-                    failed = Some(e);
-                }
-                n.messages += 1;
-            };
+        // A record is made of a validated message: a code it holds is one (an error if not).
+        let mut put = |w: &mut TraceWriter,
+                       topic: Topic,
+                       rec: Result<loch_trace::Record, loch_msg::InvalidCode>,
+                       t: u64,
+                       n: &mut Recorded| {
+            if failed.is_none() {
+                let written = match rec {
+                    Ok(rec) => w.write(topic, log(t), t, &rec).context("writing the trace"),
+                    Err(e) => Err(anyhow::anyhow!("a message on {}: {e}", topic.channel())),
+                };
+                failed = written.err();
+            }
+            n.messages += 1;
+        };
         // The commands first: the inputs a command names were published before it, so they
         // are read in this pass or an earlier one, and a recording stopped here has them all.
         commands.try_recv_all(|c| {
-            put(&mut w, Topic::Command, &loch_trace::Record::Command(records::command(&c)), c.t_ns, &mut n);
+            put(
+                &mut w,
+                Topic::Command,
+                Ok(loch_trace::Record::Command(records::command(&c))),
+                c.t_ns,
+                &mut n,
+            );
             n.commands += 1;
         })?;
         sensors.try_recv_all(|f| {
-            put(&mut w, Topic::Sensor, &loch_trace::Record::Sensor(records::sensor(&f)), f.t_ns, &mut n);
+            put(&mut w, Topic::Sensor, records::sensor(&f).map(loch_trace::Record::Sensor), f.t_ns, &mut n);
             n.sensor += 1;
         })?;
         states.try_recv_all(|j| {
             let rec = loch_trace::Record::JointState(records::joint_state(&j));
-            put(&mut w, Topic::JointState, &rec, j.t_ns, &mut n);
+            put(&mut w, Topic::JointState, Ok(rec), j.t_ns, &mut n);
         })?;
         status.try_recv_all(|s| {
-            put(&mut w, Topic::Status, &loch_trace::Record::Status(records::status(&s)), s.t_ns, &mut n)
+            put(&mut w, Topic::Status, records::status(&s).map(loch_trace::Record::Status), s.t_ns, &mut n)
         })?;
         walks.try_recv_all(|r| {
-            put(&mut w, Topic::Walk, &loch_trace::Record::Walk(records::walk(&r)), r.t_ns, &mut n)
+            put(&mut w, Topic::Walk, records::walk(&r).map(loch_trace::Record::Walk), r.t_ns, &mut n)
         })?;
         if let Some(sub) = &mut sim_states {
             sub.try_recv_all(|s| {
                 let rec = loch_trace::Record::SimState(records::sim_state(&s));
-                put(&mut w, Topic::SimState, &rec, s.t_ns, &mut n);
+                put(&mut w, Topic::SimState, Ok(rec), s.t_ns, &mut n);
                 n.sim_states += 1;
             })?;
         }
         if let Some(e) = failed.take() {
-            return Err(e).context("writing the trace");
+            return Err(e);
         }
         w.flush_due(monotonic_ns())?;
         std::thread::sleep(Duration::from_millis(1));

@@ -3,32 +3,29 @@
 //! core reads, exactly, so the message read back from it gives the core the same input.
 
 use loch_msg::{
-    JointCommand, JointState, PlannerState, PlannerStatus, SensorFrame, SimState, WalkKind, WalkParam,
-    WalkRequest,
+    InvalidCode, JointCommand, JointState, PlannerStatus, SensorFrame, SensorSource, Side, SimState,
+    WalkParam, WalkRequest,
 };
 use loch_trace::{
-    CommandRecord, ControlState, JointStateRecord, SensorRecord, SensorSource, SimStateRecord, StatusRecord,
-    Support, WalkAction, WalkParamsRecord, WalkRecord,
+    CommandRecord, JointStateRecord, SensorRecord, SimStateRecord, StatusRecord, WalkParamsRecord, WalkRecord,
 };
 
 /// A sensor frame as its record.
-#[must_use]
-pub fn sensor(f: &SensorFrame) -> SensorRecord {
-    SensorRecord {
+///
+/// # Errors
+/// A `source` that is no [`SensorSource`] code (a frame that was not validated).
+pub fn sensor(f: &SensorFrame) -> Result<SensorRecord, InvalidCode> {
+    Ok(SensorRecord {
         seq: f.seq,
         t_ns: f.t_ns,
-        source: match loch_msg::SensorSource::try_from(f.source) {
-            Ok(loch_msg::SensorSource::Replay) => SensorSource::Replay,
-            Ok(loch_msg::SensorSource::Hardware) => SensorSource::Hardware,
-            _ => SensorSource::Sim,
-        },
+        source: SensorSource::try_from(f.source)?,
         ft_left: f.ft_left,
         ft_right: f.ft_right,
         sole_left: f.sole_left,
         sole_right: f.sole_right,
         gyro_rpy: f.gyro_rpy,
         gyro_rate: f.gyro_rate,
-    }
+    })
 }
 
 /// The sensor frame of a record (what the planning core reads of it).
@@ -43,12 +40,7 @@ pub fn sensor_frame(r: &SensorRecord) -> SensorFrame {
         sole_right: r.sole_right,
         gyro_rpy: r.gyro_rpy,
         gyro_rate: r.gyro_rate,
-        source: match r.source {
-            SensorSource::Hardware => loch_msg::SensorSource::Hardware,
-            SensorSource::Sim => loch_msg::SensorSource::Sim,
-            SensorSource::Replay => loch_msg::SensorSource::Replay,
-        }
-        .code(),
+        source: r.source.code(),
         ..SensorFrame::default()
     }
 }
@@ -101,23 +93,16 @@ pub fn joint_state_message(r: &JointStateRecord) -> Option<JointState> {
 }
 
 /// The planner's status as its record.
-#[must_use]
-pub fn status(s: &PlannerStatus) -> StatusRecord {
-    StatusRecord {
+///
+/// # Errors
+/// A `state` or `support` that is no code (a status that was not validated).
+pub fn status(s: &PlannerStatus) -> Result<StatusRecord, InvalidCode> {
+    Ok(StatusRecord {
         seq: s.seq,
         t_ns: s.t_ns,
-        state: match s.state() {
-            Ok(PlannerState::Walking) => ControlState::Walking,
-            Ok(PlannerState::Stopping) => ControlState::Stopping,
-            Ok(PlannerState::Fault) => ControlState::Fault,
-            _ => ControlState::Standing,
-        },
+        state: s.state()?,
         phase: s.phase,
-        support: match loch_msg::Side::try_from(s.support) {
-            Ok(loch_msg::Side::Left) => Support::Left,
-            Ok(loch_msg::Side::Right) => Support::Right,
-            Err(_) => Support::None,
-        },
+        base_foot: Side::try_from(s.support)?,
         // Unknown: NaN, `null` in the trace.
         zmp_ref: s.zmp_ref_w().unwrap_or([f64::NAN; 2]),
         zmp_meas: s.zmp_meas_w().unwrap_or([f64::NAN; 2]),
@@ -125,7 +110,7 @@ pub fn status(s: &PlannerStatus) -> StatusRecord {
         zmp_margin_m: s.zmp_margin().unwrap_or(f64::NAN),
         steps_done: s.steps_done,
         last_fault: (!s.last_fault().is_empty()).then(|| s.last_fault().to_string()),
-    }
+    })
 }
 
 /// The simulator's ground truth as its record.
@@ -147,34 +132,23 @@ pub fn sim_state(s: &SimState) -> SimStateRecord {
 }
 
 /// A walk request as its record: a parameter the request leaves out is NaN.
-#[must_use]
-pub fn walk(w: &WalkRequest) -> WalkRecord {
-    WalkRecord {
+///
+/// # Errors
+/// A `kind` that is no code (a request that was not validated).
+pub fn walk(w: &WalkRequest) -> Result<WalkRecord, InvalidCode> {
+    Ok(WalkRecord {
         seq: w.seq,
         t_ns: w.t_ns,
-        action: match w.kind() {
-            Ok(WalkKind::Stop) => WalkAction::Stop,
-            Ok(WalkKind::EmergencyStop) => WalkAction::EmergencyStop,
-            Ok(WalkKind::SetParams) => WalkAction::SetParams,
-            Ok(WalkKind::ClearFault) => WalkAction::ClearFault,
-            _ => WalkAction::Walk,
-        },
+        action: w.kind()?,
         params: WalkParamsRecord::from_fn(|param| w.param(param).unwrap_or(f64::NAN)),
         steps: w.steps,
-    }
+    })
 }
 
 /// The walk request of a record: every parameter that is not NaN is given.
 #[must_use]
 pub fn walk_request(r: &WalkRecord) -> WalkRequest {
-    let kind = match r.action {
-        WalkAction::Walk => WalkKind::Walk,
-        WalkAction::Stop => WalkKind::Stop,
-        WalkAction::EmergencyStop => WalkKind::EmergencyStop,
-        WalkAction::SetParams => WalkKind::SetParams,
-        WalkAction::ClearFault => WalkKind::ClearFault,
-    };
-    let mut req = WalkRequest::new(r.seq, r.t_ns, kind);
+    let mut req = WalkRequest::new(r.seq, r.t_ns, r.action);
     req.steps = r.steps;
     WalkParam::ALL
         .into_iter()
@@ -185,6 +159,7 @@ pub fn walk_request(r: &WalkRecord) -> WalkRequest {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use loch_msg::WalkKind;
 
     #[test]
     fn every_request_kind_and_parameter_comes_back() {
@@ -194,11 +169,15 @@ mod tests {
                 let mut req = WalkRequest::new(3, 99, kind).with_param(param, lo + 0.3 * (hi - lo));
                 req.steps = 4;
                 // NaN (not given) is not equal to itself: compare the text.
-                assert_eq!(format!("{:?}", walk_request(&walk(&req))), format!("{req:?}"));
+                assert_eq!(format!("{:?}", walk_request(&walk(&req).expect("valid"))), format!("{req:?}"));
             }
         }
         let none = WalkRequest::walk(1, 2, 0);
-        assert_eq!(format!("{:?}", walk_request(&walk(&none))), format!("{none:?}"), "none given");
+        assert_eq!(
+            format!("{:?}", walk_request(&walk(&none).expect("valid"))),
+            format!("{none:?}"),
+            "none given"
+        );
     }
 
     #[test]
@@ -206,7 +185,14 @@ mod tests {
         let mut f = SensorFrame { seq: 7, t_ns: 123, source: 3, ..SensorFrame::default() };
         f.ft_left = [1.0, -0.0, 3.5, 1e-300, -2.0, 0.1];
         f.gyro_rate = [0.1 + 0.2, -0.3, 0.0];
-        assert_eq!(sensor_frame(&sensor(&f)), f);
+        assert_eq!(sensor_frame(&sensor(&f).expect("valid")), f);
+        // A byte that is no code is refused, not recorded as some other value.
+        let e = sensor(&SensorFrame { source: 9, ..f }).expect_err("source 9");
+        assert_eq!((e.what, e.value), ("sensor source", 9));
+        let e = walk(&WalkRequest { kind: 0, ..WalkRequest::walk(1, 2, 0) }).expect_err("kind 0");
+        assert_eq!(e.value, 0);
+        let e = status(&PlannerStatus::default()).expect_err("a status never filled in");
+        assert_eq!(e.value, 0);
         let mut j = JointState {
             seq: 5,
             t_ns: 9,

@@ -41,6 +41,9 @@ pub enum ReplayError {
     /// The controller could not be set up from the trace's model and configuration.
     #[error(transparent)]
     Control(#[from] loch_control::ControlError),
+    /// A message to record holds a byte that is not one of its codes.
+    #[error("a message to record: {0}")]
+    Code(#[from] loch_msg::InvalidCode),
 }
 
 /// Records a lockstep run to MCAP.
@@ -92,12 +95,12 @@ impl Recorder {
             self.writer.write(Topic::SimState, t_before, t_before, &truth)?;
         }
         if let Some(req) = &log.request {
-            self.writer.write(Topic::Walk, t, t, &records::walk(req))?;
+            self.writer.write(Topic::Walk, t, t, &records::walk(req)?)?;
         }
-        self.writer.write(Topic::Sensor, t, t, &records::sensor(&log.frame))?;
+        self.writer.write(Topic::Sensor, t, t, &records::sensor(&log.frame)?)?;
         self.writer.write(Topic::JointState, t, t, &records::joint_state(&log.joint_state))?;
         self.writer.write(Topic::Command, t, t, &records::command(&log.command))?;
-        self.writer.write(Topic::Status, t, t, &records::status(&log.status))?;
+        self.writer.write(Topic::Status, t, t, &records::status(&log.status)?)?;
         let truth = self.sim_state(seq, log);
         self.truth = Some((t, truth));
         Ok(())

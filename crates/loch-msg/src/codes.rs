@@ -23,6 +23,23 @@ impl fmt::Display for InvalidCode {
 
 impl core::error::Error for InvalidCode {}
 
+/// A one-byte code of a message field, as every enum of this module is: its values, their
+/// names and their bytes, for the code that carries them elsewhere (traces, the CLI).
+pub trait Code: Copy + Eq + TryFrom<u8, Error = InvalidCode> + 'static {
+    /// What the code is, for messages ("sensor source").
+    const WHAT: &'static str;
+    /// Every value, in code order.
+    const ALL: &'static [Self];
+
+    /// The value's short lower-case name.
+    fn name(self) -> &'static str;
+
+    /// The value named `name`.
+    fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.iter().copied().find(|c| c.name() == name)
+    }
+}
+
 macro_rules! code_enum {
     (
         $(#[$meta:meta])*
@@ -53,6 +70,15 @@ macro_rules! code_enum {
                 match self {
                     $( Self::$variant => $text, )+
                 }
+            }
+        }
+
+        impl Code for $name {
+            const WHAT: &'static str = $what;
+            const ALL: &'static [Self] = $name::ALL;
+
+            fn name(self) -> &'static str {
+                $name::name(self)
             }
         }
 

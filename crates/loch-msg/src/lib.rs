@@ -15,7 +15,7 @@ pub mod text;
 mod validate;
 
 pub use codes::{
-    Daemon, DriveStateCode, InvalidCode, MAX_PHASE, PlannerState, SensorSource, Side, SimCommandKind,
+    Code, Daemon, DriveStateCode, InvalidCode, MAX_PHASE, PlannerState, SensorSource, Side, SimCommandKind,
     WalkKind, bus_flags, can_flags, command_flags, sensor_flags, status_known,
 };
 pub use config::{

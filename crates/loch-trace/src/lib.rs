@@ -15,9 +15,8 @@ pub use reader::{
     TraceMetadata, TraceReader,
 };
 pub use record::{
-    CanRecord, CommandRecord, ControlState, JointStateRecord, MAX_CAN_DATA, Record, RecordError,
-    SensorRecord, SensorSource, SimStateRecord, StatusRecord, Support, TraceRecord, WalkAction,
-    WalkParamsRecord, WalkRecord, can_flags,
+    CanRecord, CommandRecord, JointStateRecord, MAX_CAN_DATA, Record, RecordError, SensorRecord,
+    SimStateRecord, StatusRecord, TraceRecord, WalkParamsRecord, WalkRecord, can_flags,
 };
 pub use topic::{BusName, MESSAGE_ENCODING, RecordKind, SCHEMA_ENCODING, Topic, TopicError};
 pub use writer::{FORMAT_VERSION, TRACE_METADATA, TraceOptions, TraceStats, TraceWriter};

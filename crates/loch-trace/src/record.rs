@@ -6,6 +6,7 @@
 //! written as `null` and read back as NaN (see [`json_f64`]). `-0.0` is kept.
 
 use crate::topic::RecordKind;
+use loch_msg::{PlannerState, SensorSource, Side, WalkKind};
 use loch_params::WalkParam;
 use serde::{Deserialize, Serialize};
 
@@ -36,18 +37,6 @@ pub trait TraceRecord: Serialize {
 #[error("{0}")]
 pub struct RecordError(pub String);
 
-/// Where a sensor frame came from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SensorSource {
-    /// The robot's sensors.
-    Hardware,
-    /// The kinematic simulator.
-    Sim,
-    /// A recorded trace being replayed.
-    Replay,
-}
-
 /// `loch/sensor` (schema `loch.SensorFrame`): one sample of the walking sensors.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SensorRecord {
@@ -56,6 +45,7 @@ pub struct SensorRecord {
     /// When the sample was taken, on the publisher's clock (ns).
     pub t_ns: u64,
     /// Where the sample came from.
+    #[serde(with = "json_code")]
     pub source: SensorSource,
     /// Wrench of the floor on the left foot at the ankle sensor, in {LF}:
     /// f_x, f_y, f_z (N), τ_x, τ_y, τ_z (N m).
@@ -133,22 +123,6 @@ pub struct JointStateRecord {
     pub drive_state: Option<[u8; JOINT_COUNT]>,
 }
 
-/// What an operator asked for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum WalkAction {
-    /// Start walking (or keep walking) with the given parameters.
-    Walk,
-    /// Stop to standing.
-    Stop,
-    /// The safe stop on the operator's word: hold the posture.
-    EmergencyStop,
-    /// Change the parameters; they take effect at the next phase boundary.
-    SetParams,
-    /// Clear a safe stop.
-    ClearFault,
-}
-
 /// The walking parameters of a request (Section III.B of the paper), indexed by
 /// [`WalkParam`]: in JSON an object with one number per parameter, named by
 /// [`WalkParam::name`] (NaN, "not given", as `null`). The parameters, their names and units
@@ -222,39 +196,12 @@ pub struct WalkRecord {
     /// When the request was made, on the publisher's clock (ns).
     pub t_ns: u64,
     /// What is asked for.
-    pub action: WalkAction,
+    #[serde(with = "json_code")]
+    pub action: WalkKind,
     /// The walking parameters.
     pub params: WalkParamsRecord,
     /// Steps to walk; 0 walks until a stop request.
     pub steps: u32,
-}
-
-/// What the controller is doing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ControlState {
-    /// Standing still.
-    Standing,
-    /// Walking.
-    Walking,
-    /// The closing step or the stop phase is under way.
-    Stopping,
-    /// Safe stop: holding the last valid posture.
-    Fault,
-}
-
-/// Which feet carry the robot.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Support {
-    /// Both feet (double support).
-    Double,
-    /// The left foot only.
-    Left,
-    /// The right foot only.
-    Right,
-    /// Neither (lifted, or falling).
-    None,
 }
 
 /// `loch/status` (schema `loch.PlannerStatus`): the planner's state once per control tick.
@@ -264,12 +211,15 @@ pub struct StatusRecord {
     pub seq: u64,
     /// The control tick, on the planner's clock (ns).
     pub t_ns: u64,
-    /// What the controller is doing.
-    pub state: ControlState,
+    /// What the planner is doing.
+    #[serde(with = "json_code")]
+    pub state: PlannerState,
     /// The walking phase of Table I (1..4); 0 for start and stop.
     pub phase: u8,
-    /// Which feet carry the robot.
-    pub support: Support,
+    /// The base foot: the one on the floor that the plan is made in (`support` in older
+    /// traces).
+    #[serde(with = "json_code", alias = "support")]
+    pub base_foot: Side,
     /// Desired (cart-table) ZMP x, y in the plan frame (m).
     #[serde(with = "json_f64_array")]
     pub zmp_ref: [f64; 2],
@@ -578,6 +528,45 @@ impl TraceRecord for Record {
     }
 }
 
+/// A code of loch-msg ([`loch_msg::Code`]) in JSON: its name. Reading also takes a name with
+/// `_` where the code has `-` (`emergency_stop`), as older traces wrote it. Use with
+/// `#[serde(with = "json_code")]`.
+pub mod json_code {
+    use loch_msg::Code;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    /// Writes the code's name.
+    ///
+    /// # Errors
+    /// The serializer's.
+    pub fn serialize<C: Code, S: Serializer>(code: &C, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(code.name())
+    }
+
+    /// Reads a code by its name.
+    ///
+    /// # Errors
+    /// For a string that names none of the code's values (the message lists them).
+    pub fn deserialize<'de, C: Code, D: Deserializer<'de>>(d: D) -> Result<C, D::Error> {
+        let text = std::borrow::Cow::<'de, str>::deserialize(d)?;
+        let same = |name: &str| {
+            name.len() == text.len()
+                && name.bytes().zip(text.bytes()).all(|(a, b)| a == b || (a == b'-' && b == b'_'))
+        };
+        C::ALL.iter().copied().find(|c| same(c.name())).ok_or_else(|| {
+            let names: Vec<&str> = C::ALL.iter().map(|c| c.name()).collect();
+            serde::de::Error::custom(format_args!("unknown {} `{text}`, expected one of {names:?}", C::WHAT))
+        })
+    }
+
+    /// The names of every value as a JSON array (`["a", "b"]`), for the schemas.
+    #[must_use]
+    pub fn names_json<C: Code>() -> String {
+        let names: Vec<String> = C::ALL.iter().map(|c| format!("\"{}\"", c.name())).collect();
+        format!("[{}]", names.join(", "))
+    }
+}
+
 /// One `f64` field in JSON: finite values as numbers (shortest round-trip text), NaN and
 /// ±infinity as `null`; `null` reads back as NaN. Use with `#[serde(with = "json_f64")]`.
 pub mod json_f64 {
@@ -703,6 +692,28 @@ mod tests {
         assert!(back.gyro_rate.iter().all(|v| v.is_nan()));
         assert_eq!(back.ft_right[1].to_bits(), (-0.0f64).to_bits());
         assert_eq!(back.ft_right[4].to_bits(), 5e-324f64.to_bits());
+    }
+
+    #[test]
+    fn codes_are_named_by_loch_msg_and_older_spellings_still_read() {
+        #[derive(Debug, PartialEq, Serialize, Deserialize)]
+        struct Holder {
+            #[serde(with = "json_code")]
+            kind: WalkKind,
+        }
+        for &kind in WalkKind::ALL {
+            let json = serde_json::to_string(&Holder { kind }).unwrap();
+            assert_eq!(json, format!(r#"{{"kind":"{}"}}"#, kind.name()));
+            assert_eq!(serde_json::from_str::<Holder>(&json).unwrap(), Holder { kind });
+        }
+        // Older traces wrote `_` where the code has `-`.
+        let old: Holder = serde_json::from_str(r#"{"kind":"emergency_stop"}"#).unwrap();
+        assert_eq!(old.kind, WalkKind::EmergencyStop);
+        let e = serde_json::from_str::<Holder>(r#"{"kind":"run"}"#).unwrap_err().to_string();
+        assert!(e.contains("unknown walk request kind `run`") && e.contains("\"emergency-stop\""), "{e}");
+        // The schema lists the same names.
+        assert!(crate::schema::WALK.contains(&json_code::names_json::<WalkKind>()));
+        assert!(crate::schema::SENSOR.contains(r#""enum": ["sim", "replay", "hardware"]"#));
     }
 
     #[test]

@@ -6,8 +6,14 @@
 //! flag such a message, Foxglove and this crate's reader take it. The tests check that every
 //! schema lists exactly the fields the record serializes, with matching types and lengths.
 
+use crate::record::json_code::names_json;
+use std::sync::LazyLock;
+
 /// `loch.SensorFrame` on `loch/sensor`.
-pub const SENSOR: &str = r#"{
+pub static SENSOR: LazyLock<String> =
+    LazyLock::new(|| SENSOR_TEXT.replace("@SOURCE@", &names_json::<loch_msg::SensorSource>()));
+
+const SENSOR_TEXT: &str = r#"{
   "$schema": "http://json-schema.org/draft-07/schema#",
   "title": "loch.SensorFrame",
   "description": "One sample of the walking sensors (loch/sensor). A null number stands for NaN (JSON has no NaN).",
@@ -15,7 +21,7 @@ pub const SENSOR: &str = r#"{
   "properties": {
     "seq": { "type": "integer", "minimum": 0, "description": "Publisher's sequence number" },
     "t_ns": { "type": "integer", "minimum": 0, "description": "Sample time on the publisher's clock (ns)" },
-    "source": { "type": "string", "enum": ["hardware", "sim", "replay"], "description": "Where the sample came from" },
+    "source": { "type": "string", "enum": @SOURCE@, "description": "Where the sample came from" },
     "ft_left": { "type": "array", "items": { "type": "number" }, "minItems": 6, "maxItems": 6, "description": "Wrench of the floor on the left foot in {LF}: fx, fy, fz (N), tx, ty, tz (N m)" },
     "ft_right": { "type": "array", "items": { "type": "number" }, "minItems": 6, "maxItems": 6, "description": "Wrench of the floor on the right foot in {RF}: fx, fy, fz (N), tx, ty, tz (N m)" },
     "sole_left": { "type": "array", "items": { "type": "number" }, "minItems": 4, "maxItems": 4, "description": "Left sole pressure: front left, front right, rear left, rear right (N)" },
@@ -70,7 +76,7 @@ pub const JOINT_STATE: &str = r#"{
 
 /// `loch.WalkRequest` on `loch/walk`. Its walking parameters are loch-msg's
 /// [`WalkParam`](loch_msg::WalkParam)s: names, units and descriptions.
-pub static WALK: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
+pub static WALK: LazyLock<String> = LazyLock::new(|| {
     use loch_msg::WalkParam;
     let properties: Vec<String> = WalkParam::ALL
         .iter()
@@ -93,7 +99,7 @@ pub static WALK: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
   "properties": {{
     "seq": {{ "type": "integer", "minimum": 0, "description": "Publisher's sequence number" }},
     "t_ns": {{ "type": "integer", "minimum": 0, "description": "Request time on the publisher's clock (ns)" }},
-    "action": {{ "type": "string", "enum": ["walk", "stop", "emergency_stop", "set_params", "clear_fault"], "description": "What is asked for" }},
+    "action": {{ "type": "string", "enum": {}, "description": "What is asked for" }},
     "params": {{
       "type": "object",
       "description": "Walking parameters; null: not given",
@@ -108,13 +114,20 @@ pub static WALK: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
   "required": ["seq", "t_ns", "action", "params", "steps"],
   "additionalProperties": false
 }}"#,
+        names_json::<loch_msg::WalkKind>(),
         properties.join(",\n"),
         required.join(", ")
     )
 });
 
 /// `loch.PlannerStatus` on `loch/status`.
-pub const STATUS: &str = r#"{
+pub static STATUS: LazyLock<String> = LazyLock::new(|| {
+    STATUS_TEXT
+        .replace("@STATE@", &names_json::<loch_msg::PlannerState>())
+        .replace("@SIDE@", &names_json::<loch_msg::Side>())
+});
+
+const STATUS_TEXT: &str = r#"{
   "$schema": "http://json-schema.org/draft-07/schema#",
   "title": "loch.PlannerStatus",
   "description": "The planner's state once per control tick (loch/status). A null number stands for NaN; last_fault is null when there was no fault.",
@@ -122,9 +135,9 @@ pub const STATUS: &str = r#"{
   "properties": {
     "seq": { "type": "integer", "minimum": 0, "description": "Publisher's sequence number" },
     "t_ns": { "type": "integer", "minimum": 0, "description": "Control tick on the planner's clock (ns)" },
-    "state": { "type": "string", "enum": ["standing", "walking", "stopping", "fault"], "description": "What the controller is doing" },
+    "state": { "type": "string", "enum": @STATE@, "description": "What the planner is doing" },
     "phase": { "type": "integer", "minimum": 0, "maximum": 255, "description": "Walking phase of Table I (1..4); 0 for start and stop" },
-    "support": { "type": "string", "enum": ["double", "left", "right", "none"], "description": "Which feet carry the robot" },
+    "base_foot": { "type": "string", "enum": @SIDE@, "description": "The base foot: the one on the floor that the plan is made in" },
     "zmp_ref": { "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "Desired ZMP x, y in the plan frame (m)" },
     "zmp_meas": { "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "Measured ZMP x, y in the plan frame (m); null when no foot carries load" },
     "com": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "Planned centre of mass x, y, z in the plan frame (m)" },
@@ -132,7 +145,7 @@ pub const STATUS: &str = r#"{
     "steps_done": { "type": "integer", "minimum": 0, "description": "Steps done in this walk" },
     "last_fault": { "type": "string", "description": "Why the controller is or last was in safe stop; null if never" }
   },
-  "required": ["seq", "t_ns", "state", "phase", "support", "zmp_ref", "zmp_meas", "com", "zmp_margin_m", "steps_done", "last_fault"],
+  "required": ["seq", "t_ns", "state", "phase", "base_foot", "zmp_ref", "zmp_meas", "com", "zmp_margin_m", "steps_done", "last_fault"],
   "additionalProperties": false
 }"#;
 

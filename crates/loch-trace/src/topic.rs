@@ -75,11 +75,11 @@ impl RecordKind {
     #[must_use]
     pub fn schema(self) -> &'static str {
         match self {
-            RecordKind::Sensor => schema::SENSOR,
+            RecordKind::Sensor => schema::SENSOR.as_str(),
             RecordKind::Command => schema::COMMAND,
             RecordKind::JointState => schema::JOINT_STATE,
             RecordKind::Walk => schema::WALK.as_str(),
-            RecordKind::Status => schema::STATUS,
+            RecordKind::Status => schema::STATUS.as_str(),
             RecordKind::SimState => schema::SIM_STATE,
             RecordKind::Can => schema::CAN,
         }

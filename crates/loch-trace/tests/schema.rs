@@ -114,7 +114,7 @@ fn the_contract_fields_are_there() {
         &["seq", "t_ns", "ft_left", "ft_right", "sole_left", "sole_right", "gyro_rpy", "gyro_rate"],
     );
     has(RecordKind::Command, &["seq", "t_ns", "q"]);
-    has(RecordKind::Status, &["seq", "t_ns", "phase", "support", "zmp_ref", "zmp_meas", "com"]);
+    has(RecordKind::Status, &["seq", "t_ns", "phase", "base_foot", "zmp_ref", "zmp_meas", "com"]);
     has(
         RecordKind::SimState,
         &[

@@ -2,11 +2,10 @@
 //! and comparisons that treat NaN as documented (written as null, read back as NaN).
 #![allow(dead_code, missing_docs, clippy::unwrap_used, reason = "test helpers")]
 
-use loch_msg::WalkParam;
+use loch_msg::{PlannerState, SensorSource, Side, WalkKind, WalkParam};
 use loch_trace::{
-    CanRecord, CommandRecord, ControlState, JointStateRecord, Record, SensorRecord, SensorSource,
-    SimStateRecord, StatusRecord, Support, Topic, TraceMessage, TraceOptions, TraceWriter, WalkAction,
-    WalkParamsRecord, WalkRecord,
+    CanRecord, CommandRecord, JointStateRecord, Record, SensorRecord, SimStateRecord, StatusRecord, Topic,
+    TraceMessage, TraceOptions, TraceWriter, WalkParamsRecord, WalkRecord,
 };
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -129,11 +128,9 @@ pub fn status(n: &mut Numbers, seq: u64, t_ns: u64) -> StatusRecord {
     StatusRecord {
         seq,
         t_ns,
-        state: [ControlState::Standing, ControlState::Walking, ControlState::Stopping, ControlState::Fault]
-            [(seq / 100 % 4) as usize],
+        state: PlannerState::ALL[(seq / 100) as usize % PlannerState::ALL.len()],
         phase: (seq / 20 % 5) as u8,
-        support: [Support::Double, Support::Right, Support::Double, Support::Left, Support::None]
-            [(seq / 20 % 5) as usize],
+        base_foot: Side::ALL[(seq / 20) as usize % Side::ALL.len()],
         zmp_ref: n.array(),
         zmp_meas: n.array(),
         com: n.array(),
@@ -167,11 +164,11 @@ pub fn walk(n: &mut Numbers, seq: u64, t_ns: u64) -> WalkRecord {
         seq,
         t_ns,
         action: [
-            WalkAction::Walk,
-            WalkAction::SetParams,
-            WalkAction::Stop,
-            WalkAction::EmergencyStop,
-            WalkAction::ClearFault,
+            WalkKind::Walk,
+            WalkKind::SetParams,
+            WalkKind::Stop,
+            WalkKind::EmergencyStop,
+            WalkKind::ClearFault,
         ][(seq % 4) as usize],
         params: WalkParamsRecord::from_fn(|p| match p {
             WalkParam::StepLengthM | WalkParam::TurnRad => n.f64(),
@@ -315,7 +312,7 @@ pub fn same_record(sent: &Record, read: &Record) -> bool {
                 && a.t_ns == b.t_ns
                 && a.state == b.state
                 && a.phase == b.phase
-                && a.support == b.support
+                && a.base_foot == b.base_foot
                 && same_slice(&a.zmp_ref, &b.zmp_ref)
                 && same_slice(&a.zmp_meas, &b.zmp_meas)
                 && same_slice(&a.com, &b.com)

@@ -112,7 +112,7 @@ fn main() {
         commands
             .try_recv_all(|c| {
                 if let (Some(&t), Ok(counts)) =
-                    (sensed_ns.get(&c.sensor_seq), joint.transmission.to_counts(c.q[JOINT]))
+                    (sensed_ns.get(&c.sensor_seq), joint.transmission.to_counts(c.q_rad[JOINT]))
                 {
                     // A target that repeats the one before cannot be told apart on the bus:
                     // only the command that changes it is timed.

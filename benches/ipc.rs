@@ -54,12 +54,12 @@ fn figures(mut rtt_ns: Vec<u64>) -> Figures {
 
 fn sensor_frame() -> SensorFrame {
     SensorFrame {
-        ft_left: [1.0, -2.0, -400.0, 0.5, -0.25, 0.0],
-        ft_right: [0.0, 0.0, -380.0, 0.0, 0.0, 0.1],
-        sole_left: [100.0; 4],
-        sole_right: [95.0; 4],
-        gyro_rpy: [0.01, -0.02, 1.5],
-        gyro_rate: [0.0, 0.1, -0.2],
+        ft_left_lf: [1.0, -2.0, -400.0, 0.5, -0.25, 0.0],
+        ft_right_rf: [0.0, 0.0, -380.0, 0.0, 0.0, 0.1],
+        sole_left_n: [100.0; 4],
+        sole_right_n: [95.0; 4],
+        gyro_rpy_w_rad: [0.01, -0.02, 1.5],
+        gyro_rate_rad_s: [0.0, 0.1, -0.2],
         source: SensorSource::Sim.code(),
         flags: sensor_flags::ALL_VALID,
         ..SensorFrame::default()
@@ -67,7 +67,7 @@ fn sensor_frame() -> SensorFrame {
 }
 
 fn joint_command() -> JointCommand {
-    JointCommand { q: [0.1; JOINT_COUNT], sensor_seq: 1, ..JointCommand::default() }
+    JointCommand { q_rad: [0.1; JOINT_COUNT], sensor_seq: 1, ..JointCommand::default() }
 }
 
 trait SetSeq {

@@ -45,12 +45,12 @@ fn simulate(seconds: u64, with_can: bool) -> Vec<Msg> {
             seq: tick,
             t_ns: log_ns - 80_000,
             source: SensorSource::Sim,
-            ft_left: std::array::from_fn(|k| signal(t, k, 30.0, if k == 2 { 390.0 } else { 0.0 })),
-            ft_right: std::array::from_fn(|k| signal(t, k + 6, 30.0, if k == 2 { 395.0 } else { 0.0 })),
-            sole_left: std::array::from_fn(|k| signal(t, k + 12, 40.0, 100.0)),
-            sole_right: std::array::from_fn(|k| signal(t, k + 16, 40.0, 100.0)),
-            gyro_rpy: std::array::from_fn(|k| signal(t, k + 20, 0.02, 0.0)),
-            gyro_rate: std::array::from_fn(|k| signal(t, k + 23, 0.1, 0.0)),
+            ft_left_lf: std::array::from_fn(|k| signal(t, k, 30.0, if k == 2 { 390.0 } else { 0.0 })),
+            ft_right_rf: std::array::from_fn(|k| signal(t, k + 6, 30.0, if k == 2 { 395.0 } else { 0.0 })),
+            sole_left_n: std::array::from_fn(|k| signal(t, k + 12, 40.0, 100.0)),
+            sole_right_n: std::array::from_fn(|k| signal(t, k + 16, 40.0, 100.0)),
+            gyro_rpy_w_rad: std::array::from_fn(|k| signal(t, k + 20, 0.02, 0.0)),
+            gyro_rate_rad_s: std::array::from_fn(|k| signal(t, k + 23, 0.1, 0.0)),
         };
         out.push(Msg { topic: Topic::Sensor, log_ns, publish_ns: log_ns - 80_000, record: sensor.into() });
         if tick % 5 == 0 {
@@ -66,7 +66,7 @@ fn simulate(seconds: u64, with_can: bool) -> Vec<Msg> {
                 walk_t_ns: Some(500_000),
                 core_t0_ns: Some(1_000_000),
                 flags: 0,
-                q,
+                q_rad: q,
             };
             out.push(Msg { topic: Topic::Command, log_ns: tc, publish_ns: tc, record: command.into() });
             let status = StatusRecord {
@@ -75,9 +75,9 @@ fn simulate(seconds: u64, with_can: bool) -> Vec<Msg> {
                 state: PlannerState::Walking,
                 phase: (1 + cycle / 32 % 4) as u8,
                 base_foot: if cycle / 32 % 2 == 0 { Side::Left } else { Side::Right },
-                zmp_ref: [signal(t, 50, 0.05, 0.0), signal(t, 51, 0.09, 0.0)],
-                zmp_meas: [signal(t, 52, 0.05, 0.0), signal(t, 53, 0.09, 0.0)],
-                com: [signal(t, 54, 0.05, 0.0), signal(t, 55, 0.05, 0.0), 0.82],
+                zmp_ref_w_m: [signal(t, 50, 0.05, 0.0), signal(t, 51, 0.09, 0.0)],
+                zmp_meas_w_m: [signal(t, 52, 0.05, 0.0), signal(t, 53, 0.09, 0.0)],
+                com_w_m: [signal(t, 54, 0.05, 0.0), signal(t, 55, 0.05, 0.0), 0.82],
                 zmp_margin_m: signal(t, 56, 0.02, 0.04),
                 steps_done: (cycle / 64) as u32,
                 last_fault: None,
@@ -86,7 +86,7 @@ fn simulate(seconds: u64, with_can: bool) -> Vec<Msg> {
             let state = JointStateRecord {
                 seq: cycle,
                 t_ns: tc + 100_000,
-                q: std::array::from_fn(|k| q[k] + signal(t, k + 60, 1e-4, 0.0)),
+                q_rad: std::array::from_fn(|k| q[k] + signal(t, k + 60, 1e-4, 0.0)),
                 fault_code: [0; 14],
                 buffer_fill: (cycle % 3) as u32 + 2,
                 period_ns: 5_000_000,

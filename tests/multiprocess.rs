@@ -431,7 +431,7 @@ fn garbage_on_the_walk_service_is_refused() {
         .expect("the sensor service");
     let raw_sensor = sensor_service.publisher_builder().create().expect("raw sensor publisher");
     let bad_frame =
-        loch_msg::SensorFrame { seq: 1, gyro_rpy: [f64::NAN; 3], ..loch_msg::SensorFrame::default() };
+        loch_msg::SensorFrame { seq: 1, gyro_rpy_w_rad: [f64::NAN; 3], ..loch_msg::SensorFrame::default() };
     let start = Instant::now();
     while !s.log("loch-planner").contains("sensor frame 1 refused")
         && start.elapsed() < Duration::from_secs(10)

@@ -145,7 +145,7 @@ impl<B: CanBus> ActuationCore<B> {
             self.rejected += 1;
             return Err(e);
         }
-        let _ = self.buffer.push(Timed { q: cmd.q, t_ns: cmd.t_ns });
+        let _ = self.buffer.push(Timed { q: cmd.q_rad, t_ns: cmd.t_ns });
         Ok(())
     }
 
@@ -212,7 +212,7 @@ impl<B: CanBus> ActuationCore<B> {
             if let Some(q) = j.position_rad {
                 self.last_q[k] = q;
             }
-            js.q[k] = self.last_q[k];
+            js.q_rad[k] = self.last_q[k];
             js.state[k] = j.drive_state.map_or(DriveStateCode::Unknown, state_code) as u8;
             let f = &j.flags;
             js.fault_code[k] = if f.heartbeat_lost {

@@ -22,7 +22,7 @@ fn core(max_age_s: Option<f64>) -> (ActuationCore<Loopback>, [f64; JOINT_COUNT])
 }
 
 fn command(seq: u64, t_s: f64, q: [f64; JOINT_COUNT]) -> JointCommand {
-    JointCommand { seq, t_ns: loch_msg::nanos(t_s), q, ..JointCommand::default() }
+    JointCommand { seq, t_ns: loch_msg::nanos(t_s), q_rad: q, ..JointCommand::default() }
 }
 
 /// Fill and dropped commands after a stall of the actuation loop: three commands, one cycle

@@ -201,8 +201,8 @@ pub struct StatusJson {
     pub state: String,
     /// 1-4, 0 for start and stop.
     pub phase: u8,
-    /// "left" or "right".
-    pub support: String,
+    /// The base foot: "left" or "right".
+    pub base_foot: String,
     /// Steps done in this walk.
     pub steps_done: u32,
     /// ZMP margin to the support polygon (m); null while unknown (no foot carries load).
@@ -274,7 +274,7 @@ pub fn status(ipc: &IpcArgs, json: bool) -> anyhow::Result<String> {
     let out = StatusJson {
         state: s.state().map_or("?", |x| x.name()).to_string(),
         phase: s.phase,
-        support: loch_msg::Side::try_from(s.support).map_or("?", |x| x.name()).to_string(),
+        base_foot: loch_msg::Side::try_from(s.base_foot).map_or("?", |x| x.name()).to_string(),
         steps_done: s.steps_done,
         zmp_margin_m: s.zmp_margin(),
         buffer_fill: s.buffer_fill,
@@ -305,7 +305,7 @@ pub fn status(ipc: &IpcArgs, json: bool) -> anyhow::Result<String> {
         "{} phase {} on the {} foot, {} steps done, ZMP margin {}, buffer {} at {:.5} s, jitter {:.6} s{}{loops}",
         out.state,
         out.phase,
-        out.support,
+        out.base_foot,
         out.steps_done,
         out.zmp_margin_m.map_or("unknown".to_string(), |m| format!("{m:.4} m")),
         out.buffer_fill,

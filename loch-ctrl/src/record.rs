@@ -263,9 +263,9 @@ mod tests {
         SimState {
             seq,
             t_ns: 5_000 + seq,
-            zmp: [0.01, -0.02],
-            com: [0.0, 0.01, 0.8],
-            pelvis: [0.0, -0.0, 0.72],
+            zmp_w_m: [0.01, -0.02],
+            com_w_m: [0.0, 0.01, 0.8],
+            pelvis_w_m: [0.0, -0.0, 0.72],
             zmp_margin_m: 0.03,
             penetration_m: 0.001,
             max_penetration_m: 0.002,
@@ -279,9 +279,9 @@ mod tests {
         let expected = SimStateRecord {
             seq: 3,
             t_ns: 5_003,
-            zmp: [0.01, -0.02],
-            com: [0.0, 0.01, 0.8],
-            pelvis: [0.0, -0.0, 0.72],
+            zmp_w_m: [0.01, -0.02],
+            com_w_m: [0.0, 0.01, 0.8],
+            pelvis_w_m: [0.0, -0.0, 0.72],
             zmp_margin_m: 0.03,
             penetration_m: 0.001,
             max_penetration_m: 0.002,
@@ -345,7 +345,7 @@ mod tests {
                 seq,
                 t_ns: seq,
                 state: PlannerState::Standing.code(),
-                support: loch_msg::Side::Left.code(),
+                base_foot: loch_msg::Side::Left.code(),
                 actuation_period_s: 0.005,
                 ..PlannerStatus::default()
             };
@@ -408,6 +408,6 @@ mod tests {
         let fell: Vec<&SimStateRecord> = states.iter().filter(|s| s.fallen).collect();
         assert_eq!(fell.len(), 4);
         assert!(fell.iter().all(|s| s.seq % 10 == 0 && s.fall.as_deref().is_some_and(|f| f.contains("ZMP"))));
-        assert_eq!(states.last().map(|s| s.pelvis[1].to_bits()), Some((-0.0f64).to_bits()));
+        assert_eq!(states.last().map(|s| s.pelvis_w_m[1].to_bits()), Some((-0.0f64).to_bits()));
     }
 }

@@ -136,12 +136,12 @@ impl SensorSource for HardwareSource {
         let mut frame = SensorFrame {
             seq: 0,
             t_ns: nanos(now_s),
-            ft_left: std::array::from_fn(f),
-            ft_right: std::array::from_fn(|k| f(6 + k)),
-            sole_left: std::array::from_fn(|k| f(12 + k)),
-            sole_right: std::array::from_fn(|k| f(16 + k)),
-            gyro_rpy: std::array::from_fn(|k| f(20 + k)),
-            gyro_rate: std::array::from_fn(|k| f(23 + k)),
+            ft_left_lf: std::array::from_fn(f),
+            ft_right_rf: std::array::from_fn(|k| f(6 + k)),
+            sole_left_n: std::array::from_fn(|k| f(12 + k)),
+            sole_right_n: std::array::from_fn(|k| f(16 + k)),
+            gyro_rpy_w_rad: std::array::from_fn(|k| f(20 + k)),
+            gyro_rate_rad_s: std::array::from_fn(|k| f(23 + k)),
             source: SourceCode::Hardware as u8,
             ..SensorFrame::default()
         };
@@ -199,7 +199,7 @@ mod tests {
         std::fs::write(&path, &bytes).expect("write");
         let mut src = HardwareSource::open(&path).expect("open");
         let frame = src.read(1.0).expect("reads").expect("a frame");
-        assert_eq!(frame.ft_left[2], 320.0, "the newest good packet");
+        assert_eq!(frame.ft_left_lf[2], 320.0, "the newest good packet");
         assert_eq!(frame.source, SourceCode::Hardware as u8);
         let c = src.counters();
         assert_eq!((c.packets, c.crc_errors), (2, 1));

@@ -25,12 +25,12 @@ impl ReplaySource {
                 let frame = SensorFrame {
                     seq: s.seq,
                     t_ns: s.t_ns,
-                    ft_left: s.ft_left,
-                    ft_right: s.ft_right,
-                    sole_left: s.sole_left,
-                    sole_right: s.sole_right,
-                    gyro_rpy: s.gyro_rpy,
-                    gyro_rate: s.gyro_rate,
+                    ft_left_lf: s.ft_left_lf,
+                    ft_right_rf: s.ft_right_rf,
+                    sole_left_n: s.sole_left_n,
+                    sole_right_n: s.sole_right_n,
+                    gyro_rpy_w_rad: s.gyro_rpy_w_rad,
+                    gyro_rate_rad_s: s.gyro_rate_rad_s,
                     source: SourceCode::Replay as u8,
                     ..SensorFrame::default()
                 };

@@ -311,7 +311,7 @@ fn joint_state(seq: u64, t_ns: u64, j: &loch_control::JointFeedback, fill: u32, 
         buffer_fill: fill,
         ..JointState::default()
     };
-    state.q.copy_from_slice(j.q.as_slice());
+    state.q_rad.copy_from_slice(j.q.as_slice());
     state.state = j
         .fault_code
         .map(|c| if c == 0 { DriveStateCode::OperationEnabled } else { DriveStateCode::Fault }.code());

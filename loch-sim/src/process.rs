@@ -215,9 +215,9 @@ impl<B: CanBus> SimCore<B> {
         let mut state = SimState {
             seq: self.state_seq,
             t_ns: nanos(now_s),
-            zmp: [truth.zmp_w_m.x, truth.zmp_w_m.y],
-            com: truth.com_w_m.into(),
-            pelvis: [p.x, p.y, p.z],
+            zmp_w_m: [truth.zmp_w_m.x, truth.zmp_w_m.y],
+            com_w_m: truth.com_w_m.into(),
+            pelvis_w_m: [p.x, p.y, p.z],
             zmp_margin_m: if margin.is_finite() { margin.clamp(-1.0, 1.0) } else { -1.0 },
             penetration_m: truth.penetration_m[0].max(truth.penetration_m[1]).max(0.0),
             max_penetration_m: self.robot.max_penetration_m().max(0.0),

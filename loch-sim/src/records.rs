@@ -19,12 +19,12 @@ pub fn sensor(f: &SensorFrame) -> Result<SensorRecord, InvalidCode> {
         seq: f.seq,
         t_ns: f.t_ns,
         source: SensorSource::try_from(f.source)?,
-        ft_left: f.ft_left,
-        ft_right: f.ft_right,
-        sole_left: f.sole_left,
-        sole_right: f.sole_right,
-        gyro_rpy: f.gyro_rpy,
-        gyro_rate: f.gyro_rate,
+        ft_left_lf: f.ft_left_lf,
+        ft_right_rf: f.ft_right_rf,
+        sole_left_n: f.sole_left_n,
+        sole_right_n: f.sole_right_n,
+        gyro_rpy_w_rad: f.gyro_rpy_w_rad,
+        gyro_rate_rad_s: f.gyro_rate_rad_s,
     })
 }
 
@@ -34,12 +34,12 @@ pub fn sensor_frame(r: &SensorRecord) -> SensorFrame {
     SensorFrame {
         seq: r.seq,
         t_ns: r.t_ns,
-        ft_left: r.ft_left,
-        ft_right: r.ft_right,
-        sole_left: r.sole_left,
-        sole_right: r.sole_right,
-        gyro_rpy: r.gyro_rpy,
-        gyro_rate: r.gyro_rate,
+        ft_left_lf: r.ft_left_lf,
+        ft_right_rf: r.ft_right_rf,
+        sole_left_n: r.sole_left_n,
+        sole_right_n: r.sole_right_n,
+        gyro_rpy_w_rad: r.gyro_rpy_w_rad,
+        gyro_rate_rad_s: r.gyro_rate_rad_s,
         source: r.source.code(),
         ..SensorFrame::default()
     }
@@ -57,7 +57,7 @@ pub fn command(c: &JointCommand) -> CommandRecord {
         walk_t_ns: Some(c.walk_t_ns),
         core_t0_ns: Some(c.core_t0_ns),
         flags: c.flags,
-        q: c.q,
+        q_rad: c.q_rad,
     }
 }
 
@@ -67,7 +67,7 @@ pub fn joint_state(j: &JointState) -> JointStateRecord {
     JointStateRecord {
         seq: j.seq,
         t_ns: j.t_ns,
-        q: j.q,
+        q_rad: j.q_rad,
         fault_code: j.fault_code,
         buffer_fill: j.buffer_fill,
         period_ns: (j.actuation_period_s * 1e9).round() as u64,
@@ -83,7 +83,7 @@ pub fn joint_state_message(r: &JointStateRecord) -> Option<JointState> {
     Some(JointState {
         seq: r.seq,
         t_ns: r.t_ns,
-        q: r.q,
+        q_rad: r.q_rad,
         actuation_period_s: r.actuation_period_s?,
         fault_code: r.fault_code,
         state: r.drive_state?,
@@ -102,11 +102,11 @@ pub fn status(s: &PlannerStatus) -> Result<StatusRecord, InvalidCode> {
         t_ns: s.t_ns,
         state: s.state()?,
         phase: s.phase,
-        base_foot: Side::try_from(s.support)?,
+        base_foot: Side::try_from(s.base_foot)?,
         // Unknown: NaN, `null` in the trace.
-        zmp_ref: s.zmp_ref_w().unwrap_or([f64::NAN; 2]),
-        zmp_meas: s.zmp_meas_w().unwrap_or([f64::NAN; 2]),
-        com: s.com_w().unwrap_or([f64::NAN; 3]),
+        zmp_ref_w_m: s.zmp_ref_w().unwrap_or([f64::NAN; 2]),
+        zmp_meas_w_m: s.zmp_meas_w().unwrap_or([f64::NAN; 2]),
+        com_w_m: s.com_w().unwrap_or([f64::NAN; 3]),
         zmp_margin_m: s.zmp_margin().unwrap_or(f64::NAN),
         steps_done: s.steps_done,
         last_fault: (!s.last_fault().is_empty()).then(|| s.last_fault().to_string()),
@@ -119,9 +119,9 @@ pub fn sim_state(s: &SimState) -> SimStateRecord {
     SimStateRecord {
         seq: s.seq,
         t_ns: s.t_ns,
-        zmp: s.zmp,
-        com: s.com,
-        pelvis: s.pelvis,
+        zmp_w_m: s.zmp_w_m,
+        com_w_m: s.com_w_m,
+        pelvis_w_m: s.pelvis_w_m,
         zmp_margin_m: s.zmp_margin_m,
         penetration_m: s.penetration_m,
         max_penetration_m: s.max_penetration_m,
@@ -183,8 +183,8 @@ mod tests {
     #[test]
     fn frames_and_joint_states_come_back_as_the_core_reads_them() {
         let mut f = SensorFrame { seq: 7, t_ns: 123, source: 3, ..SensorFrame::default() };
-        f.ft_left = [1.0, -0.0, 3.5, 1e-300, -2.0, 0.1];
-        f.gyro_rate = [0.1 + 0.2, -0.3, 0.0];
+        f.ft_left_lf = [1.0, -0.0, 3.5, 1e-300, -2.0, 0.1];
+        f.gyro_rate_rad_s = [0.1 + 0.2, -0.3, 0.0];
         assert_eq!(sensor_frame(&sensor(&f).expect("valid")), f);
         // A byte that is no code is refused, not recorded as some other value.
         let e = sensor(&SensorFrame { source: 9, ..f }).expect_err("source 9");
@@ -200,13 +200,13 @@ mod tests {
             buffer_fill: 3,
             ..JointState::default()
         };
-        j.q[4] = 0.123_456_789_012_345_67;
+        j.q_rad[4] = 0.123_456_789_012_345_67;
         j.state = [6; 14];
         j.fault_code[2] = 0x8130;
         let back = joint_state_message(&joint_state(&j)).expect("all fields");
         assert_eq!(
-            (back.q, back.actuation_period_s, back.state, back.fault_code),
-            (j.q, j.actuation_period_s, j.state, j.fault_code)
+            (back.q_rad, back.actuation_period_s, back.state, back.fault_code),
+            (j.q_rad, j.actuation_period_s, j.state, j.fault_code)
         );
         let old = JointStateRecord { actuation_period_s: None, ..joint_state(&j) };
         assert!(joint_state_message(&old).is_none(), "an older record lacks what the core reads");

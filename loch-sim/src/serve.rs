@@ -132,7 +132,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     while node.wait(Duration::ZERO).is_ok() {
         notify.watchdog();
         if let Some(s) = status.try_latest_or(|seq, e| refusals.log("planner status", seq, e))? {
-            if let Ok(side) = loch_msg::Side::try_from(s.support) {
+            if let Ok(side) = loch_msg::Side::try_from(s.base_foot) {
                 support = match side {
                     loch_msg::Side::Left => loch_model::Side::Left,
                     loch_msg::Side::Right => loch_model::Side::Right,

@@ -76,9 +76,9 @@ impl Recorder {
         SimStateRecord {
             seq,
             t_ns: log.t_ns,
-            zmp: [truth.zmp_w_m.x, truth.zmp_w_m.y],
-            com: [truth.com_w_m.x, truth.com_w_m.y, truth.com_w_m.z],
-            pelvis: [pelvis.x, pelvis.y, pelvis.z],
+            zmp_w_m: [truth.zmp_w_m.x, truth.zmp_w_m.y],
+            com_w_m: [truth.com_w_m.x, truth.com_w_m.y, truth.com_w_m.z],
+            pelvis_w_m: [pelvis.x, pelvis.y, pelvis.z],
             zmp_margin_m: truth.zmp_margin_m,
             penetration_m,
             max_penetration_m: self.max_penetration_m,
@@ -370,8 +370,8 @@ fn replay_inputs(
         };
         let (out, _) = core.step(c.t_ns, Some(frame), Some(joints));
         report.commands_compared += 1;
-        let dev = out.q.iter().zip(c.q.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        let differs = out.q.iter().zip(c.q.iter()).any(|(a, b)| a.to_bits() != b.to_bits());
+        let dev = out.q_rad.iter().zip(c.q_rad.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let differs = out.q_rad.iter().zip(c.q_rad.iter()).any(|(a, b)| a.to_bits() != b.to_bits());
         report.max_deviation_rad =
             report.max_deviation_rad.max(if dev.is_nan() { f64::INFINITY } else { dev });
         if differs && report.first_divergence_t_s.is_none() {
@@ -505,7 +505,7 @@ mod tests {
         assert_eq!(last.max_penetration_m, summary.max_penetration_m);
         let deepest = states.iter().map(|s| s.penetration_m).fold(0.0, f64::max);
         assert_eq!(last.max_penetration_m, deepest);
-        assert!(states.iter().all(|s| s.com[2] > 0.3 && s.pelvis[2] > 0.3), "heights in {{W}}");
+        assert!(states.iter().all(|s| s.com_w_m[2] > 0.3 && s.pelvis_w_m[2] > 0.3), "heights in {{W}}");
     }
 
     #[test]

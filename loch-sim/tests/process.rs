@@ -91,7 +91,7 @@ fn sensors_stop_and_resume_on_demand() {
     rig.until_enabled();
     let out = rig.core.step(rig.t_s + SIM_PERIOD_S, Side::Right, 0).expect("a step");
     assert!(out.sensors.is_some());
-    let weight: f64 = out.sensors.map(|f| f.ft_left[2] + f.ft_right[2]).unwrap_or_default();
+    let weight: f64 = out.sensors.map(|f| f.ft_left_lf[2] + f.ft_right_rf[2]).unwrap_or_default();
     assert!((weight - 80.0 * 9.80665).abs() < 5.0, "the feet carry the robot: {weight} N");
     let done = rig.core.command(&SimCommand::new(1, 0, SimCommandKind::SensorsStop, 0, 0)).unwrap();
     assert!(done.contains("stopped"), "{done}");
@@ -147,7 +147,7 @@ fn a_stall_is_caught_up_in_bounded_steps_without_a_force_spike() {
     // 50 missed steps at once: the joints move evenly, the sensors see a smooth motion.
     let out = rig.core.step(rig.t_s, Side::Right, 0).expect("a step");
     let f = out.sensors.expect("a frame");
-    let weight = f.ft_left[2] + f.ft_right[2];
+    let weight = f.ft_left_lf[2] + f.ft_right_rf[2];
     assert!((weight - 80.0 * 9.80665).abs() < 50.0, "{weight} N");
     // A stall longer than the catch-up limit restarts the clock: the next step is one period.
     rig.t_s += 10.0;

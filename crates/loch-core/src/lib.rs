@@ -285,7 +285,7 @@ impl PlannerCore {
                 loch_msg::DriveStateCode::try_from(*s).is_ok_and(|c| c != loch_msg::DriveStateCode::Unknown)
             })
         {
-            self.started_from_drives = self.controller.start_from(&JointVector::from(j.q));
+            self.started_from_drives = self.controller.start_from(&JointVector::from(j.q_rad));
         }
         let feedback = match joints {
             Some(j) => joint_feedback(j),
@@ -308,7 +308,7 @@ impl PlannerCore {
         let command = JointCommand {
             seq: self.command_seq,
             t_ns: now_ns,
-            q: out.q.into(),
+            q_rad: out.q.into(),
             sensor_seq: sensor.map_or(0, |f| f.seq),
             joint_seq: joints.map_or(0, |j| j.seq),
             walks_served: self.walks_served,
@@ -351,9 +351,9 @@ impl PlannerCore {
         let mut s = PlannerStatus {
             seq: self.status_seq,
             t_ns: now_ns,
-            zmp_ref: [zmp_ref.x, zmp_ref.y],
-            zmp_meas: [zmp_meas.x, zmp_meas.y],
-            com: com.into(),
+            zmp_ref_w_m: [zmp_ref.x, zmp_ref.y],
+            zmp_meas_w_m: [zmp_meas.x, zmp_meas.y],
+            com_w_m: com.into(),
             zmp_margin_m: margin.unwrap_or(0.0),
             known,
             actuation_period_s: joints.map_or(0.0, |j| j.actuation_period_s),
@@ -367,7 +367,7 @@ impl PlannerCore {
                 ControlState::Fault => PlannerState::Fault,
             } as u8,
             phase: st.phase.number(),
-            support: match st.phase.base() {
+            base_foot: match st.phase.base() {
                 loch_model::Side::Left => loch_msg::Side::Left,
                 loch_model::Side::Right => loch_msg::Side::Right,
             } as u8,
@@ -392,10 +392,10 @@ impl PlannerCore {
 pub fn sensor_sample(f: &SensorFrame) -> SensorSample {
     SensorSample {
         t_s: seconds(f.t_ns),
-        ft: [Vector6::from(f.ft_left), Vector6::from(f.ft_right)],
-        sole_n: [f.sole_left, f.sole_right],
-        gyro_rpy_rad: f.gyro_rpy,
-        gyro_rate_rad_s: f.gyro_rate,
+        ft: [Vector6::from(f.ft_left_lf), Vector6::from(f.ft_right_rf)],
+        sole_n: [f.sole_left_n, f.sole_right_n],
+        gyro_rpy_rad: f.gyro_rpy_w_rad,
+        gyro_rate_rad_s: f.gyro_rate_rad_s,
     }
 }
 
@@ -406,12 +406,12 @@ pub fn sensor_frame(seq: u64, t_ns: u64, s: &SensorSample, source: loch_msg::Sen
     SensorFrame {
         seq,
         t_ns,
-        ft_left: s.ft[0].into(),
-        ft_right: s.ft[1].into(),
-        sole_left: s.sole_n[0],
-        sole_right: s.sole_n[1],
-        gyro_rpy: s.gyro_rpy_rad,
-        gyro_rate: s.gyro_rate_rad_s,
+        ft_left_lf: s.ft[0].into(),
+        ft_right_rf: s.ft[1].into(),
+        sole_left_n: s.sole_n[0],
+        sole_right_n: s.sole_n[1],
+        gyro_rpy_w_rad: s.gyro_rpy_rad,
+        gyro_rate_rad_s: s.gyro_rate_rad_s,
         source: source.code(),
         flags: loch_msg::sensor_flags::ALL_VALID,
         ..SensorFrame::default()
@@ -433,7 +433,7 @@ fn stale_sample() -> SensorSample {
 pub fn joint_feedback(j: &JointState) -> JointFeedback {
     JointFeedback {
         t_s: seconds(j.t_ns),
-        q: JointVector::from(j.q),
+        q: JointVector::from(j.q_rad),
         fault_code: j.fault_code,
         command_latency_s: f64::from(j.buffer_fill) * j.actuation_period_s,
     }

@@ -23,12 +23,12 @@ fn core() -> PlannerCore {
 /// A standing robot's sensors: half the weight on each foot under the ankle.
 fn standing_inputs(core: &PlannerCore, t: f64) -> (SensorFrame, JointState) {
     let mut f = SensorFrame { seq: 1, t_ns: nanos(t), source: 1, ..SensorFrame::default() };
-    f.ft_left[2] = 392.0;
-    f.ft_right[2] = 392.0;
-    f.sole_left = [98.0; 4];
-    f.sole_right = [98.0; 4];
+    f.ft_left_lf[2] = 392.0;
+    f.ft_right_rf[2] = 392.0;
+    f.sole_left_n = [98.0; 4];
+    f.sole_right_n = [98.0; 4];
     let mut j = JointState { seq: 1, t_ns: nanos(t), ..JointState::default() };
-    j.q.copy_from_slice(core.controller().last_command().as_slice());
+    j.q_rad.copy_from_slice(core.controller().last_command().as_slice());
     j.state = [6; 14];
     (f, j)
 }
@@ -99,7 +99,7 @@ fn walk_request_refusal_and_sets() {
     let (f, j) = standing_inputs(&c, 0.105);
     let (cmd, status) = c.step(nanos(0.105), Some(&f), Some(&j));
     assert_eq!(status.state(), Ok(PlannerState::Walking));
-    assert!(cmd.q.iter().all(|v| v.is_finite()));
+    assert!(cmd.q_rad.iter().all(|v| v.is_finite()));
     assert_eq!(cmd.sensor_seq, 1);
 }
 
@@ -123,26 +123,30 @@ fn the_first_commands_start_from_where_the_drives_are() {
     let standing = *c.controller().last_command();
     let (f, mut j) = standing_inputs(&c, 0.1);
     // The left knee 0.3 rad away from the standing posture, as the drives report it.
-    j.q[3] += 0.3;
-    let reported = j.q[3];
+    j.q_rad[3] += 0.3;
+    let reported = j.q_rad[3];
     // While a drive has not reported, nothing is taken from the joint state.
     let mut unknown = j;
     unknown.state[5] = loch_msg::DriveStateCode::Unknown as u8;
     let (cmd, _) = c.step(nanos(0.1), Some(&f), Some(&unknown));
-    assert!((cmd.q[3] - standing[3]).abs() < 0.01, "no position known yet: {}", cmd.q[3]);
+    assert!((cmd.q_rad[3] - standing[3]).abs() < 0.01, "no position known yet: {}", cmd.q_rad[3]);
     let mut c = core();
     let (cmd, _) = c.step(nanos(0.1), Some(&f), Some(&j));
     let step = c.controller().model().limits[3].velocity_rad_s * 0.005;
-    assert!((cmd.q[3] - reported).abs() <= step + 1e-12, "from the drive: {} vs {reported}", cmd.q[3]);
+    assert!(
+        (cmd.q_rad[3] - reported).abs() <= step + 1e-12,
+        "from the drive: {} vs {reported}",
+        cmd.q_rad[3]
+    );
     // ... and on to the standing posture at the velocity limit.
-    let mut q = cmd.q[3];
+    let mut q = cmd.q_rad[3];
     for k in 1..400 {
         let t = 0.1 + 0.005 * f64::from(k);
         let (f, mut j) = standing_inputs(&c, t);
-        j.q[3] = q;
+        j.q_rad[3] = q;
         let (cmd, _) = c.step(nanos(t), Some(&f), Some(&j));
-        assert!((cmd.q[3] - q).abs() <= step + 1e-12);
-        q = cmd.q[3];
+        assert!((cmd.q_rad[3] - q).abs() <= step + 1e-12);
+        q = cmd.q_rad[3];
     }
     assert!((q - standing[3]).abs() < 0.01, "standing again: {q} vs {}", standing[3]);
 }

@@ -258,11 +258,11 @@ pub mod command_flags {
 /// value whose bit is clear is 0 on the wire and means "unknown" (e.g. the measured ZMP while
 /// no foot carries load), never a position.
 pub mod status_known {
-    /// `zmp_ref` holds the desired ZMP.
+    /// `zmp_ref_w_m` holds the desired ZMP.
     pub const ZMP_REF: u8 = 1 << 0;
-    /// `zmp_meas` holds the measured ZMP.
+    /// `zmp_meas_w_m` holds the measured ZMP.
     pub const ZMP_MEAS: u8 = 1 << 1;
-    /// `com` holds the planned centre of mass.
+    /// `com_w_m` holds the planned centre of mass.
     pub const COM: u8 = 1 << 2;
     /// `zmp_margin_m` holds the measured ZMP's margin.
     pub const ZMP_MARGIN: u8 = 1 << 3;

@@ -22,7 +22,7 @@ use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateE
 pub struct MsgError {
     /// The message type, e.g. `"SensorFrame"`.
     pub message: &'static str,
-    /// The field, e.g. `"ft_left"`.
+    /// The field, e.g. `"ft_left_lf"`.
     pub field: &'static str,
     /// The element of an array field, if the field is an array.
     pub index: Option<u8>,
@@ -300,11 +300,11 @@ mod tests {
     fn msg_error_names_field_and_value() {
         let e = MsgError {
             message: "SensorFrame",
-            field: "ft_left",
+            field: "ft_left_lf",
             index: Some(2),
             problem: Problem::NotFinite(f64::NAN),
         };
-        assert_eq!(e.to_string(), "SensorFrame.ft_left[2] = NaN: not finite");
+        assert_eq!(e.to_string(), "SensorFrame.ft_left_lf[2] = NaN: not finite");
         let e = MsgError {
             message: "CanFrameMsg",
             field: "flags",

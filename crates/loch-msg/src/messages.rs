@@ -95,12 +95,12 @@ macro_rules! impl_message {
 
 /// One reading of all walking sensors, published by loch-sensor on `loch/sensor` (~1 kHz).
 ///
-/// - `ft_left`, `ft_right`: the wrench of the floor on the foot, in the foot frame ({LF},
+/// - `ft_left_lf`, `ft_right_rf`: the wrench of the floor on the foot, in the foot frame ({LF},
 ///   {RF}) at the sensor: `[fx, fy, fz]` (N), then `[tx, ty, tz]` (N m).
-/// - `sole_left`, `sole_right`: the four sole pressure sensors of each foot (N), in the order
+/// - `sole_left_n`, `sole_right_n`: the four sole pressure sensors of each foot (N), in the order
 ///   front-left, front-right, rear-left, rear-right.
-/// - `gyro_rpy`: roll, pitch, yaw of the pelvis {PV} in the world {W} (rad);
-///   `gyro_rate`: their rates (rad/s).
+/// - `gyro_rpy_w_rad`: roll, pitch, yaw of the pelvis {PV} in the world {W} (rad);
+///   `gyro_rate_rad_s`: their rates (rad/s).
 /// - `source`: a [`SensorSource`] code; `flags`: [`sensor_flags`] (which sensors were read).
 ///
 /// 232 bytes.
@@ -113,17 +113,17 @@ pub struct SensorFrame {
     /// The publisher's monotonic timestamp of the reading (ns).
     pub t_ns: u64,
     /// Left ankle wrench in {LF}: fx, fy, fz (N), tx, ty, tz (N m).
-    pub ft_left: [f64; 6],
+    pub ft_left_lf: [f64; 6],
     /// Right ankle wrench in {RF}: fx, fy, fz (N), tx, ty, tz (N m).
-    pub ft_right: [f64; 6],
+    pub ft_right_rf: [f64; 6],
     /// Left sole: front-left, front-right, rear-left, rear-right (N).
-    pub sole_left: [f64; 4],
+    pub sole_left_n: [f64; 4],
     /// Right sole: front-left, front-right, rear-left, rear-right (N).
-    pub sole_right: [f64; 4],
+    pub sole_right_n: [f64; 4],
     /// Pelvis roll, pitch, yaw in {W} (rad).
-    pub gyro_rpy: [f64; 3],
+    pub gyro_rpy_w_rad: [f64; 3],
     /// Pelvis roll, pitch, yaw rates (rad/s).
-    pub gyro_rate: [f64; 3],
+    pub gyro_rate_rad_s: [f64; 3],
     /// Where the frame comes from: a [`SensorSource`] code.
     pub source: u8,
     /// Always zero.
@@ -146,12 +146,12 @@ impl Default for SensorFrame {
         Self {
             seq: 0,
             t_ns: 0,
-            ft_left: [0.0; 6],
-            ft_right: [0.0; 6],
-            sole_left: [0.0; 4],
-            sole_right: [0.0; 4],
-            gyro_rpy: [0.0; 3],
-            gyro_rate: [0.0; 3],
+            ft_left_lf: [0.0; 6],
+            ft_right_rf: [0.0; 6],
+            sole_left_n: [0.0; 4],
+            sole_right_n: [0.0; 4],
+            gyro_rpy_w_rad: [0.0; 3],
+            gyro_rate_rad_s: [0.0; 3],
             source: 0,
             reserved: [0; 3],
             flags: 0,
@@ -184,17 +184,17 @@ impl SensorFrame {
     /// The first bad field.
     pub fn validate(&self) -> Result<(), MsgError> {
         let c = Self::CHECK;
-        for (field, ft) in [("ft_left", &self.ft_left), ("ft_right", &self.ft_right)] {
+        for (field, ft) in [("ft_left_lf", &self.ft_left_lf), ("ft_right_rf", &self.ft_right_rf)] {
             let (force, torque) = ft.split_at(3);
             c.all_within(field, force, MAX_FORCE_N)?;
             for (i, &v) in torque.iter().enumerate() {
                 c.range(field, Some(index(3 + i)), v, -MAX_TORQUE_NM, MAX_TORQUE_NM)?;
             }
         }
-        c.all_within("sole_left", &self.sole_left, MAX_FORCE_N)?;
-        c.all_within("sole_right", &self.sole_right, MAX_FORCE_N)?;
-        c.all_within("gyro_rpy", &self.gyro_rpy, MAX_ANGLE_RAD)?;
-        c.all_within("gyro_rate", &self.gyro_rate, MAX_RATE_RAD_S)?;
+        c.all_within("sole_left_n", &self.sole_left_n, MAX_FORCE_N)?;
+        c.all_within("sole_right_n", &self.sole_right_n, MAX_FORCE_N)?;
+        c.all_within("gyro_rpy_w_rad", &self.gyro_rpy_w_rad, MAX_ANGLE_RAD)?;
+        c.all_within("gyro_rate_rad_s", &self.gyro_rate_rad_s, MAX_RATE_RAD_S)?;
         c.code::<SensorSource>("source", None, self.source)?;
         c.zeros("reserved", &self.reserved, 0)?;
         c.flags("flags", self.flags, sensor_flags::KNOWN)
@@ -207,7 +207,7 @@ impl SensorFrame {
 
 /// The joint targets of one control tick, published by loch-planner on `loch/command`.
 ///
-/// - `q`: target angle of each joint (rad), in the joint order of DESIGN.md (0 l_hip_yaw ..
+/// - `q_rad`: target angle of each joint (rad), in the joint order of DESIGN.md (0 l_hip_yaw ..
 ///   13 waist_pitch), already through the joint position and velocity limits.
 /// - `sensor_seq`, `joint_seq`: the `seq` of the [`SensorFrame`] and of the [`JointState`]
 ///   the tick used; `walks_served`: how many [`WalkRequest`]s the planning core had served
@@ -227,7 +227,7 @@ pub struct JointCommand {
     /// The publisher's monotonic timestamp of the tick (ns).
     pub t_ns: u64,
     /// Joint targets (rad).
-    pub q: [f64; JOINT_COUNT],
+    pub q_rad: [f64; JOINT_COUNT],
     /// The `seq` of the sensor frame the tick used.
     pub sensor_seq: u64,
     /// The `seq` of the joint state the tick used.
@@ -258,7 +258,7 @@ impl Default for JointCommand {
         Self {
             seq: 0,
             t_ns: 0,
-            q: [0.0; JOINT_COUNT],
+            q_rad: [0.0; JOINT_COUNT],
             sensor_seq: 0,
             joint_seq: 0,
             walks_served: 0,
@@ -273,13 +273,13 @@ impl Default for JointCommand {
 impl JointCommand {
     const CHECK: Checker = Checker { message: "JointCommand" };
 
-    /// Checks: every `q` finite and within ±2π, no unknown flag bits, reserved bytes zero.
+    /// Checks: every `q_rad` finite and within ±2π, no unknown flag bits, reserved bytes zero.
     ///
     /// # Errors
     /// The first bad field.
     pub fn validate(&self) -> Result<(), MsgError> {
         let c = Self::CHECK;
-        c.all_within("q", &self.q, MAX_JOINT_RAD)?;
+        c.all_within("q_rad", &self.q_rad, MAX_JOINT_RAD)?;
         c.flags("flags", self.flags, command_flags::KNOWN)?;
         c.zeros("reserved", &self.reserved, 0)
     }
@@ -291,7 +291,7 @@ impl JointCommand {
 
 /// What the actuation reads back each period, published by loch-can on `loch/joint_state`.
 ///
-/// - `q`: actual angle of each joint (rad) (0 for a drive in `Unknown` state).
+/// - `q_rad`: actual angle of each joint (rad) (0 for a drive in `Unknown` state).
 /// - `fault_code`: the last EMCY error code per drive (0: none).
 /// - `state`: a [`DriveStateCode`] per drive.
 /// - `bus_flags`: [`bus_flags`]; `buffer_fill`: commands in the adaptive buffer;
@@ -308,7 +308,7 @@ pub struct JointState {
     /// The publisher's monotonic timestamp (ns).
     pub t_ns: u64,
     /// Actual joint angles (rad).
-    pub q: [f64; JOINT_COUNT],
+    pub q_rad: [f64; JOINT_COUNT],
     /// The current actuation period (s).
     pub actuation_period_s: f64,
     /// Periods that found the adaptive buffer empty, since start.
@@ -335,7 +335,7 @@ impl Default for JointState {
         Self {
             seq: 0,
             t_ns: 0,
-            q: [0.0; JOINT_COUNT],
+            q_rad: [0.0; JOINT_COUNT],
             actuation_period_s: 0.0,
             buffer_underruns: 0,
             fault_code: [0; JOINT_COUNT],
@@ -355,14 +355,14 @@ impl JointState {
         self.state.get(joint).and_then(|&b| DriveStateCode::try_from(b).ok())
     }
 
-    /// Checks: every `q` finite and within ±2π, every `state` a valid code, no unknown bus
+    /// Checks: every `q_rad` finite and within ±2π, every `state` a valid code, no unknown bus
     /// flags, `actuation_period_s` within `[0, 1]` s.
     ///
     /// # Errors
     /// The first bad field.
     pub fn validate(&self) -> Result<(), MsgError> {
         let c = Self::CHECK;
-        c.all_within("q", &self.q, MAX_JOINT_RAD)?;
+        c.all_within("q_rad", &self.q_rad, MAX_JOINT_RAD)?;
         c.range("actuation_period_s", None, self.actuation_period_s, 0.0, MAX_PERIOD_S)?;
         for (i, &s) in self.state.iter().enumerate() {
             c.code::<DriveStateCode>("state", Some(index(i)), s)?;
@@ -501,8 +501,8 @@ impl WalkRequest {
 /// The planner's state for operators and traces, published by loch-planner on `loch/status`.
 ///
 /// - `state`: a [`PlannerState`] code; `phase`: 0 (standing, start, stop) or 1..=4 (Table I);
-///   `support`: the base foot, a [`Side`] code; `steps_done`: steps since the walk started.
-/// - `zmp_ref`, `zmp_meas`: desired and measured ZMP, x, y in {W} (m); `com`: the planned
+///   `base_foot`: the base foot, a [`Side`] code; `steps_done`: steps since the walk started.
+/// - `zmp_ref_w_m`, `zmp_meas_w_m`: desired and measured ZMP, x, y in {W} (m); `com_w_m`: the planned
 ///   centre of mass in {W} (m); `zmp_margin_m`: distance of the measured ZMP to the support
 ///   polygon's edge (m), positive inside. `known`: [`status_known`] bits, which of these four
 ///   could be computed; one that could not is 0 with its bit clear.
@@ -526,11 +526,11 @@ pub struct PlannerStatus {
     /// The publisher's monotonic timestamp (ns).
     pub t_ns: u64,
     /// Reference ZMP x, y in {W} (m).
-    pub zmp_ref: [f64; 2],
+    pub zmp_ref_w_m: [f64; 2],
     /// Measured ZMP x, y in {W} (m).
-    pub zmp_meas: [f64; 2],
+    pub zmp_meas_w_m: [f64; 2],
     /// Centre of mass x, y, z in {W} (m).
-    pub com: [f64; 3],
+    pub com_w_m: [f64; 3],
     /// Measured ZMP to the support polygon's edge (m), positive inside.
     pub zmp_margin_m: f64,
     /// The actuation period (s).
@@ -550,7 +550,7 @@ pub struct PlannerStatus {
     /// Walking phase 0..=4.
     pub phase: u8,
     /// The base foot: a [`Side`] code.
-    pub support: u8,
+    pub base_foot: u8,
     /// 1 when the last walk request served was refused, else 0.
     pub request_refused: u8,
     /// [`status_known`] bits: which of the ZMPs, the centre of mass and the margin are known.
@@ -570,14 +570,14 @@ impl_message!(
 );
 
 impl Default for PlannerStatus {
-    /// Zero: not valid until `state` and `support` are set.
+    /// Zero: not valid until `state` and `base_foot` are set.
     fn default() -> Self {
         Self {
             seq: 0,
             t_ns: 0,
-            zmp_ref: [0.0; 2],
-            zmp_meas: [0.0; 2],
-            com: [0.0; 3],
+            zmp_ref_w_m: [0.0; 2],
+            zmp_meas_w_m: [0.0; 2],
+            com_w_m: [0.0; 3],
             zmp_margin_m: 0.0,
             actuation_period_s: 0.0,
             period_jitter_s: 0.0,
@@ -587,7 +587,7 @@ impl Default for PlannerStatus {
             buffer_fill: 0,
             state: 0,
             phase: 0,
-            support: 0,
+            base_foot: 0,
             request_refused: 0,
             known: 0,
             reserved: [0; 3],
@@ -601,19 +601,19 @@ impl PlannerStatus {
     /// The desired ZMP in {W} (m), if known.
     #[must_use]
     pub fn zmp_ref_w(&self) -> Option<[f64; 2]> {
-        (self.known & status_known::ZMP_REF != 0).then_some(self.zmp_ref)
+        (self.known & status_known::ZMP_REF != 0).then_some(self.zmp_ref_w_m)
     }
 
     /// The measured ZMP in {W} (m), if known (not while no foot carries load).
     #[must_use]
     pub fn zmp_meas_w(&self) -> Option<[f64; 2]> {
-        (self.known & status_known::ZMP_MEAS != 0).then_some(self.zmp_meas)
+        (self.known & status_known::ZMP_MEAS != 0).then_some(self.zmp_meas_w_m)
     }
 
     /// The planned centre of mass in {W} (m), if known.
     #[must_use]
     pub fn com_w(&self) -> Option<[f64; 3]> {
-        (self.known & status_known::COM != 0).then_some(self.com)
+        (self.known & status_known::COM != 0).then_some(self.com_w_m)
     }
 
     /// The measured ZMP's margin to the support polygon's edge (m), if known.
@@ -645,7 +645,7 @@ impl PlannerStatus {
         PlannerState::try_from(self.state)
     }
 
-    /// Checks: `state`, `support` valid codes, `phase` at most 4, every number finite and
+    /// Checks: `state`, `base_foot` valid codes, `phase` at most 4, every number finite and
     /// within the wire limits, `last_fault` NUL-padded UTF-8, reserved bytes zero.
     ///
     /// # Errors
@@ -656,10 +656,10 @@ impl PlannerStatus {
         if self.phase > MAX_PHASE {
             return Err(c.err("phase", None, Problem::InvalidCode(self.phase)));
         }
-        c.code::<Side>("support", None, self.support)?;
-        c.all_within("zmp_ref", &self.zmp_ref, MAX_POSITION_M)?;
-        c.all_within("zmp_meas", &self.zmp_meas, MAX_POSITION_M)?;
-        c.all_within("com", &self.com, MAX_POSITION_M)?;
+        c.code::<Side>("base_foot", None, self.base_foot)?;
+        c.all_within("zmp_ref_w_m", &self.zmp_ref_w_m, MAX_POSITION_M)?;
+        c.all_within("zmp_meas_w_m", &self.zmp_meas_w_m, MAX_POSITION_M)?;
+        c.all_within("com_w_m", &self.com_w_m, MAX_POSITION_M)?;
         c.range("zmp_margin_m", None, self.zmp_margin_m, -MAX_MARGIN_M, MAX_MARGIN_M)?;
         c.range("actuation_period_s", None, self.actuation_period_s, 0.0, MAX_PERIOD_S)?;
         c.range("period_jitter_s", None, self.period_jitter_s, 0.0, MAX_PERIOD_S)?;
@@ -814,9 +814,9 @@ impl CanFrameMsg {
 /// The simulated robot's ground truth, published by `loch-sim run` on `loch/sim/state` at the
 /// control rate: what the sensors cannot tell, for the demo's summary and for traces.
 ///
-/// - `zmp`: the true cart-table ZMP, x, y in {W} (m); `zmp_margin_m`: its distance to the
+/// - `zmp_w_m`: the true cart-table ZMP, x, y in {W} (m); `zmp_margin_m`: its distance to the
 ///   edge of the support polygon of the feet in contact (m), positive inside.
-/// - `com`: the true centre of mass in {W} (m); `pelvis`: the origin of {PV} in {W} (m).
+/// - `com_w_m`: the true centre of mass in {W} (m); `pelvis_w_m`: the origin of {PV} in {W} (m).
 /// - `penetration_m`: the deepest sole point below the floor now, `max_penetration_m`: since
 ///   the start (m).
 /// - `fallen`: 1 once the robot has fallen (the run is over), else 0; `fall`: why, UTF-8,
@@ -832,11 +832,11 @@ pub struct SimState {
     /// The publisher's monotonic timestamp (ns).
     pub t_ns: u64,
     /// True ZMP x, y in {W} (m).
-    pub zmp: [f64; 2],
+    pub zmp_w_m: [f64; 2],
     /// True centre of mass x, y, z in {W} (m).
-    pub com: [f64; 3],
+    pub com_w_m: [f64; 3],
     /// Pelvis x, y, z in {W} (m).
-    pub pelvis: [f64; 3],
+    pub pelvis_w_m: [f64; 3],
     /// True ZMP to the support polygon's edge (m), positive inside.
     pub zmp_margin_m: f64,
     /// Deepest sole point below the floor now (m).
@@ -862,9 +862,9 @@ impl Default for SimState {
         Self {
             seq: 0,
             t_ns: 0,
-            zmp: [0.0; 2],
-            com: [0.0; 3],
-            pelvis: [0.0; 3],
+            zmp_w_m: [0.0; 2],
+            com_w_m: [0.0; 3],
+            pelvis_w_m: [0.0; 3],
             zmp_margin_m: 0.0,
             penetration_m: 0.0,
             max_penetration_m: 0.0,
@@ -898,9 +898,9 @@ impl SimState {
     /// The first bad field.
     pub fn validate(&self) -> Result<(), MsgError> {
         let c = Self::CHECK;
-        c.all_within("zmp", &self.zmp, MAX_POSITION_M)?;
-        c.all_within("com", &self.com, MAX_POSITION_M)?;
-        c.all_within("pelvis", &self.pelvis, MAX_POSITION_M)?;
+        c.all_within("zmp_w_m", &self.zmp_w_m, MAX_POSITION_M)?;
+        c.all_within("com_w_m", &self.com_w_m, MAX_POSITION_M)?;
+        c.all_within("pelvis_w_m", &self.pelvis_w_m, MAX_POSITION_M)?;
         c.range("zmp_margin_m", None, self.zmp_margin_m, -MAX_MARGIN_M, MAX_MARGIN_M)?;
         c.range("penetration_m", None, self.penetration_m, 0.0, MAX_POSITION_M)?;
         c.range("max_penetration_m", None, self.max_penetration_m, 0.0, MAX_POSITION_M)?;
@@ -1091,12 +1091,12 @@ mod tests {
         SensorFrame {
             seq: 7,
             t_ns: 1_000,
-            ft_left: [1.0, 2.0, -400.0, 0.1, -0.2, 0.0],
-            ft_right: [0.0, 0.0, -385.0, 0.0, 0.0, 0.0],
-            sole_left: [100.0; 4],
-            sole_right: [96.0; 4],
-            gyro_rpy: [0.01, -0.02, 3.0],
-            gyro_rate: [0.0, 0.1, 0.0],
+            ft_left_lf: [1.0, 2.0, -400.0, 0.1, -0.2, 0.0],
+            ft_right_rf: [0.0, 0.0, -385.0, 0.0, 0.0, 0.0],
+            sole_left_n: [100.0; 4],
+            sole_right_n: [96.0; 4],
+            gyro_rpy_w_rad: [0.01, -0.02, 3.0],
+            gyro_rate_rad_s: [0.0, 0.1, 0.0],
             source: SensorSource::Sim.code(),
             flags: sensor_flags::ALL_VALID,
             ..SensorFrame::default()
@@ -1107,7 +1107,7 @@ mod tests {
         let mut s = PlannerStatus {
             state: PlannerState::Walking.code(),
             phase: 2,
-            support: Side::Right.code(),
+            base_foot: Side::Right.code(),
             zmp_margin_m: 0.03,
             actuation_period_s: 0.005,
             ..PlannerStatus::default()
@@ -1165,23 +1165,23 @@ mod tests {
         assert!(SensorFrame::default().validate().is_err(), "a zeroed frame has no source");
 
         let mut f = ok;
-        f.ft_left[2] = f64::NAN;
+        f.ft_left_lf[2] = f64::NAN;
         let e = f.validate().expect_err("NaN");
-        assert_eq!((e.field, e.index), ("ft_left", Some(2)));
+        assert_eq!((e.field, e.index), ("ft_left_lf", Some(2)));
         assert!(matches!(e.problem, Problem::NotFinite(v) if v.is_nan()));
 
         let mut f = ok;
-        f.ft_right[4] = 2.0e4;
-        assert_eq!(field_of(f.validate()), ("ft_right", Some(4)));
+        f.ft_right_rf[4] = 2.0e4;
+        assert_eq!(field_of(f.validate()), ("ft_right_rf", Some(4)));
         let mut f = ok;
-        f.sole_right[3] = f64::INFINITY;
-        assert_eq!(field_of(f.validate()), ("sole_right", Some(3)));
+        f.sole_right_n[3] = f64::INFINITY;
+        assert_eq!(field_of(f.validate()), ("sole_right_n", Some(3)));
         let mut f = ok;
-        f.gyro_rpy[0] = 3.5;
-        assert_eq!(field_of(f.validate()), ("gyro_rpy", Some(0)));
+        f.gyro_rpy_w_rad[0] = 3.5;
+        assert_eq!(field_of(f.validate()), ("gyro_rpy_w_rad", Some(0)));
         let mut f = ok;
-        f.gyro_rate[1] = f64::NEG_INFINITY;
-        assert_eq!(field_of(f.validate()), ("gyro_rate", Some(1)));
+        f.gyro_rate_rad_s[1] = f64::NEG_INFINITY;
+        assert_eq!(field_of(f.validate()), ("gyro_rate_rad_s", Some(1)));
         let mut f = ok;
         f.source = 9;
         let e = f.validate().expect_err("source");
@@ -1196,14 +1196,14 @@ mod tests {
 
     #[test]
     fn joint_command_validation() {
-        let ok = JointCommand { seq: 1, q: [0.1; JOINT_COUNT], sensor_seq: 5, ..JointCommand::default() };
+        let ok = JointCommand { seq: 1, q_rad: [0.1; JOINT_COUNT], sensor_seq: 5, ..JointCommand::default() };
         assert_eq!(ok.validate(), Ok(()));
         let mut c = ok;
-        c.q[13] = f64::NAN;
-        assert_eq!(field_of(c.validate()), ("q", Some(13)));
+        c.q_rad[13] = f64::NAN;
+        assert_eq!(field_of(c.validate()), ("q_rad", Some(13)));
         let mut c = ok;
-        c.q[0] = 7.0;
-        assert_eq!(field_of(c.validate()), ("q", Some(0)));
+        c.q_rad[0] = 7.0;
+        assert_eq!(field_of(c.validate()), ("q_rad", Some(0)));
         let mut c = ok;
         c.flags = 0x100;
         assert_eq!(field_of(c.validate()), ("flags", None));
@@ -1225,8 +1225,8 @@ mod tests {
         assert_eq!(ok.drive_state(3), Some(DriveStateCode::OperationEnabled));
         assert_eq!(ok.drive_state(14), None);
         let mut s = ok;
-        s.q[5] = f64::INFINITY;
-        assert_eq!(field_of(s.validate()), ("q", Some(5)));
+        s.q_rad[5] = f64::INFINITY;
+        assert_eq!(field_of(s.validate()), ("q_rad", Some(5)));
         let mut s = ok;
         s.state[7] = 0;
         assert_eq!(field_of(s.validate()), ("state", Some(7)));
@@ -1308,14 +1308,14 @@ mod tests {
         s.phase = 5;
         assert_eq!(field_of(s.validate()), ("phase", None));
         let mut s = ok;
-        s.support = 3;
-        assert_eq!(field_of(s.validate()), ("support", None));
+        s.base_foot = 3;
+        assert_eq!(field_of(s.validate()), ("base_foot", None));
         let mut s = ok;
-        s.zmp_meas[1] = f64::NAN;
-        assert_eq!(field_of(s.validate()), ("zmp_meas", Some(1)));
+        s.zmp_meas_w_m[1] = f64::NAN;
+        assert_eq!(field_of(s.validate()), ("zmp_meas_w_m", Some(1)));
         let mut s = ok;
-        s.com[2] = f64::INFINITY;
-        assert_eq!(field_of(s.validate()), ("com", Some(2)));
+        s.com_w_m[2] = f64::INFINITY;
+        assert_eq!(field_of(s.validate()), ("com_w_m", Some(2)));
         let mut s = ok;
         s.zmp_margin_m = 11.0;
         assert_eq!(field_of(s.validate()), ("zmp_margin_m", None));
@@ -1343,8 +1343,8 @@ mod tests {
         assert_eq!(field_of(bad.validate()), ("fallen", None));
         let bad = SimState { max_penetration_m: -0.001, ..st };
         assert_eq!(field_of(bad.validate()), ("max_penetration_m", None));
-        let bad = SimState { com: [0.0, f64::NAN, 0.0], ..st };
-        assert_eq!(field_of(bad.validate()), ("com", Some(1)));
+        let bad = SimState { com_w_m: [0.0, f64::NAN, 0.0], ..st };
+        assert_eq!(field_of(bad.validate()), ("com_w_m", Some(1)));
         let bad = SimState { reserved: [0, 0, 3, 0, 0, 0, 0], ..st };
         assert_eq!(field_of(bad.validate()), ("reserved", Some(2)));
 

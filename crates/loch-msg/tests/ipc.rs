@@ -21,12 +21,12 @@ fn sensor(seq: u64) -> SensorFrame {
     SensorFrame {
         seq,
         t_ns: 1_000_000 * seq,
-        ft_left: [1.0, -2.0, -400.0 - seq as f64, 0.5, -0.25, 0.0],
-        ft_right: [0.0, 0.0, -380.0, 0.0, 0.0, 0.125],
-        sole_left: [100.0, 101.0, 99.0, 98.0],
-        sole_right: [95.0, 96.0, 97.0, 94.0],
-        gyro_rpy: [0.01, -0.02, 1.5],
-        gyro_rate: [0.0, 0.1, -0.2],
+        ft_left_lf: [1.0, -2.0, -400.0 - seq as f64, 0.5, -0.25, 0.0],
+        ft_right_rf: [0.0, 0.0, -380.0, 0.0, 0.0, 0.125],
+        sole_left_n: [100.0, 101.0, 99.0, 98.0],
+        sole_right_n: [95.0, 96.0, 97.0, 94.0],
+        gyro_rpy_w_rad: [0.01, -0.02, 1.5],
+        gyro_rate_rad_s: [0.0, 0.1, -0.2],
         source: SensorSource::Replay.code(),
         flags: sensor_flags::ALL_VALID,
         ..SensorFrame::default()
@@ -38,16 +38,16 @@ fn command(seq: u64) -> JointCommand {
     for (i, v) in q.iter_mut().enumerate() {
         *v = 0.01 * i as f64 + 1e-6 * seq as f64;
     }
-    JointCommand { seq, t_ns: 5_000_000 * seq, q, sensor_seq: 10 * seq, ..JointCommand::default() }
+    JointCommand { seq, t_ns: 5_000_000 * seq, q_rad: q, sensor_seq: 10 * seq, ..JointCommand::default() }
 }
 
 fn status(seq: u64) -> PlannerStatus {
     let mut s = PlannerStatus {
         seq,
         t_ns: 20_000_000 * seq,
-        zmp_ref: [0.01, -0.02],
-        zmp_meas: [0.012, -0.018],
-        com: [0.0, 0.0, 0.92],
+        zmp_ref_w_m: [0.01, -0.02],
+        zmp_meas_w_m: [0.012, -0.018],
+        com_w_m: [0.0, 0.0, 0.92],
         zmp_margin_m: 0.04,
         actuation_period_s: 0.005,
         period_jitter_s: 1e-4,
@@ -57,7 +57,7 @@ fn status(seq: u64) -> PlannerStatus {
         buffer_fill: 4,
         state: PlannerState::Walking.code(),
         phase: 3,
-        support: Side::Left.code(),
+        base_foot: Side::Left.code(),
         ..PlannerStatus::default()
     };
     s.set_last_fault("sensor frame 17 stale (12 ms)");
@@ -82,7 +82,7 @@ fn round_trip_of_every_message_type() {
     let state = JointState {
         seq: 3,
         t_ns: 33,
-        q: [0.25; JOINT_COUNT],
+        q_rad: [0.25; JOINT_COUNT],
         actuation_period_s: 0.004_9,
         buffer_underruns: 7,
         fault_code: [0x2310; JOINT_COUNT],
@@ -367,10 +367,10 @@ fn invalid_messages_are_refused_at_both_ends() {
 
     // The publisher does not send a NaN.
     let mut bad = command(1);
-    bad.q[4] = f64::NAN;
+    bad.q_rad[4] = f64::NAN;
     let err = publ.publish_copy(&bad).unwrap_err();
     let IpcError::Invalid { seq: 1, error } = err else { panic!("{err:?}") };
-    assert_eq!((error.message, error.field, error.index), ("JointCommand", "q", Some(4)));
+    assert_eq!((error.message, error.field, error.index), ("JointCommand", "q_rad", Some(4)));
     assert_eq!(sub.try_latest().unwrap(), None);
 
     // A process that bypasses the wrapper (raw iceoryx2 publisher on the same service) is
@@ -387,11 +387,11 @@ fn invalid_messages_are_refused_at_both_ends() {
     let raw = raw_service.publisher_builder().create().unwrap();
     let mut s_sub = node.subscriber::<SensorFrame>(SENSOR_SERVICE).unwrap();
     let mut nan_frame = sensor(7);
-    nan_frame.gyro_rate[2] = f64::INFINITY;
+    nan_frame.gyro_rate_rad_s[2] = f64::INFINITY;
     raw.send_copy(nan_frame).unwrap();
     let err = s_sub.try_latest().unwrap_err();
     let IpcError::Invalid { seq: 7, error } = err else { panic!("{err:?}") };
-    assert_eq!((error.field, error.index), ("gyro_rate", Some(2)));
+    assert_eq!((error.field, error.index), ("gyro_rate_rad_s", Some(2)));
     assert!(matches!(error.problem, Problem::NotFinite(_)));
 
     // try_recv_all hands on the good ones and reports the bad one.

@@ -56,7 +56,7 @@ proptest! {
         source in code(), reserved in bytes::<3>(), flags in any::<u32>(),
     ) {
         let m = SensorFrame {
-            seq, t_ns, ft_left, ft_right, sole_left, sole_right, gyro_rpy, gyro_rate, source, reserved, flags,
+            seq, t_ns, ft_left_lf: ft_left, ft_right_rf: ft_right, sole_left_n: sole_left, sole_right_n: sole_right, gyro_rpy_w_rad: gyro_rpy, gyro_rate_rad_s: gyro_rate, source, reserved, flags,
         };
         if m.validate().is_ok() {
             let all: Vec<f64> = [&ft_left[..], &ft_right, &sole_left, &sole_right, &gyro_rpy, &gyro_rate].concat();
@@ -70,7 +70,7 @@ proptest! {
         joint_seq in any::<u64>(), walks_served in any::<u64>(), walk_t_ns in any::<u64>(), core_t0_ns in any::<u64>(),
         flags in any::<u32>(), reserved in bytes::<4>(),
     ) {
-        let m = JointCommand { seq, t_ns, q, sensor_seq, joint_seq, walks_served, walk_t_ns, core_t0_ns, flags, reserved };
+        let m = JointCommand { seq, t_ns, q_rad: q, sensor_seq, joint_seq, walks_served, walk_t_ns, core_t0_ns, flags, reserved };
         if m.validate().is_ok() {
             prop_assert!(all_finite(&q));
         }
@@ -83,7 +83,7 @@ proptest! {
         state in proptest::collection::vec(code(), JOINT_COUNT), bus_flags in any::<u16>(), buffer_fill in any::<u32>(),
     ) {
         let mut m = JointState {
-            seq, t_ns, q, actuation_period_s, buffer_underruns, bus_flags, buffer_fill, ..JointState::default()
+            seq, t_ns, q_rad: q, actuation_period_s, buffer_underruns, bus_flags, buffer_fill, ..JointState::default()
         };
         m.fault_code.copy_from_slice(&fault_code);
         m.state.copy_from_slice(&state);
@@ -118,10 +118,10 @@ proptest! {
         })],
     ) {
         let m = PlannerStatus {
-            seq, t_ns, zmp_ref, zmp_meas, com,
+            seq, t_ns, zmp_ref_w_m: zmp_ref, zmp_meas_w_m: zmp_meas, com_w_m: com,
             zmp_margin_m: scalars[0], actuation_period_s: scalars[1], period_jitter_s: scalars[2],
             deadline_misses: counters.0, sensor_seq_used: counters.1, steps_done: counters.2,
-            buffer_fill: counters.3, state, phase, support, known, reserved, last_fault,
+            buffer_fill: counters.3, state, phase, base_foot: support, known, reserved, last_fault,
             request_t_ns: request.0, request_refused: request.1,
         };
         let _ = m.last_fault();

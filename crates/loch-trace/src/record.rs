@@ -49,23 +49,23 @@ pub struct SensorRecord {
     pub source: SensorSource,
     /// Wrench of the floor on the left foot at the ankle sensor, in {LF}:
     /// f_x, f_y, f_z (N), τ_x, τ_y, τ_z (N m).
-    #[serde(with = "json_f64_array")]
-    pub ft_left: [f64; 6],
-    /// As `ft_left`, right foot, in {RF}.
-    #[serde(with = "json_f64_array")]
-    pub ft_right: [f64; 6],
+    #[serde(with = "json_f64_array", alias = "ft_left")]
+    pub ft_left_lf: [f64; 6],
+    /// As `ft_left_lf`, right foot, in {RF}.
+    #[serde(with = "json_f64_array", alias = "ft_right")]
+    pub ft_right_rf: [f64; 6],
     /// Left sole pressure sensors: front left, front right, rear left, rear right (N).
-    #[serde(with = "json_f64_array")]
-    pub sole_left: [f64; 4],
+    #[serde(with = "json_f64_array", alias = "sole_left")]
+    pub sole_left_n: [f64; 4],
     /// Right sole pressure sensors, same order (N).
-    #[serde(with = "json_f64_array")]
-    pub sole_right: [f64; 4],
+    #[serde(with = "json_f64_array", alias = "sole_right")]
+    pub sole_right_n: [f64; 4],
     /// Trunk attitude from the gyro: roll, pitch, yaw of {PV} in {W} (rad).
-    #[serde(with = "json_f64_array")]
-    pub gyro_rpy: [f64; 3],
+    #[serde(with = "json_f64_array", alias = "gyro_rpy")]
+    pub gyro_rpy_w_rad: [f64; 3],
     /// Trunk rates about x, y, z (rad/s).
-    #[serde(with = "json_f64_array")]
-    pub gyro_rate: [f64; 3],
+    #[serde(with = "json_f64_array", alias = "gyro_rate")]
+    pub gyro_rate_rad_s: [f64; 3],
 }
 
 /// `loch/command` (schema `loch.JointCommand`): the joint positions sent to the drives.
@@ -94,8 +94,8 @@ pub struct CommandRecord {
     #[serde(default)]
     pub flags: u32,
     /// Joint positions in the project's joint order (rad).
-    #[serde(with = "json_f64_array")]
-    pub q: [f64; JOINT_COUNT],
+    #[serde(with = "json_f64_array", alias = "q")]
+    pub q_rad: [f64; JOINT_COUNT],
 }
 
 /// `loch/joint_state` (schema `loch.JointState`): what the drives report, and the actuation
@@ -107,8 +107,8 @@ pub struct JointStateRecord {
     /// When the positions were read, on the actuation daemon's clock (ns).
     pub t_ns: u64,
     /// Measured joint positions in the project's joint order (rad).
-    #[serde(with = "json_f64_array")]
-    pub q: [f64; JOINT_COUNT],
+    #[serde(with = "json_f64_array", alias = "q")]
+    pub q_rad: [f64; JOINT_COUNT],
     /// Per joint: 0 when fine, else the fault code (EMCY error code, heartbeat lost, ...).
     pub fault_code: [u16; JOINT_COUNT],
     /// Commands waiting in the adaptive buffer.
@@ -220,15 +220,15 @@ pub struct StatusRecord {
     /// traces).
     #[serde(with = "json_code", alias = "support")]
     pub base_foot: Side,
-    /// Desired (cart-table) ZMP x, y in the plan frame (m).
-    #[serde(with = "json_f64_array")]
-    pub zmp_ref: [f64; 2],
-    /// Measured ZMP x, y in the plan frame (m); NaN (null) when no foot carries load.
-    #[serde(with = "json_f64_array")]
-    pub zmp_meas: [f64; 2],
-    /// Planned centre of mass x, y, z in the plan frame (m).
-    #[serde(with = "json_f64_array")]
-    pub com: [f64; 3],
+    /// Desired (cart-table) ZMP x, y in {W} (m).
+    #[serde(with = "json_f64_array", alias = "zmp_ref")]
+    pub zmp_ref_w_m: [f64; 2],
+    /// Measured ZMP x, y in {W} (m); NaN (null) when no foot carries load.
+    #[serde(with = "json_f64_array", alias = "zmp_meas")]
+    pub zmp_meas_w_m: [f64; 2],
+    /// Planned centre of mass x, y, z in {W} (m).
+    #[serde(with = "json_f64_array", alias = "com")]
+    pub com_w_m: [f64; 3],
     /// Signed distance of the measured ZMP to the support polygon's edge (m); NaN if unknown.
     #[serde(with = "json_f64")]
     pub zmp_margin_m: f64,
@@ -248,14 +248,14 @@ pub struct SimStateRecord {
     /// The simulated instant, on the publisher's clock (ns).
     pub t_ns: u64,
     /// True (cart-table) ZMP x, y in {W} (m).
-    #[serde(with = "json_f64_array")]
-    pub zmp: [f64; 2],
+    #[serde(with = "json_f64_array", alias = "zmp")]
+    pub zmp_w_m: [f64; 2],
     /// True centre of mass x, y, z in {W} (m).
-    #[serde(with = "json_f64_array")]
-    pub com: [f64; 3],
+    #[serde(with = "json_f64_array", alias = "com")]
+    pub com_w_m: [f64; 3],
     /// The origin of {PV} (the pelvis) x, y, z in {W} (m).
-    #[serde(with = "json_f64_array")]
-    pub pelvis: [f64; 3],
+    #[serde(with = "json_f64_array", alias = "pelvis")]
+    pub pelvis_w_m: [f64; 3],
     /// Signed distance of the true ZMP to the edge of the support polygon of the feet in
     /// contact (m), positive inside; NaN (null) if unknown.
     #[serde(with = "json_f64")]
@@ -670,12 +670,12 @@ mod tests {
             seq: 7,
             t_ns: 1_000_000,
             source: SensorSource::Sim,
-            ft_left: [x; 6],
-            ft_right: [1.0, -0.0, 0.1, 1e-300, 5e-324, -1.7976931348623157e308],
-            sole_left: [0.0; 4],
-            sole_right: [1.0; 4],
-            gyro_rpy: [0.1, 0.2, 0.3],
-            gyro_rate: [f64::NAN, f64::INFINITY, f64::NEG_INFINITY],
+            ft_left_lf: [x; 6],
+            ft_right_rf: [1.0, -0.0, 0.1, 1e-300, 5e-324, -1.7976931348623157e308],
+            sole_left_n: [0.0; 4],
+            sole_right_n: [1.0; 4],
+            gyro_rpy_w_rad: [0.1, 0.2, 0.3],
+            gyro_rate_rad_s: [f64::NAN, f64::INFINITY, f64::NEG_INFINITY],
         }
     }
 
@@ -686,12 +686,12 @@ mod tests {
     #[test]
     fn non_finite_is_null_and_reads_back_nan() {
         let json = serde_json::to_string(&sensor(0.5)).unwrap();
-        assert!(json.contains(r#""gyro_rate":[null,null,null]"#), "{json}");
+        assert!(json.contains(r#""gyro_rate_rad_s":[null,null,null]"#), "{json}");
         assert!(json.contains("-0.0"), "{json}");
         let back: SensorRecord = serde_json::from_str(&json).unwrap();
-        assert!(back.gyro_rate.iter().all(|v| v.is_nan()));
-        assert_eq!(back.ft_right[1].to_bits(), (-0.0f64).to_bits());
-        assert_eq!(back.ft_right[4].to_bits(), 5e-324f64.to_bits());
+        assert!(back.gyro_rate_rad_s.iter().all(|v| v.is_nan()));
+        assert_eq!(back.ft_right_rf[1].to_bits(), (-0.0f64).to_bits());
+        assert_eq!(back.ft_right_rf[4].to_bits(), 5e-324f64.to_bits());
     }
 
     #[test]
@@ -745,11 +745,21 @@ mod tests {
     }
 
     #[test]
+    fn fields_read_by_their_older_names_too() {
+        let json = serde_json::to_string(&sensor(0.5)).unwrap();
+        let old = json.replace("ft_left_lf", "ft_left").replace("gyro_rate_rad_s", "gyro_rate");
+        assert_ne!(old, json);
+        let a: SensorRecord = serde_json::from_str(&json).unwrap();
+        let b: SensorRecord = serde_json::from_str(&old).unwrap();
+        assert_eq!(format!("{a:?}"), format!("{b:?}"));
+    }
+
+    #[test]
     fn arrays_of_the_wrong_length_are_refused() {
         let json = serde_json::to_string(&sensor(0.5)).unwrap();
-        let short = json.replace(r#""gyro_rpy":[0.1,0.2,0.3]"#, r#""gyro_rpy":[0.1,0.2]"#);
-        let long = json.replace(r#""gyro_rpy":[0.1,0.2,0.3]"#, r#""gyro_rpy":[0.1,0.2,0.3,0.4]"#);
-        let text = json.replace(r#""gyro_rpy":[0.1,0.2,0.3]"#, r#""gyro_rpy":[0.1,"x",0.3]"#);
+        let short = json.replace(r#""gyro_rpy_w_rad":[0.1,0.2,0.3]"#, r#""gyro_rpy_w_rad":[0.1,0.2]"#);
+        let long = json.replace(r#""gyro_rpy_w_rad":[0.1,0.2,0.3]"#, r#""gyro_rpy_w_rad":[0.1,0.2,0.3,0.4]"#);
+        let text = json.replace(r#""gyro_rpy_w_rad":[0.1,0.2,0.3]"#, r#""gyro_rpy_w_rad":[0.1,"x",0.3]"#);
         assert_ne!(short, json);
         for bad in [short, long, text] {
             assert!(serde_json::from_str::<SensorRecord>(&bad).is_err(), "{bad}");
@@ -783,9 +793,9 @@ mod tests {
         SimStateRecord {
             seq: 12,
             t_ns: 3_000_000_000,
-            zmp: [0.031, -0.0],
-            com: [0.02, 0.001, 0.81],
-            pelvis: [0.0, 5e-324, 0.72],
+            zmp_w_m: [0.031, -0.0],
+            com_w_m: [0.02, 0.001, 0.81],
+            pelvis_w_m: [0.0, 5e-324, 0.72],
             zmp_margin_m: f64::NAN,
             penetration_m: 0.0034,
             max_penetration_m: 0.0051,
@@ -805,8 +815,8 @@ mod tests {
             other => panic!("{other:?}"),
         };
         assert!(back.zmp_margin_m.is_nan());
-        assert_eq!(back.zmp[1].to_bits(), (-0.0f64).to_bits());
-        assert_eq!(back.pelvis[1].to_bits(), 5e-324f64.to_bits());
+        assert_eq!(back.zmp_w_m[1].to_bits(), (-0.0f64).to_bits());
+        assert_eq!(back.pelvis_w_m[1].to_bits(), 5e-324f64.to_bits());
         let back = SimStateRecord { zmp_margin_m: 0.0, ..back };
         assert_eq!(back, SimStateRecord { zmp_margin_m: 0.0, ..r.clone() });
         let standing = SimStateRecord { fallen: false, fall: None, zmp_margin_m: 0.04, ..r };
@@ -829,9 +839,9 @@ mod tests {
             // The C message's 0/1 instead of a boolean.
             json.replace(r#""fallen":true"#, r#""fallen":1"#),
             // Arrays of the wrong length or type.
-            json.replace(r#""zmp":[0.031,-0.0]"#, r#""zmp":[0.031]"#),
-            json.replace(r#""com":[0.02,0.001,0.81]"#, r#""com":[0.02,0.001,0.81,1.0]"#),
-            json.replace(r#""pelvis":[0.0,5e-324,0.72]"#, r#""pelvis":"here""#),
+            json.replace(r#""zmp_w_m":[0.031,-0.0]"#, r#""zmp_w_m":[0.031]"#),
+            json.replace(r#""com_w_m":[0.02,0.001,0.81]"#, r#""com_w_m":[0.02,0.001,0.81,1.0]"#),
+            json.replace(r#""pelvis_w_m":[0.0,5e-324,0.72]"#, r#""pelvis_w_m":"here""#),
             // A number where text belongs, a negative sequence number.
             json.replace(r#""fall":"left"#, r#""fall":7,"x":"left"#),
             json.replace(r#""seq":12"#, r#""seq":-12"#),
@@ -854,12 +864,12 @@ mod tests {
         #[test]
         fn any_f64_bits_round_trip(bits in proptest::collection::vec(any::<u64>(), 6)) {
             let mut r = sensor(0.0);
-            for (slot, b) in r.ft_left.iter_mut().zip(&bits) {
+            for (slot, b) in r.ft_left_lf.iter_mut().zip(&bits) {
                 *slot = f64::from_bits(*b);
             }
             let json = serde_json::to_vec(&r).unwrap();
             let back: SensorRecord = serde_json::from_slice(&json).unwrap();
-            for (a, b) in r.ft_left.iter().zip(&back.ft_left) {
+            for (a, b) in r.ft_left_lf.iter().zip(&back.ft_left_lf) {
                 prop_assert!(same_bits_or_nan(*a, *b), "{a:e} -> {b:e}");
             }
         }

@@ -22,14 +22,14 @@ const SENSOR_TEXT: &str = r#"{
     "seq": { "type": "integer", "minimum": 0, "description": "Publisher's sequence number" },
     "t_ns": { "type": "integer", "minimum": 0, "description": "Sample time on the publisher's clock (ns)" },
     "source": { "type": "string", "enum": @SOURCE@, "description": "Where the sample came from" },
-    "ft_left": { "type": "array", "items": { "type": "number" }, "minItems": 6, "maxItems": 6, "description": "Wrench of the floor on the left foot in {LF}: fx, fy, fz (N), tx, ty, tz (N m)" },
-    "ft_right": { "type": "array", "items": { "type": "number" }, "minItems": 6, "maxItems": 6, "description": "Wrench of the floor on the right foot in {RF}: fx, fy, fz (N), tx, ty, tz (N m)" },
-    "sole_left": { "type": "array", "items": { "type": "number" }, "minItems": 4, "maxItems": 4, "description": "Left sole pressure: front left, front right, rear left, rear right (N)" },
-    "sole_right": { "type": "array", "items": { "type": "number" }, "minItems": 4, "maxItems": 4, "description": "Right sole pressure: front left, front right, rear left, rear right (N)" },
-    "gyro_rpy": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "Trunk roll, pitch, yaw of {PV} in {W} (rad)" },
-    "gyro_rate": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "Trunk rates about x, y, z (rad/s)" }
+    "ft_left_lf": { "type": "array", "items": { "type": "number" }, "minItems": 6, "maxItems": 6, "description": "Wrench of the floor on the left foot in {LF}: fx, fy, fz (N), tx, ty, tz (N m)" },
+    "ft_right_rf": { "type": "array", "items": { "type": "number" }, "minItems": 6, "maxItems": 6, "description": "Wrench of the floor on the right foot in {RF}: fx, fy, fz (N), tx, ty, tz (N m)" },
+    "sole_left_n": { "type": "array", "items": { "type": "number" }, "minItems": 4, "maxItems": 4, "description": "Left sole pressure: front left, front right, rear left, rear right (N)" },
+    "sole_right_n": { "type": "array", "items": { "type": "number" }, "minItems": 4, "maxItems": 4, "description": "Right sole pressure: front left, front right, rear left, rear right (N)" },
+    "gyro_rpy_w_rad": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "Trunk roll, pitch, yaw of {PV} in {W} (rad)" },
+    "gyro_rate_rad_s": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "Trunk rates about x, y, z (rad/s)" }
   },
-  "required": ["seq", "t_ns", "source", "ft_left", "ft_right", "sole_left", "sole_right", "gyro_rpy", "gyro_rate"],
+  "required": ["seq", "t_ns", "source", "ft_left_lf", "ft_right_rf", "sole_left_n", "sole_right_n", "gyro_rpy_w_rad", "gyro_rate_rad_s"],
   "additionalProperties": false
 }"#;
 
@@ -48,9 +48,9 @@ pub const COMMAND: &str = r#"{
     "walk_t_ns": { "type": "integer", "minimum": 0, "description": "t_ns of the last walk request served, 0 for none (absent in traces made before it was recorded)" },
     "core_t0_ns": { "type": "integer", "minimum": 0, "description": "When the planning core was made, on the planner's clock (ns; absent in traces made before it was recorded)" },
     "flags": { "type": "integer", "minimum": 0, "description": "command_flags: 1 hold, 2 sensor stale, 4 shutdown" },
-    "q": { "type": "array", "items": { "type": "number" }, "minItems": 14, "maxItems": 14, "description": "Joint positions (rad)" }
+    "q_rad": { "type": "array", "items": { "type": "number" }, "minItems": 14, "maxItems": 14, "description": "Joint positions (rad)" }
   },
-  "required": ["seq", "t_ns", "sensor_seq", "flags", "q"],
+  "required": ["seq", "t_ns", "sensor_seq", "flags", "q_rad"],
   "additionalProperties": false
 }"#;
 
@@ -63,14 +63,14 @@ pub const JOINT_STATE: &str = r#"{
   "properties": {
     "seq": { "type": "integer", "minimum": 0, "description": "Publisher's sequence number" },
     "t_ns": { "type": "integer", "minimum": 0, "description": "Read time on the actuation daemon's clock (ns)" },
-    "q": { "type": "array", "items": { "type": "number" }, "minItems": 14, "maxItems": 14, "description": "Measured joint positions (rad)" },
+    "q_rad": { "type": "array", "items": { "type": "number" }, "minItems": 14, "maxItems": 14, "description": "Measured joint positions (rad)" },
     "fault_code": { "type": "array", "items": { "type": "integer", "minimum": 0, "maximum": 65535 }, "minItems": 14, "maxItems": 14, "description": "Per joint: 0 when fine, else the fault code" },
     "buffer_fill": { "type": "integer", "minimum": 0, "description": "Commands waiting in the adaptive buffer" },
     "period_ns": { "type": "integer", "minimum": 0, "description": "Actuation period now (ns)" },
     "actuation_period_s": { "type": "number", "description": "Actuation period now, exactly as the planner read it (s; absent in older traces)" },
     "drive_state": { "type": "array", "items": { "type": "integer", "minimum": 0, "maximum": 255 }, "minItems": 14, "maxItems": 14, "description": "Per joint: the CiA 402 state code (0 unknown .. 6 operation enabled, 8 fault; absent in older traces)" }
   },
-  "required": ["seq", "t_ns", "q", "fault_code", "buffer_fill", "period_ns"],
+  "required": ["seq", "t_ns", "q_rad", "fault_code", "buffer_fill", "period_ns"],
   "additionalProperties": false
 }"#;
 
@@ -138,14 +138,14 @@ const STATUS_TEXT: &str = r#"{
     "state": { "type": "string", "enum": @STATE@, "description": "What the planner is doing" },
     "phase": { "type": "integer", "minimum": 0, "maximum": 255, "description": "Walking phase of Table I (1..4); 0 for start and stop" },
     "base_foot": { "type": "string", "enum": @SIDE@, "description": "The base foot: the one on the floor that the plan is made in" },
-    "zmp_ref": { "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "Desired ZMP x, y in the plan frame (m)" },
-    "zmp_meas": { "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "Measured ZMP x, y in the plan frame (m); null when no foot carries load" },
-    "com": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "Planned centre of mass x, y, z in the plan frame (m)" },
+    "zmp_ref_w_m": { "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "Desired ZMP x, y in {W} (m)" },
+    "zmp_meas_w_m": { "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "Measured ZMP x, y in {W} (m); null when no foot carries load" },
+    "com_w_m": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "Planned centre of mass x, y, z in {W} (m)" },
     "zmp_margin_m": { "type": "number", "description": "Signed distance of the measured ZMP to the support polygon's edge (m); null if unknown" },
     "steps_done": { "type": "integer", "minimum": 0, "description": "Steps done in this walk" },
     "last_fault": { "type": "string", "description": "Why the controller is or last was in safe stop; null if never" }
   },
-  "required": ["seq", "t_ns", "state", "phase", "base_foot", "zmp_ref", "zmp_meas", "com", "zmp_margin_m", "steps_done", "last_fault"],
+  "required": ["seq", "t_ns", "state", "phase", "base_foot", "zmp_ref_w_m", "zmp_meas_w_m", "com_w_m", "zmp_margin_m", "steps_done", "last_fault"],
   "additionalProperties": false
 }"#;
 
@@ -158,16 +158,16 @@ pub const SIM_STATE: &str = r#"{
   "properties": {
     "seq": { "type": "integer", "minimum": 0, "description": "Publisher's sequence number" },
     "t_ns": { "type": "integer", "minimum": 0, "description": "Simulated instant on the publisher's clock (ns)" },
-    "zmp": { "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "True cart-table ZMP x, y in {W} (m)" },
-    "com": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "True centre of mass x, y, z in {W} (m)" },
-    "pelvis": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "Origin of {PV} (the pelvis) x, y, z in {W} (m)" },
+    "zmp_w_m": { "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "True cart-table ZMP x, y in {W} (m)" },
+    "com_w_m": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "True centre of mass x, y, z in {W} (m)" },
+    "pelvis_w_m": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "Origin of {PV} (the pelvis) x, y, z in {W} (m)" },
     "zmp_margin_m": { "type": "number", "description": "Signed distance of the true ZMP to the edge of the support polygon of the feet in contact (m), positive inside; null if unknown" },
     "penetration_m": { "type": "number", "description": "Deepest sole point below the floor now, over both feet (m)" },
     "max_penetration_m": { "type": "number", "description": "Deepest sole point below the floor since the run started (m)" },
     "fallen": { "type": "boolean", "description": "The robot has fallen (the run is over)" },
     "fall": { "type": "string", "description": "Why it fell; null while it has not" }
   },
-  "required": ["seq", "t_ns", "zmp", "com", "pelvis", "zmp_margin_m", "penetration_m", "max_penetration_m", "fallen", "fall"],
+  "required": ["seq", "t_ns", "zmp_w_m", "com_w_m", "pelvis_w_m", "zmp_margin_m", "penetration_m", "max_penetration_m", "fallen", "fall"],
   "additionalProperties": false
 }"#;
 

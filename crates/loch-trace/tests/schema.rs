@@ -111,18 +111,18 @@ fn the_contract_fields_are_there() {
     };
     has(
         RecordKind::Sensor,
-        &["seq", "t_ns", "ft_left", "ft_right", "sole_left", "sole_right", "gyro_rpy", "gyro_rate"],
+        &["seq", "t_ns", "ft_left_lf", "ft_right_rf", "sole_left_n", "sole_right_n", "gyro_rpy_w_rad", "gyro_rate_rad_s"],
     );
-    has(RecordKind::Command, &["seq", "t_ns", "q"]);
-    has(RecordKind::Status, &["seq", "t_ns", "phase", "base_foot", "zmp_ref", "zmp_meas", "com"]);
+    has(RecordKind::Command, &["seq", "t_ns", "q_rad"]);
+    has(RecordKind::Status, &["seq", "t_ns", "phase", "base_foot", "zmp_ref_w_m", "zmp_meas_w_m", "com_w_m"]);
     has(
         RecordKind::SimState,
         &[
             "seq",
             "t_ns",
-            "zmp",
-            "com",
-            "pelvis",
+            "zmp_w_m",
+            "com_w_m",
+            "pelvis_w_m",
             "zmp_margin_m",
             "penetration_m",
             "max_penetration_m",
@@ -158,7 +158,7 @@ fn the_sim_state_schema_is_json_and_names_every_field() {
     for field in ["zmp_margin_m", "penetration_m", "max_penetration_m"] {
         assert_eq!(ty(field), "number", "{field}");
     }
-    for (field, len) in [("zmp", 2), ("com", 3), ("pelvis", 3)] {
+    for (field, len) in [("zmp_w_m", 2), ("com_w_m", 3), ("pelvis_w_m", 3)] {
         assert_eq!(schema["properties"][field]["minItems"], len, "{field}");
         assert_eq!(schema["properties"][field]["maxItems"], len, "{field}");
     }

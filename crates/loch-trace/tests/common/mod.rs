@@ -86,12 +86,12 @@ pub fn sensor(n: &mut Numbers, seq: u64, t_ns: u64) -> SensorRecord {
         seq,
         t_ns,
         source: SensorSource::Sim,
-        ft_left: n.array(),
-        ft_right: n.array(),
-        sole_left: n.array(),
-        sole_right: n.array(),
-        gyro_rpy: n.array(),
-        gyro_rate: n.array(),
+        ft_left_lf: n.array(),
+        ft_right_rf: n.array(),
+        sole_left_n: n.array(),
+        sole_right_n: n.array(),
+        gyro_rpy_w_rad: n.array(),
+        gyro_rate_rad_s: n.array(),
     }
 }
 
@@ -107,7 +107,7 @@ pub fn command(n: &mut Numbers, seq: u64, t_ns: u64, sensor_seq: u64) -> Command
         walk_t_ns: read.then_some(seq / 100 * 7),
         core_t0_ns: read.then_some(1_000),
         flags: if seq.is_multiple_of(10) { 4 } else { 0 },
-        q: n.array(),
+        q_rad: n.array(),
     }
 }
 
@@ -115,7 +115,7 @@ pub fn joint_state(n: &mut Numbers, seq: u64, t_ns: u64) -> JointStateRecord {
     JointStateRecord {
         seq,
         t_ns,
-        q: n.array(),
+        q_rad: n.array(),
         fault_code: std::array::from_fn(|i| if i == 3 && seq.is_multiple_of(50) { 0x8130 } else { 0 }),
         buffer_fill: (seq % 7) as u32,
         period_ns: 5_000_000 + seq % 3,
@@ -131,9 +131,9 @@ pub fn status(n: &mut Numbers, seq: u64, t_ns: u64) -> StatusRecord {
         state: PlannerState::ALL[(seq / 100) as usize % PlannerState::ALL.len()],
         phase: (seq / 20 % 5) as u8,
         base_foot: Side::ALL[(seq / 20) as usize % Side::ALL.len()],
-        zmp_ref: n.array(),
-        zmp_meas: n.array(),
-        com: n.array(),
+        zmp_ref_w_m: n.array(),
+        zmp_meas_w_m: n.array(),
+        com_w_m: n.array(),
         zmp_margin_m: n.f64(),
         steps_done: (seq / 40) as u32,
         last_fault: seq
@@ -147,9 +147,9 @@ pub fn sim_state(n: &mut Numbers, seq: u64, t_ns: u64) -> SimStateRecord {
     SimStateRecord {
         seq,
         t_ns,
-        zmp: n.array(),
-        com: n.array(),
-        pelvis: n.array(),
+        zmp_w_m: n.array(),
+        com_w_m: n.array(),
+        pelvis_w_m: n.array(),
         zmp_margin_m: n.f64(),
         penetration_m: n.f64(),
         max_penetration_m: n.f64(),
@@ -281,20 +281,23 @@ pub fn same_record(sent: &Record, read: &Record) -> bool {
             a.seq == b.seq
                 && a.t_ns == b.t_ns
                 && a.source == b.source
-                && same_slice(&a.ft_left, &b.ft_left)
-                && same_slice(&a.ft_right, &b.ft_right)
-                && same_slice(&a.sole_left, &b.sole_left)
-                && same_slice(&a.sole_right, &b.sole_right)
-                && same_slice(&a.gyro_rpy, &b.gyro_rpy)
-                && same_slice(&a.gyro_rate, &b.gyro_rate)
+                && same_slice(&a.ft_left_lf, &b.ft_left_lf)
+                && same_slice(&a.ft_right_rf, &b.ft_right_rf)
+                && same_slice(&a.sole_left_n, &b.sole_left_n)
+                && same_slice(&a.sole_right_n, &b.sole_right_n)
+                && same_slice(&a.gyro_rpy_w_rad, &b.gyro_rpy_w_rad)
+                && same_slice(&a.gyro_rate_rad_s, &b.gyro_rate_rad_s)
         }
         (Record::Command(a), Record::Command(b)) => {
-            a.seq == b.seq && a.t_ns == b.t_ns && a.sensor_seq == b.sensor_seq && same_slice(&a.q, &b.q)
+            a.seq == b.seq
+                && a.t_ns == b.t_ns
+                && a.sensor_seq == b.sensor_seq
+                && same_slice(&a.q_rad, &b.q_rad)
         }
         (Record::JointState(a), Record::JointState(b)) => {
             a.seq == b.seq
                 && a.t_ns == b.t_ns
-                && same_slice(&a.q, &b.q)
+                && same_slice(&a.q_rad, &b.q_rad)
                 && a.fault_code == b.fault_code
                 && a.buffer_fill == b.buffer_fill
                 && a.period_ns == b.period_ns
@@ -313,9 +316,9 @@ pub fn same_record(sent: &Record, read: &Record) -> bool {
                 && a.state == b.state
                 && a.phase == b.phase
                 && a.base_foot == b.base_foot
-                && same_slice(&a.zmp_ref, &b.zmp_ref)
-                && same_slice(&a.zmp_meas, &b.zmp_meas)
-                && same_slice(&a.com, &b.com)
+                && same_slice(&a.zmp_ref_w_m, &b.zmp_ref_w_m)
+                && same_slice(&a.zmp_meas_w_m, &b.zmp_meas_w_m)
+                && same_slice(&a.com_w_m, &b.com_w_m)
                 && same_f64(a.zmp_margin_m, b.zmp_margin_m)
                 && a.steps_done == b.steps_done
                 && a.last_fault == b.last_fault
@@ -323,9 +326,9 @@ pub fn same_record(sent: &Record, read: &Record) -> bool {
         (Record::SimState(a), Record::SimState(b)) => {
             a.seq == b.seq
                 && a.t_ns == b.t_ns
-                && same_slice(&a.zmp, &b.zmp)
-                && same_slice(&a.com, &b.com)
-                && same_slice(&a.pelvis, &b.pelvis)
+                && same_slice(&a.zmp_w_m, &b.zmp_w_m)
+                && same_slice(&a.com_w_m, &b.com_w_m)
+                && same_slice(&a.pelvis_w_m, &b.pelvis_w_m)
                 && same_f64(a.zmp_margin_m, b.zmp_margin_m)
                 && same_f64(a.penetration_m, b.penetration_m)
                 && same_f64(a.max_penetration_m, b.max_penetration_m)

@@ -410,8 +410,7 @@ fn garbage_on_the_walk_service_is_refused() {
     let mut bad_kind = WalkRequest::walk(7, 1, 2);
     bad_kind.kind = 77;
     let mut nan = WalkRequest::walk(8, 1, 2);
-    nan.params[0] = f64::NAN;
-    nan.mask = 1;
+    nan.params[0] = f64::INFINITY;
     let start = Instant::now();
     while !s.log("loch-planner").contains("refused at the boundary")
         && start.elapsed() < Duration::from_secs(10)
@@ -450,6 +449,80 @@ fn garbage_on_the_walk_service_is_refused() {
     s.wait_for(Duration::from_secs(60), "two steps and standing", |st| {
         st["state"] == "standing" && st["steps_done"] == 2
     });
+    s.no_panics();
+}
+
+/// Every walking parameter from the command line to the replay: `loch-ctrl walk` with all
+/// eight given, recorded from before the daemons start, then an emergency stop. The trace
+/// holds the request with the eight values exactly as typed and the emergency stop as what
+/// it was; the replay runs both through the planning core again and gives every command bit
+/// for bit (the hold after the emergency stop included). A value outside its range never
+/// leaves the command line.
+#[test]
+fn every_walking_parameter_and_an_emergency_stop_round_trip_to_the_replay() {
+    use loch_msg::{PlannerState, WalkKind, WalkParam};
+    let mut s = Setup::new("roundtrip");
+    let trace = s.dir.join("trace.mcap");
+    s.spawn("loch-ctrl", &["record", "--out", trace.to_str().expect("utf8"), "--config", CONFIG]);
+    s.wait_log("loch-ctrl", "recording every topic", Duration::from_secs(20));
+    s.start_all();
+    // Outside its range: refused as the options are read, before anything is sent.
+    let out = s.ctrl(&["walk", "--steps", "2", "--step-length", "1.5"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--step-length") && err.contains("step_length_m = 1.5 m is outside [0, 1] m"),
+        "{err}"
+    );
+    let values: [(WalkParam, &str); 8] = [
+        (WalkParam::StepLengthM, "0.08"),
+        (WalkParam::StepWidthM, "0.18"),
+        (WalkParam::StepHeightM, "0.045"),
+        (WalkParam::PelvisHeightM, "0.7"),
+        (WalkParam::PelvisLateralM, "0.017"),
+        (WalkParam::SspS, "0.9"),
+        (WalkParam::DspS, "0.7"),
+        (WalkParam::TurnRad, "0.01"),
+    ];
+    let mut args = vec!["walk".to_string(), "--steps".into(), "6".into()];
+    for (p, v) in values {
+        args.extend([format!("--{}", p.flag()), v.to_string()]);
+    }
+    s.ctrl_ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    s.wait_for(Duration::from_secs(30), "the second single support", |st| {
+        st["phase"] == 2 && st["steps_done"].as_u64().is_some_and(|n| n >= 1)
+    });
+    s.ctrl_ok(&["stop", "--emergency"]);
+    s.wait_for(Duration::from_secs(10), "the emergency stop", |st| st["state"] == "fault");
+    s.terminate("loch-ctrl");
+
+    let reader = loch_trace::TraceReader::open(&trace).expect("trace");
+    reader.require_complete().expect("complete");
+    let mut walks = Vec::new();
+    let mut fault_seen = false;
+    for m in reader.messages().expect("messages") {
+        match m.expect("message").record {
+            loch_trace::Record::Walk(w) => walks.push(w),
+            loch_trace::Record::Status(st) => fault_seen |= st.state == PlannerState::Fault,
+            _ => {}
+        }
+    }
+    let kinds: Vec<&str> = walks.iter().map(|w| w.action.name()).collect();
+    assert_eq!(kinds, ["walk", "emergency-stop"], "{walks:?}");
+    for (p, v) in values {
+        let typed: f64 = v.parse().expect("number");
+        assert_eq!(walks[0].params.get(p).to_bits(), typed.to_bits(), "{p}: {walks:?}");
+    }
+    assert_eq!((walks[0].steps, walks[1].action), (6, WalkKind::EmergencyStop));
+    assert!(fault_seen, "the planner's safe stop is in the trace");
+
+    let replay =
+        Command::new(bin("loch-sim")).arg("replay").arg("--json").arg(&trace).output().expect("replay");
+    let report: serde_json::Value = serde_json::from_slice(&replay.stdout).expect("json");
+    assert_eq!(replay.status.code(), Some(0), "{report}: {}", String::from_utf8_lossy(&replay.stderr));
+    assert_eq!(report["max_deviation_rad"], 0.0, "{report}");
+    assert!(report["first_divergence_t_s"].is_null() && report["missing"].is_null(), "{report}");
+    assert!(report["commands_compared"].as_u64().is_some_and(|n| n > 300), "{report}");
     s.no_panics();
 }
 

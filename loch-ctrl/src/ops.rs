@@ -1,9 +1,10 @@
 //! `loch-ctrl walk`, `stop` and `status`: the operator's requests to a running planner.
 
 use anyhow::{Context, bail};
-use loch_gait::{GaitLimits, WalkParams};
+use loch_gait::WalkParams;
 use loch_msg::{
-    IpcConfig, PlannerState, PlannerStatus, STATUS_SERVICE, WALK_SERVICE, WalkKind, WalkRequest, monotonic_ns,
+    IpcConfig, PlannerState, PlannerStatus, STATUS_SERVICE, WALK_SERVICE, WalkKind, WalkParam, WalkRequest,
+    monotonic_ns,
 };
 use serde::Serialize;
 use std::path::PathBuf;
@@ -29,7 +30,8 @@ pub struct WalkArgs {
     /// The walking parameters.
     #[command(flatten)]
     pub params: crate::params::WalkParamArgs,
-    /// Configuration file, for the parameters' ranges (default: the built-in one).
+    /// Configuration file whose walking parameters `--from-sets` starts from (default: the
+    /// built-in one).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Take the pelvis offset, pelvis height and phase times from the nearest allowed set in
@@ -127,29 +129,29 @@ fn linger<T: loch_msg::Message>(publisher: loch_msg::Publisher<T>) {
     drop(publisher);
 }
 
-/// `loch-ctrl walk`: checks the parameters against their ranges, then asks the planner.
+/// `loch-ctrl walk`: asks the planner for the walk (the options are within their wire ranges,
+/// checked as they were read); the planner checks them against the robot and the plan's
+/// stability, and its refusal is the answer.
 pub fn walk(args: &WalkArgs) -> anyhow::Result<String> {
-    let loaded = loch_config::load(args.config.as_deref())?;
-    let mut p: WalkParams = args.params.apply(loaded.config.walk.params);
-    let mut given = args.params.given();
+    let mut changes = args.params.changes();
     if let Some(path) = &args.from_sets {
         // Every value the set changes is sent, so the planner walks the set as it is.
+        let loaded = loch_config::load(args.config.as_deref())?;
+        let p: WalkParams = args.params.apply(loaded.config.walk.params);
         let chosen = loch_config::load_param_sets(path)?.choose(&p);
-        for ((_, value), (old, new)) in given.iter_mut().zip(p.values().into_iter().zip(chosen.values())) {
-            if new != old {
-                *value = Some(new);
+        for param in WalkParam::ALL {
+            if chosen.get(param) != p.get(param) {
+                changes = changes
+                    .with(param, chosen.get(param))
+                    .with_context(|| format!("the set chosen from {}", path.display()))?;
             }
         }
-        p = chosen;
     }
-    let mut req = WalkRequest::walk(1, monotonic_ns(), args.steps);
-    for (param, value) in given {
-        if let Some(v) = value {
-            req = req.with_param(param, v);
-        }
-    }
-    p.validate(&GaitLimits::from_model(&loaded.model)).context("walk refused")?;
-    req.validate().context("walk refused")?;
+    let req = WalkRequest::from_request(
+        1,
+        monotonic_ns(),
+        &loch_msg::Request::Walk { steps: args.steps, params: changes },
+    );
     let node = node(&args.ipc)?;
     let before = latest_status(&node)?;
     if before.state() == Ok(PlannerState::Fault) {

@@ -240,7 +240,8 @@ pub fn run(args: &RecordArgs) -> anyhow::Result<String> {
     };
     let stop = Arc::new(AtomicBool::new(false));
     let options = RecordOptions { seconds: args.seconds, sim_state: args.sim_state };
-    let n = record_until(&ipc, &args.out, &urdf, &config, &options, &stop, || ())?;
+    let ready = || eprintln!("recording every topic to {}", args.out.display());
+    let n = record_until(&ipc, &args.out, &urdf, &config, &options, &stop, ready)?;
     let sim = if args.sim_state { format!(", {} sim states", n.sim_states) } else { String::new() };
     Ok(format!(
         "{} messages ({} sensor frames, {} commands{sim}) written to {}; {} missed",

@@ -8,7 +8,7 @@ use loch_gait::WalkParams;
 use loch_model::RobotModel;
 use loch_model::{JOINT_COUNT, JointVector};
 use loch_msg::{
-    JointCommand, JointState, PlannerState, PlannerStatus, SensorFrame, WalkKind, WalkParam, WalkRequest,
+    JointCommand, JointState, ParamChanges, PlannerState, PlannerStatus, Request, SensorFrame, WalkRequest,
     command_flags, status_known,
 };
 use nalgebra::{Point3, Vector3, Vector6};
@@ -181,14 +181,12 @@ impl PlannerCore {
     }
 
     /// The walking parameters of a request: the configured ones, with every value the request
-    /// sets (NaN keeps the configured one).
+    /// changes.
     #[must_use]
-    pub fn request_params(&self, req: &WalkRequest) -> WalkParams {
+    pub fn request_params(&self, changes: &ParamChanges) -> WalkParams {
         let mut p = self.params;
-        for param in WalkParam::ALL {
-            if let Some(v) = req.param(param) {
-                *p.get_mut(param) = v;
-            }
+        for (param, v) in changes.given() {
+            *p.get_mut(param) = v;
         }
         self.sets.choose(&p)
     }
@@ -210,15 +208,16 @@ impl PlannerCore {
     }
 
     fn handle_inner(&mut self, now_s: f64, req: &WalkRequest) -> Result<(), RequestError> {
-        req.validate().map_err(RequestError::Invalid)?;
-        // `validate` has checked the kind: an unknown one cannot get here; refuse it anyway.
-        let Ok(kind) = req.kind() else { return Ok(()) };
-        match kind {
-            WalkKind::Walk | WalkKind::SetParams => {
-                let params = self.request_params(req);
-                let steps = (req.steps > 0).then_some(req.steps);
-                let start =
-                    kind == WalkKind::Walk && self.controller.status().state == ControlState::Standing;
+        let request = req.parse().map_err(RequestError::Invalid)?;
+        match request {
+            Request::Walk { params: changes, .. } | Request::SetParams(changes) => {
+                let params = self.request_params(&changes);
+                let steps = match request {
+                    Request::Walk { steps, .. } => (steps > 0).then_some(steps),
+                    _ => None,
+                };
+                let start = matches!(request, Request::Walk { .. })
+                    && self.controller.status().state == ControlState::Standing;
                 let result = if start {
                     self.controller.walk(now_s, steps, Some(params))
                 } else {
@@ -231,9 +230,9 @@ impl PlannerCore {
                     });
                 }
             }
-            WalkKind::Stop => self.controller.stop(),
-            WalkKind::EmergencyStop => self.controller.emergency_stop(),
-            WalkKind::ClearFault => self.controller.clear_fault(now_s)?,
+            Request::Stop => self.controller.stop(),
+            Request::EmergencyStop => self.controller.emergency_stop(),
+            Request::ClearFault => self.controller.clear_fault(now_s)?,
         }
         Ok(())
     }

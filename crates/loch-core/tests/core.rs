@@ -3,7 +3,7 @@
 use loch_control::Controller;
 use loch_core::{PlannerCore, RequestError, nanos};
 use loch_gait::{ParamSet, ParamSets, PlannerConfig, WalkParams};
-use loch_msg::{JointState, PlannerState, SensorFrame, WalkKind, WalkParam, WalkRequest};
+use loch_msg::{JointState, ParamChanges, PlannerState, SensorFrame, WalkKind, WalkParam, WalkRequest};
 
 fn core() -> PlannerCore {
     let model = loch_model::nominal().expect("model");
@@ -93,7 +93,7 @@ fn walk_request_refusal_and_sets() {
     };
     let mut c = ticked(core().with_parameter_sets(ParamSets { sets: vec![set] }), 0.095);
     let req = WalkRequest::walk(2, nanos(0.1), 4).with_param(WalkParam::StepLengthM, 0.18);
-    let p = c.request_params(&req);
+    let p = c.request_params(&req.parse().expect("valid").params());
     assert_eq!((p.step_length_m, p.pelvis_height_m, p.pelvis_lateral_m), (0.18, 0.66, 0.016));
     c.handle(nanos(0.1), &req).expect("accepted");
     let (f, j) = standing_inputs(&c, 0.105);
@@ -157,7 +157,7 @@ fn each_request_parameter_lands_in_its_own_field() {
     for p in WalkParam::ALL {
         let (lo, hi) = p.wire_range();
         let v = lo + 0.37 * (hi - lo);
-        let got = c.request_params(&WalkRequest::walk(1, 0, 2).with_param(p, v));
+        let got = c.request_params(&ParamChanges::NONE.with(p, v).expect("in range"));
         let field = match p {
             WalkParam::StepLengthM => got.step_length_m,
             WalkParam::StepWidthM => got.step_width_m,

@@ -31,8 +31,8 @@ pub use ipc::{
 pub use lateness::{HEALTH_PERIOD_NS, Lateness, LoopReport};
 pub use messages::{
     CAN_MAX_CLASSIC_DATA, CAN_MAX_DATA, CAN_MAX_EXTENDED_ID, CAN_MAX_STANDARD_ID, CanFrameMsg,
-    FAULT_TEXT_LEN, JointCommand, JointState, LoopHealth, Message, PlannerStatus, Qos, SensorFrame,
-    SimCommand, SimState, WalkParam, WalkRequest,
+    FAULT_TEXT_LEN, JointCommand, JointState, LoopHealth, Message, ParamChanges, PlannerStatus, Qos, Request,
+    SensorFrame, SimCommand, SimState, WalkParam, WalkRequest,
 };
 pub use names::{
     ARRIVAL_SUFFIX, BusNameError, CAN_SERVICE_PREFIX, COMMAND_SERVICE, HEALTH_SERVICE, JOINT_STATE_SERVICE,

@@ -375,23 +375,26 @@ impl JointState {
 // WalkRequest
 // ---------------------------------------------------------------------------------------------
 
-/// One walking parameter of [`WalkRequest::params`]: its index is the array index and the bit
-/// number in [`WalkRequest::mask`] (the table of the parameters is loch-params').
+/// One walking parameter of [`WalkRequest::params`]: its index is the array index (the table
+/// of the parameters is loch-params').
 pub use loch_params::WalkParam;
+
+/// New values for some walking parameters, each within its wire range (loch-params').
+pub use loch_params::ParamChanges;
 
 /// An operator's request, published by loch-ctrl on `loch/walk`, taken by loch-planner.
 ///
 /// - `kind`: a [`WalkKind`] code; `steps`: for `walk`, the number of steps (0: until a stop).
-/// - `params`: the walking parameters in [`WalkParam`] order; `mask` bit `i` set means
-///   `params[i]` carries a new value, clear means "keep the configured value", and then
-///   `params[i]` is NaN. Parameters take effect at the next phase boundary.
+/// - `params`: the walking parameters in [`WalkParam`] order; a number is a new value, NaN
+///   keeps the configured one. Parameters take effect at the next phase boundary.
 ///
-/// An emergency stop is never refused for its other fields: only `kind` is checked.
+/// [`parse`](Self::parse) turns it into a [`Request`], the one check there is. An emergency
+/// stop is never refused for its other fields: only `kind` is checked.
 ///
 /// 88 bytes.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("loch::WalkRequest.v1")]
+#[type_name("loch::WalkRequest.v2")]
 pub struct WalkRequest {
     /// The publisher's sequence number.
     pub seq: u64,
@@ -403,24 +406,67 @@ pub struct WalkRequest {
     pub steps: u32,
     /// A [`WalkKind`] code.
     pub kind: u8,
-    /// Bit `i`: `params[i]` is given.
-    pub mask: u8,
     /// Always zero.
-    pub reserved: [u8; 2],
+    pub reserved: [u8; 3],
 }
 
 impl_message!(
     WalkRequest,
-    "loch::WalkRequest.v1",
+    "loch::WalkRequest.v2",
     // No history: a restarted planner must not act on an old request. Several loch-ctrl
     // invocations may publish at once.
     Qos { history: 0, buffer: 16, max_publishers: 8, max_subscribers: 4, max_nodes: 16 }
 );
 
+/// A walk request as the planner takes it: made by [`WalkRequest::parse`] (or by a sender,
+/// then carried by [`WalkRequest::from_request`]), it cannot hold an unknown kind or a
+/// parameter outside its range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Request {
+    /// Start walking (or keep walking) with these changes: `steps` steps, 0 until a stop.
+    Walk {
+        /// Steps to walk; 0: until a stop request.
+        steps: u32,
+        /// The parameters to change.
+        params: ParamChanges,
+    },
+    /// Change parameters while walking; they take effect at the next phase boundary.
+    SetParams(ParamChanges),
+    /// Finish the step and stop to standing.
+    Stop,
+    /// The safe stop now, on the operator's word.
+    EmergencyStop,
+    /// Leave the safe stop once its cause is gone.
+    ClearFault,
+}
+
+impl Request {
+    /// The request's kind.
+    #[must_use]
+    pub const fn kind(&self) -> WalkKind {
+        match self {
+            Self::Walk { .. } => WalkKind::Walk,
+            Self::SetParams(_) => WalkKind::SetParams,
+            Self::Stop => WalkKind::Stop,
+            Self::EmergencyStop => WalkKind::EmergencyStop,
+            Self::ClearFault => WalkKind::ClearFault,
+        }
+    }
+
+    /// The parameters it changes (none for a stop or a clear-fault).
+    #[must_use]
+    pub const fn params(&self) -> ParamChanges {
+        match self {
+            Self::Walk { params, .. } | Self::SetParams(params) => *params,
+            Self::Stop | Self::EmergencyStop | Self::ClearFault => ParamChanges::NONE,
+        }
+    }
+}
+
 impl WalkRequest {
     const CHECK: Checker = Checker { message: "WalkRequest" };
 
-    /// A request of `kind` with no parameters (all NaN, mask 0) and `steps` 0.
+    /// A request of `kind` with no parameters (all NaN) and `steps` 0.
     #[must_use]
     pub const fn new(seq: u64, t_ns: u64, kind: WalkKind) -> Self {
         Self {
@@ -429,8 +475,7 @@ impl WalkRequest {
             params: [f64::NAN; loch_params::COUNT],
             steps: 0,
             kind: kind as u8,
-            mask: 0,
-            reserved: [0; 2],
+            reserved: [0; 3],
         }
     }
 
@@ -442,11 +487,22 @@ impl WalkRequest {
         r
     }
 
-    /// Sets one parameter (and its mask bit).
+    /// The message that carries `request`.
+    #[must_use]
+    pub fn from_request(seq: u64, t_ns: u64, request: &Request) -> Self {
+        let mut r = Self::new(seq, t_ns, request.kind());
+        if let Request::Walk { steps, .. } = request {
+            r.steps = *steps;
+        }
+        r.params = request.params().to_array();
+        r
+    }
+
+    /// Sets one parameter's array slot, unchecked (a test's way to build any message;
+    /// [`from_request`](Self::from_request) carries only checked values).
     #[must_use]
     pub const fn with_param(mut self, param: WalkParam, value: f64) -> Self {
         self.params[param.index()] = value;
-        self.mask |= 1 << param.index();
         self
     }
 
@@ -458,39 +514,50 @@ impl WalkRequest {
         WalkKind::try_from(self.kind)
     }
 
-    /// The new value of `param`, or `None` to keep the configured one.
-    #[must_use]
-    pub fn param(&self, param: WalkParam) -> Option<f64> {
-        if self.mask & (1 << param.index()) != 0 { self.params.get(param.index()).copied() } else { None }
+    /// The request it carries: `kind` a valid code; for `walk` and `set-params` every
+    /// parameter NaN (keep) or finite and within [`WalkParam::wire_range`], reserved bytes
+    /// zero. For `stop`, `emergency-stop` and `clear-fault` only `kind` is checked.
+    ///
+    /// # Errors
+    /// The first bad field.
+    pub fn parse(&self) -> Result<Request, MsgError> {
+        let c = Self::CHECK;
+        let kind = c.code::<WalkKind>("kind", None, self.kind)?;
+        let params = || {
+            let params = ParamChanges::from_array(&self.params).map_err(|e| {
+                let loch_params::ParamError::OutOfRange { param, value } = e;
+                let (min, max) = param.wire_range();
+                let problem = if value.is_finite() {
+                    Problem::OutOfRange { value, min, max }
+                } else {
+                    Problem::NotFinite(value)
+                };
+                c.err("params", Some(index(param.index())), problem)
+            })?;
+            c.zeros("reserved", &self.reserved, 0)?;
+            Ok(params)
+        };
+        Ok(match kind {
+            WalkKind::Walk => Request::Walk { steps: self.steps, params: params()? },
+            WalkKind::SetParams => Request::SetParams(params()?),
+            WalkKind::Stop => Request::Stop,
+            WalkKind::EmergencyStop => Request::EmergencyStop,
+            WalkKind::ClearFault => Request::ClearFault,
+        })
     }
 
-    /// Checks: `kind` a valid code; for `walk` and `set-params` every given parameter finite and
-    /// within [`WalkParam::wire_range`], every other one NaN, reserved bytes zero. For `stop`,
-    /// `emergency-stop` and `clear-fault` only `kind` is checked.
+    /// The new value of `param`, or `None` (NaN) to keep the configured one.
+    #[must_use]
+    pub fn param(&self, param: WalkParam) -> Option<f64> {
+        self.params.get(param.index()).copied().filter(|v| !v.is_nan())
+    }
+
+    /// Checks what [`parse`](Self::parse) checks.
     ///
     /// # Errors
     /// The first bad field.
     pub fn validate(&self) -> Result<(), MsgError> {
-        let c = Self::CHECK;
-        let kind = c.code::<WalkKind>("kind", None, self.kind)?;
-        if !matches!(kind, WalkKind::Walk | WalkKind::SetParams) {
-            return Ok(());
-        }
-        for p in WalkParam::ALL {
-            let i = p.index();
-            let v = self.params.get(i).copied().unwrap_or(f64::NAN);
-            if self.mask & (1 << i) != 0 {
-                let (min, max) = p.wire_range();
-                c.range("params", Some(index(i)), v, min, max)?;
-            } else if !v.is_nan() {
-                return Err(c.err(
-                    "params",
-                    Some(index(i)),
-                    Problem::Inconsistent("a value is given but its mask bit is clear (use NaN to keep)"),
-                ));
-            }
-        }
-        c.zeros("reserved", &self.reserved, 0)
+        self.parse().map(drop)
     }
 }
 
@@ -1261,8 +1328,8 @@ mod tests {
         let mut r = ok;
         r.kind = 6;
         assert_eq!(field_of(r.validate()), ("kind", None));
-        // A given parameter that is NaN or out of range.
-        let r = WalkRequest::walk(1, 2, 0).with_param(WalkParam::StepHeightM, f64::NAN);
+        // A parameter that is infinite or out of range (NaN is "keep").
+        let r = WalkRequest::walk(1, 2, 0).with_param(WalkParam::StepHeightM, f64::INFINITY);
         assert_eq!(field_of(r.validate()), ("params", Some(2)));
         let r = WalkRequest::walk(1, 2, 0).with_param(WalkParam::SspS, 0.0);
         assert_eq!(field_of(r.validate()), ("params", Some(5)));
@@ -1273,18 +1340,39 @@ mod tests {
         let e = r.validate().expect_err("backwards");
         assert_eq!((e.field, e.index), ("params", Some(0)));
         assert!(e.to_string().contains("-0.1"), "{e}");
-        // A value without its mask bit.
-        let mut r = WalkRequest::walk(1, 2, 0);
-        r.params[1] = 0.2;
-        let e = r.validate().expect_err("mask");
-        assert_eq!((e.field, e.index), ("params", Some(1)));
-        assert!(matches!(e.problem, Problem::Inconsistent(_)));
+        let mut r = ok;
+        r.reserved = [0, 1, 0];
+        assert_eq!(field_of(r.validate()), ("reserved", Some(1)));
         // An emergency stop is never refused for its other fields.
         let mut e = WalkRequest::new(3, 4, WalkKind::EmergencyStop);
         e.params = [f64::INFINITY; 8];
-        e.mask = 0xff;
-        e.reserved = [1, 2];
-        assert_eq!(e.validate(), Ok(()));
+        e.reserved = [1, 2, 3];
+        assert_eq!(e.parse(), Ok(Request::EmergencyStop));
+    }
+
+    #[test]
+    fn a_request_parses_to_what_it_carries_and_back() {
+        let changes = ParamChanges::NONE
+            .with(WalkParam::StepLengthM, 0.2)
+            .unwrap()
+            .with(WalkParam::TurnRad, -0.1)
+            .unwrap();
+        let requests = [
+            Request::Walk { steps: 4, params: changes },
+            Request::Walk { steps: 0, params: ParamChanges::NONE },
+            Request::SetParams(changes),
+            Request::Stop,
+            Request::EmergencyStop,
+            Request::ClearFault,
+        ];
+        for r in requests {
+            let msg = WalkRequest::from_request(7, 8, &r);
+            assert_eq!(msg.parse(), Ok(r));
+            assert_eq!(msg.kind(), Ok(r.kind()));
+            for p in WalkParam::ALL {
+                assert_eq!(msg.param(p), r.params().get(p));
+            }
+        }
     }
 
     #[test]

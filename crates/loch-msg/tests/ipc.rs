@@ -102,7 +102,7 @@ fn round_trip_of_every_message_type() {
     w_pub.publish_copy(&walk).unwrap();
     let got = w_sub.try_latest().unwrap().unwrap();
     // NaN != NaN, so compare field by field.
-    assert_eq!((got.seq, got.kind, got.steps, got.mask), (4, WalkKind::Walk.code(), 6, walk.mask));
+    assert_eq!((got.seq, got.kind, got.steps), (4, WalkKind::Walk.code(), 6));
     assert_eq!(got.param(WalkParam::StepLengthM), Some(0.3));
     assert_eq!(got.param(WalkParam::DspS), None);
     assert!(got.params[WalkParam::DspS.index()].is_nan());

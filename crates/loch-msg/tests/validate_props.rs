@@ -95,14 +95,18 @@ proptest! {
     #[test]
     fn walk_request(
         seq in any::<u64>(), t_ns in any::<u64>(), params in f64s::<8>(), steps in any::<u32>(),
-        kind in code(), mask in any::<u8>(), reserved in bytes::<2>(),
+        kind in code(), reserved in bytes::<3>(),
     ) {
-        let m = WalkRequest { seq, t_ns, params, steps, kind, mask, reserved };
+        let m = WalkRequest { seq, t_ns, params, steps, kind, reserved };
         let _ = m.validate();
         for p in loch_msg::WalkParam::ALL {
             let _ = m.param(p);
         }
         let _ = m.kind();
+        // What parses is what it carries: the request made again parses the same.
+        if let Ok(r) = m.parse() {
+            prop_assert_eq!(WalkRequest::from_request(seq, t_ns, &r).parse(), Ok(r));
+        }
     }
 
     #[test]

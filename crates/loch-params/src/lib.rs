@@ -2,7 +2,7 @@
 #![forbid(unsafe_code)]
 
 /// One walking parameter. The discriminant is its index: in [`WalkParam::ALL`], in the wire's
-/// parameter array and mask bit, in every per-parameter array.
+/// parameter array, in every per-parameter array.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[repr(u8)]
 pub enum WalkParam {
@@ -167,6 +167,19 @@ impl WalkParam {
         self.row().wire_range
     }
 
+    /// `value` if it is finite and within [`wire_range`](Self::wire_range).
+    ///
+    /// # Errors
+    /// [`ParamError::OutOfRange`], naming the parameter, the value and the range.
+    pub fn check(self, value: f64) -> Result<f64, ParamError> {
+        let (min, max) = self.wire_range();
+        if value.is_finite() && (min..=max).contains(&value) {
+            Ok(value)
+        } else {
+            Err(ParamError::OutOfRange { param: self, value })
+        }
+    }
+
     /// The parameter whose [`name`](Self::name) is `name`.
     #[must_use]
     pub fn from_name(name: &str) -> Option<Self> {
@@ -191,6 +204,77 @@ pub const NAMES: [&str; COUNT] = {
     names
 };
 
+/// Why a value for a walking parameter was refused.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    /// Not finite, or outside the parameter's [`WalkParam::wire_range`].
+    #[error(
+        "{param} = {value} {unit} is outside [{min}, {max}] {unit}",
+        unit = param.unit(),
+        min = param.wire_range().0,
+        max = param.wire_range().1
+    )]
+    OutOfRange {
+        /// The parameter.
+        param: WalkParam,
+        /// The value given.
+        value: f64,
+    },
+}
+
+/// New values for some of the walking parameters; the others keep theirs. Every value it
+/// holds is finite and within its parameter's [`WalkParam::wire_range`]: it is made by
+/// [`with`](Self::with) or [`from_array`](Self::from_array), which refuse any other.
+///
+/// On the wire and in traces "not given" is NaN ([`to_array`](Self::to_array)); here it is
+/// `None`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ParamChanges([Option<f64>; COUNT]);
+
+impl ParamChanges {
+    /// No change.
+    pub const NONE: Self = Self([None; COUNT]);
+
+    /// These changes and `param` set to `value`.
+    ///
+    /// # Errors
+    /// [`ParamError::OutOfRange`] for a value outside the parameter's wire range.
+    pub fn with(mut self, param: WalkParam, value: f64) -> Result<Self, ParamError> {
+        self.0[param.index()] = Some(param.check(value)?);
+        Ok(self)
+    }
+
+    /// The new value of `param`, or `None` to keep the current one.
+    #[must_use]
+    pub const fn get(&self, param: WalkParam) -> Option<f64> {
+        self.0[param.index()]
+    }
+
+    /// The parameters given, with their values, in index order.
+    pub fn given(&self) -> impl Iterator<Item = (WalkParam, f64)> + '_ {
+        WalkParam::ALL.into_iter().filter_map(|p| self.get(p).map(|v| (p, v)))
+    }
+
+    /// The wire and trace form: each value in index order, NaN where none is given.
+    #[must_use]
+    pub fn to_array(&self) -> [f64; COUNT] {
+        self.0.map(|v| v.unwrap_or(f64::NAN))
+    }
+
+    /// From the wire and trace form: NaN is "not given".
+    ///
+    /// # Errors
+    /// [`ParamError::OutOfRange`] for the first other value that is not finite or outside
+    /// its parameter's wire range.
+    pub fn from_array(values: &[f64; COUNT]) -> Result<Self, ParamError> {
+        WalkParam::ALL
+            .into_iter()
+            .zip(values)
+            .filter(|(_, v)| !v.is_nan())
+            .try_fold(Self::NONE, |changes, (p, &v)| changes.with(p, v))
+    }
+}
+
 impl core::fmt::Display for WalkParam {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str(self.name())
@@ -213,5 +297,24 @@ mod tests {
         }
         assert_eq!(NAMES.len(), COUNT);
         assert_eq!(WalkParam::from_name("step_length"), None);
+    }
+
+    #[test]
+    fn changes_hold_only_values_within_their_range() {
+        let c = ParamChanges::NONE.with(WalkParam::SspS, 0.8).unwrap();
+        assert_eq!((c.get(WalkParam::SspS), c.get(WalkParam::DspS)), (Some(0.8), None));
+        assert_eq!(c.given().collect::<Vec<_>>(), vec![(WalkParam::SspS, 0.8)]);
+        let wire = c.to_array();
+        assert!(wire[WalkParam::DspS.index()].is_nan());
+        assert_eq!(ParamChanges::from_array(&wire), Ok(c));
+        // Outside the range, or not finite: refused, naming the parameter, value and range.
+        let e = ParamChanges::NONE.with(WalkParam::StepLengthM, -0.1).unwrap_err();
+        assert_eq!(e.to_string(), "step_length_m = -0.1 m is outside [0, 1] m");
+        for bad in [f64::INFINITY, f64::NEG_INFINITY, 10.5] {
+            let mut wire = [f64::NAN; COUNT];
+            wire[WalkParam::SspS.index()] = bad;
+            let e = ParamChanges::from_array(&wire).unwrap_err();
+            assert_eq!(e, ParamError::OutOfRange { param: WalkParam::SspS, value: bad });
+        }
     }
 }

@@ -111,7 +111,16 @@ fn the_contract_fields_are_there() {
     };
     has(
         RecordKind::Sensor,
-        &["seq", "t_ns", "ft_left_lf", "ft_right_rf", "sole_left_n", "sole_right_n", "gyro_rpy_w_rad", "gyro_rate_rad_s"],
+        &[
+            "seq",
+            "t_ns",
+            "ft_left_lf",
+            "ft_right_rf",
+            "sole_left_n",
+            "sole_right_n",
+            "gyro_rpy_w_rad",
+            "gyro_rate_rad_s",
+        ],
     );
     has(RecordKind::Command, &["seq", "t_ns", "q_rad"]);
     has(RecordKind::Status, &["seq", "t_ns", "phase", "base_foot", "zmp_ref_w_m", "zmp_meas_w_m", "com_w_m"]);

@@ -41,7 +41,7 @@ enum Cmd {
 const EXIT_USAGE: u8 = 64;
 
 fn main() -> ExitCode {
-    loch_msg::init_logging();
+    loch_runtime::init_logging();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {

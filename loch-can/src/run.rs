@@ -68,7 +68,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     )?;
     let mut start = [0.0; loch_model::JOINT_COUNT];
     start.copy_from_slice(standing.as_slice());
-    let (ipc, node) = loch_msg::start_daemon(
+    let (ipc, node) = loch_runtime::start_daemon(
         "loch-can",
         &loaded.config.realtime.can.settings(),
         args.ipc_prefix.as_deref(),
@@ -147,21 +147,21 @@ fn serve<B: loch_canopen::CanBus>(
     let mut commands = node.subscriber::<JointCommand>(COMMAND_SERVICE)?;
     let mut states = node.publisher::<JointState>(JOINT_STATE_SERVICE)?;
     let mut health = node.publisher::<loch_msg::LoopHealth>(loch_msg::HEALTH_SERVICE)?;
-    let mut lateness = loch_msg::LoopReport::new(loch_msg::Daemon::Can);
+    let mut lateness = loch_runtime::LoopReport::new(loch_msg::Daemon::Can);
     // The operator's clear-fault (`loch-ctrl clear-fault`) also clears the drives: a quick
     // stop latched when the commands stopped, and CiA 402 faults. Nothing else re-enables them.
     let mut walks = node.subscriber::<WalkRequest>(WALK_SERVICE)?;
     info!("actuation on {bus_count} bus(es), {} (ipc prefix `{}`)", args.bus, ipc.effective_prefix());
-    let mut notify = loch_msg::Notifier::from_env();
+    let mut notify = loch_runtime::Notifier::from_env();
     notify.ready();
     // Each period from the buffer, on a fixed grid: each cycle's SYNC is an interpolation
     // period to the drives, so a cycle woken late drops the slots it missed and goes out on
     // the next slot of the grid that is at least SYNC_MIN_SPACING of a period after its SYNC:
     // two SYNCs are never closer. The commands of the periods that passed are dropped once
     // too old (`max_command_age_s`).
-    let mut pacer = loch_msg::Pacer::grid(Duration::ZERO);
-    let mut discarded = loch_msg::CountLog::default();
-    let mut dropped_slots = loch_msg::CountLog::default();
+    let mut pacer = loch_runtime::Pacer::grid(Duration::ZERO);
+    let mut discarded = loch_runtime::CountLog::default();
+    let mut dropped_slots = loch_runtime::CountLog::default();
     let mut all_enabled = false;
     let mut last_command = Instant::now();
     let mut silent_logged = false;
@@ -259,7 +259,7 @@ const SHUTDOWN_QUICK_STOP: Duration = Duration::from_millis(200);
 /// how many confirmed. The joint states of those cycles are still published.
 fn shut_down<B: loch_canopen::CanBus>(
     core: &mut ActuationCore<B>,
-    pacer: &mut loch_msg::Pacer,
+    pacer: &mut loch_runtime::Pacer,
     states: &mut loch_msg::Publisher<JointState>,
 ) {
     core.master_mut().request_quick_stop();

@@ -239,7 +239,7 @@ pub struct LoopJson {
 }
 
 /// How long `loch-ctrl status` waits for the daemons' loop lateness (each publishes it every
-/// `loch_msg::HEALTH_PERIOD_NS`).
+/// `loch_runtime::HEALTH_PERIOD_NS`).
 const HEALTH_WAIT: Duration = Duration::from_millis(150);
 
 /// The latest loop lateness of each daemon that reports one within 0.15 s (returns

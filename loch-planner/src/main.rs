@@ -46,7 +46,7 @@ const CATCH_UP_TICKS: usize = 40;
 const FALLBACK_PERIODS: f64 = 1.5;
 
 fn main() -> ExitCode {
-    loch_msg::init_logging();
+    loch_runtime::init_logging();
     match run(&Args::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -58,7 +58,7 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> anyhow::Result<()> {
     let loaded = loch_config::load(args.config.as_deref())?;
-    let (ipc, node) = loch_msg::start_daemon(
+    let (ipc, node) = loch_runtime::start_daemon(
         "loch-planner",
         &loaded.config.realtime.planner.settings(),
         args.ipc_prefix.as_deref(),
@@ -70,7 +70,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut commands = node.publisher::<JointCommand>(COMMAND_SERVICE)?;
     let mut status = node.publisher::<PlannerStatus>(STATUS_SERVICE)?;
     let mut health = node.publisher::<loch_msg::LoopHealth>(loch_msg::HEALTH_SERVICE)?;
-    let mut lateness = loch_msg::LoopReport::new(loch_msg::Daemon::Planner);
+    let mut lateness = loch_runtime::LoopReport::new(loch_msg::Daemon::Planner);
 
     let period_s = loaded.config.timing.control_period_s();
     let mut core = PlannerCore::from_config(loaded.model.clone(), &loaded.config, period_s, monotonic_ns())
@@ -91,7 +91,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
         ipc.effective_prefix()
     );
 
-    let mut notify = loch_msg::Notifier::from_env();
+    let mut notify = loch_runtime::Notifier::from_env();
     notify.ready();
     let period = Duration::from_secs_f64(period_s);
     // Each tick starts on the sensor frame it will use, announced on loch/sensor/arrived.
@@ -117,7 +117,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut last_state = None;
     let mut refusals = loch_msg::Refusals::default();
     let mut timer_ticks = 0u64;
-    let mut timer_log = loch_msg::CountLog::default();
+    let mut timer_log = loch_runtime::CountLog::default();
     'ticks: loop {
         if shutdown_at.is_none() && node.wait(Duration::ZERO).is_err() {
             warn!("termination requested: safe stop, then exit");

@@ -50,7 +50,7 @@ const SOURCE_WAIT_PERIODS: u32 = 10;
 const SILENT_AFTER: Duration = Duration::from_millis(500);
 
 fn main() -> ExitCode {
-    loch_msg::init_logging();
+    loch_runtime::init_logging();
     match run(&Args::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -62,7 +62,7 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> anyhow::Result<()> {
     let loaded = loch_config::load(args.config.as_deref())?;
-    let (ipc, node) = loch_msg::start_daemon(
+    let (ipc, node) = loch_runtime::start_daemon(
         "loch-sensor",
         &loaded.config.realtime.sensor.settings(),
         args.ipc_prefix.as_deref(),
@@ -95,11 +95,11 @@ fn run(args: &Args) -> anyhow::Result<()> {
         loaded.config.timing.sensor_rate_hz,
         ipc.effective_prefix()
     );
-    let mut notify = loch_msg::Notifier::from_env();
+    let mut notify = loch_runtime::Notifier::from_env();
     notify.ready();
-    let mut pacer = loch_msg::Pacer::new(period, 100);
+    let mut pacer = loch_runtime::Pacer::new(period, 100);
     let mut health = node.publisher::<loch_msg::LoopHealth>(loch_msg::HEALTH_SERVICE)?;
-    let mut lateness = loch_msg::LoopReport::new(loch_msg::Daemon::Sensor);
+    let mut lateness = loch_runtime::LoopReport::new(loch_msg::Daemon::Sensor);
     let mut refused = 0u64;
     let mut last_frame = Instant::now();
     let mut silent_logged = false;

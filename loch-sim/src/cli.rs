@@ -48,7 +48,7 @@ pub fn main() -> ExitCode {
                 eprintln!("loch-sim: {}", crate::twin::hand_over());
                 return ExitCode::from(2);
             }
-            loch_msg::init_logging();
+            loch_runtime::init_logging();
             match crate::serve::run(&args) {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {

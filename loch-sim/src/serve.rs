@@ -84,9 +84,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let params = loaded.config.walk.params;
     let standing = loch_gait::evaluate::standing_posture(&loaded.model, loaded.config.planner, params)?;
     let floor = Floor::by_name(&args.floor, params.step_length_m, params.step_width_m)?;
-    let (ipc, node) = loch_msg::start_daemon(
+    let (ipc, node) = loch_runtime::start_daemon(
         "loch-sim",
-        &loch_msg::realtime::RealtimeSettings::default(),
+        &loch_runtime::realtime::RealtimeSettings::default(),
         args.ipc_prefix.as_deref(),
         args.ipc_root.as_deref(),
     )?;
@@ -119,16 +119,16 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         setup.bus_count,
         ipc.effective_prefix()
     );
-    let mut notify = loch_msg::Notifier::from_env();
+    let mut notify = loch_runtime::Notifier::from_env();
     notify.ready();
     let period = Duration::from_secs_f64(1.0 / loaded.config.timing.sensor_rate_hz);
     let (mut support, mut phase) = (loch_model::Side::Right, 0u8);
     let mut seq = 0u64;
     let mut fall_logged = false;
     let mut refusals = loch_msg::Refusals::default();
-    let mut pacer = loch_msg::Pacer::new(period, 100);
+    let mut pacer = loch_runtime::Pacer::new(period, 100);
     let mut health = node.publisher::<loch_msg::LoopHealth>(loch_msg::HEALTH_SERVICE)?;
-    let mut lateness = loch_msg::LoopReport::new(loch_msg::Daemon::Sim);
+    let mut lateness = loch_runtime::LoopReport::new(loch_msg::Daemon::Sim);
     while node.wait(Duration::ZERO).is_ok() {
         notify.watchdog();
         if let Some(s) = status.try_latest_or(|seq, e| refusals.log("planner status", seq, e))? {

@@ -137,7 +137,7 @@ impl TimingSection {
 }
 
 /// `[realtime.sensor]`, `[realtime.planner]`, `[realtime.can]`: the real-time set-up of one
-/// daemon, applied by [`loch_msg::realtime::apply`] first thing in its `main`. The default
+/// daemon, applied by [`loch_runtime::realtime::apply`] first thing in its `main`. The default
 /// asks for nothing (the normal scheduler, all CPUs, pageable memory), so the simulator and
 /// CI runs do not depend on privileges.
 ///
@@ -155,11 +155,11 @@ pub struct DaemonRealtime {
 }
 
 impl DaemonRealtime {
-    /// The settings for [`loch_msg::realtime::apply`]. Values out of range (which a validated
+    /// The settings for [`loch_runtime::realtime::apply`]. Values out of range (which a validated
     /// configuration does not hold) become requests that `apply` refuses with a warning.
     #[must_use]
-    pub fn settings(&self) -> loch_msg::realtime::RealtimeSettings {
-        loch_msg::realtime::RealtimeSettings {
+    pub fn settings(&self) -> loch_runtime::realtime::RealtimeSettings {
+        loch_runtime::realtime::RealtimeSettings {
             fifo_priority: u8::try_from(self.fifo_priority).unwrap_or(u8::MAX),
             cpus: self.cpus.iter().map(|&c| usize::try_from(c).unwrap_or(usize::MAX)).collect(),
             lock_memory: self.lock_memory,
@@ -167,8 +167,8 @@ impl DaemonRealtime {
     }
 
     fn validate(&self, section: &'static str, file: &Path) -> Result<(), ConfigError> {
-        let max_priority = f64::from(loch_msg::realtime::MAX_FIFO_PRIORITY);
-        if !(0..=i64::from(loch_msg::realtime::MAX_FIFO_PRIORITY)).contains(&self.fifo_priority) {
+        let max_priority = f64::from(loch_runtime::realtime::MAX_FIFO_PRIORITY);
+        if !(0..=i64::from(loch_runtime::realtime::MAX_FIFO_PRIORITY)).contains(&self.fifo_priority) {
             return Err(ConfigError::OutOfRange {
                 file: file.to_path_buf(),
                 section,
@@ -179,7 +179,7 @@ impl DaemonRealtime {
                 unit: "(0: the normal scheduler)",
             });
         }
-        let max_cpu = loch_msg::realtime::MAX_CPUS as i64 - 1;
+        let max_cpu = loch_runtime::realtime::MAX_CPUS as i64 - 1;
         if let Some(&cpu) = self.cpus.iter().find(|&&c| !(0..=max_cpu).contains(&c)) {
             return Err(ConfigError::OutOfRange {
                 file: file.to_path_buf(),

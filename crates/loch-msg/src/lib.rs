@@ -5,13 +5,10 @@ mod codes;
 mod config;
 mod error;
 mod ipc;
-mod lateness;
 mod messages;
 mod names;
-pub mod realtime;
-mod runtime;
-pub mod service;
 pub mod text;
+mod time;
 mod validate;
 
 pub use codes::{
@@ -28,7 +25,6 @@ pub use ipc::{
     PublisherId, RecvCounters, Refusals, Rejected, Subscriber, cleanup_dead_nodes, list_nodes, open_node,
     remove_leftovers,
 };
-pub use lateness::{HEALTH_PERIOD_NS, Lateness, LoopReport};
 pub use messages::{
     CAN_MAX_CLASSIC_DATA, CAN_MAX_DATA, CAN_MAX_EXTENDED_ID, CAN_MAX_STANDARD_ID, CanFrameMsg,
     FAULT_TEXT_LEN, JointCommand, JointState, LoopHealth, Message, ParamChanges, PlannerStatus, Qos, Request,
@@ -39,13 +35,10 @@ pub use names::{
     MAX_BUS_NAME_LEN, SENSOR_SERVICE, SIM_CONTROL_SERVICE, SIM_SENSOR_SERVICE, SIM_STATE_SERVICE,
     STATUS_SERVICE, WALK_SERVICE, arrival_service, can_service_name,
 };
-pub use runtime::{
-    CountLog, Pacer, init_logging, monotonic_ns, nanos, next_on_grid, seconds, spaced_on_grid, start_daemon,
-};
-pub use service::Notifier;
+pub use time::{monotonic_ns, nanos, seconds};
 pub use validate::{
-    MAX_ANGLE_RAD, MAX_FORCE_N, MAX_JOINT_RAD, MAX_MARGIN_M, MAX_PERIOD_S, MAX_POSITION_M, MAX_RATE_RAD_S,
-    MAX_TORQUE_NM,
+    MAX_ANGLE_RAD, MAX_FORCE_N, MAX_JOINT_RAD, MAX_LATENESS_S, MAX_MARGIN_M, MAX_PERIOD_S, MAX_POSITION_M,
+    MAX_RATE_RAD_S, MAX_TORQUE_NM,
 };
 
 /// Re-exported so that users name the same iceoryx2 as this crate.

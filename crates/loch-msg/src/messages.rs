@@ -1132,7 +1132,7 @@ impl LoopHealth {
     /// The first bad field.
     pub fn validate(&self) -> Result<(), MsgError> {
         let c = Self::CHECK;
-        const HOUR_S: f64 = crate::lateness::LATENESS_LIMIT_S;
+        const HOUR_S: f64 = crate::validate::MAX_LATENESS_S;
         c.range("late_p50_s", None, self.late_p50_s, 0.0, HOUR_S)?;
         c.range("late_p99_s", None, self.late_p99_s, self.late_p50_s, HOUR_S)?;
         c.range("late_p999_s", None, self.late_p999_s, self.late_p99_s, HOUR_S)?;

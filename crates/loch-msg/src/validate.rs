@@ -19,6 +19,9 @@ pub const MAX_RATE_RAD_S: f64 = 100.0;
 pub const MAX_JOINT_RAD: f64 = core::f64::consts::TAU;
 /// Largest accepted period or jitter (s).
 pub const MAX_PERIOD_S: f64 = 1.0;
+/// The largest lateness a [`LoopHealth`](crate::LoopHealth) carries (s); a longer one is
+/// reported as this.
+pub const MAX_LATENESS_S: f64 = 3600.0;
 /// Largest accepted position magnitude in {W} (m) (ZMP, centre of mass).
 pub const MAX_POSITION_M: f64 = 1.0e4;
 /// Largest accepted ZMP margin magnitude (m).

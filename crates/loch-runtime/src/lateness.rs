@@ -2,8 +2,7 @@
 //! start (no allocation, a few adds per record), its quantiles, and the [`LoopHealth`]
 //! message that carries them on `loch/health` ten times a second.
 
-use crate::codes::Daemon;
-use crate::messages::LoopHealth;
+use loch_msg::{Daemon, LoopHealth, MAX_LATENESS_S as LATENESS_LIMIT_S};
 
 /// Sub-buckets per power of two: a quantile is read to within 1/8 (12.5 %) of its value.
 const SUB: u64 = 8;
@@ -111,9 +110,6 @@ pub struct LoopReport {
     seq: u64,
     next_ns: u64,
 }
-
-/// The largest lateness a [`LoopHealth`] carries (s); a longer one is reported as this.
-pub const LATENESS_LIMIT_S: f64 = 3600.0;
 
 /// How often a daemon publishes its [`LoopHealth`] (ns): often enough that `loch-ctrl
 /// status` has every daemon's within a tenth of a second.

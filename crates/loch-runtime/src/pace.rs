@@ -1,67 +1,5 @@
-//! What every LOCH process's thin `main` needs besides the IPC: the clock of `t_ns` and the log
-//! output. The cores never call these: time is read once in `main` and injected.
-
-use iceoryx2::prelude::LogLevel;
-
-/// Nanoseconds on `CLOCK_MONOTONIC`: the clock of every message's `t_ns`. It is one clock for
-/// every process of the host (time since boot, not counting suspend), so the `t_ns` of
-/// different publishers compare; it never jumps with the wall clock.
-#[must_use]
-#[allow(unsafe_code)]
-pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: clock_gettime only writes the timespec it is given a pointer to, which lives on
-    // this stack frame; CLOCK_MONOTONIC exists on every Linux.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    if rc != 0 {
-        return 0;
-    }
-    let secs = u64::try_from(ts.tv_sec).unwrap_or(0);
-    let nanos = u64::try_from(ts.tv_nsec).unwrap_or(0);
-    secs.saturating_mul(1_000_000_000).saturating_add(nanos)
-}
-
-/// Sets up a LOCH process's log output: `tracing` events to stderr, filtered by `RUST_LOG`
-/// (default `info`), and iceoryx2's own console logger at `IOX2_LOG_LEVEL` (default `warn`).
-/// Call it first in `main`; a second call, or one after another subscriber was installed,
-/// changes nothing.
-pub fn init_logging() {
-    iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Warn);
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    // Colours only on a terminal: a journal or a log file gets plain text.
-    let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(ansi)
-        .try_init();
-}
-
-/// A daemon's start: the real-time set-up of `settings` first (before any thread starts, so
-/// later threads inherit it), each item logged as applied or as a warning; then the IPC
-/// configuration (the options, else `LOCH_IPC_PREFIX` / `LOCH_IPC_ROOT`, else the defaults),
-/// the resources of dead nodes of a crashed predecessor removed (logged), and the node `name`.
-///
-/// # Errors
-/// An IPC configuration or node that cannot be set up.
-pub fn start_daemon(
-    name: &str,
-    settings: &crate::realtime::RealtimeSettings,
-    ipc_prefix: Option<&str>,
-    ipc_root: Option<&std::path::Path>,
-) -> Result<(crate::IpcConfig, crate::IpcNode), crate::IpcSetupError> {
-    let rt = crate::realtime::apply(settings);
-    rt.applied.iter().for_each(|a| tracing::info!("real-time: {a}"));
-    rt.warnings.iter().for_each(|w| tracing::warn!("real-time: {w}"));
-    let ipc = crate::IpcConfig::resolve(ipc_prefix, ipc_root)?;
-    let cleaned = crate::cleanup_dead_nodes(&ipc)?;
-    if cleaned.cleaned > 0 {
-        tracing::warn!("removed the resources of {} dead node(s) of a crashed predecessor", cleaned.cleaned);
-    }
-    let node = crate::open_node(&ipc, name)?;
-    Ok((ipc, node))
-}
+//! A loop's own timer on the monotonic clock, the grid its deadlines lie on, and a count
+//! logged at most once a second.
 
 /// A loop's own timer: one wake-up per period on the monotonic clock. A loop woken late runs
 /// its missed periods back to back, up to `catch_up` periods; later than that it starts the
@@ -94,7 +32,7 @@ impl Pacer {
             grid: false,
             next: now,
             dropped: 0,
-            origin: (now, crate::monotonic_ns()),
+            origin: (now, loch_msg::monotonic_ns()),
             late_ns: 0,
         }
     }
@@ -113,7 +51,7 @@ impl Pacer {
     }
 
     /// The scheduled start of the current period on the monotonic clock of
-    /// [`crate::monotonic_ns`] (ns): the deadline the last [`wait`](Self::wait) waited for
+    /// [`loch_msg::monotonic_ns`] (ns): the deadline the last [`wait`](Self::wait) waited for
     /// (its wake-up time when the clock started again), the construction time before the
     /// first. A loop catching up gives each missed period its own time this way.
     #[must_use]
@@ -223,19 +161,6 @@ pub fn spaced_on_grid(
     (due + period.saturating_mul(u32::try_from(skipped).unwrap_or(u32::MAX)), skipped)
 }
 
-/// Nanoseconds of a time in seconds, for a message's `t_ns` (negative and non-finite times
-/// give 0).
-#[must_use]
-pub fn nanos(t_s: f64) -> u64 {
-    if t_s.is_finite() && t_s > 0.0 { (t_s * 1e9).round() as u64 } else { 0 }
-}
-
-/// Seconds of a message's `t_ns`.
-#[must_use]
-pub fn seconds(t_ns: u64) -> f64 {
-    t_ns as f64 * 1e-9
-}
-
 /// A growing count logged at most once a second: what it grew by since it was last logged.
 #[derive(Debug)]
 pub struct CountLog {
@@ -266,6 +191,7 @@ impl CountLog {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use loch_msg::monotonic_ns;
 
     #[test]
     fn a_pacer_woken_too_late_starts_its_clock_again() {
@@ -346,19 +272,5 @@ mod tests {
         pacer.wait();
         let next = pacer.scheduled_ns() - start;
         assert!(next > since && next.is_multiple_of(10_000_000), "{next} ns");
-    }
-
-    #[test]
-    fn monotonic_ns_does_not_go_back() {
-        let a = monotonic_ns();
-        let b = monotonic_ns();
-        assert!(a > 0);
-        assert!(b >= a);
-    }
-
-    #[test]
-    fn init_logging_twice_is_harmless() {
-        init_logging();
-        init_logging();
     }
 }

@@ -1,7 +1,7 @@
 //! Locked memory covers the whole process, so it is tried in a child process: this test binary
 //! again, running only the ignored `child_locks_memory`.
 
-use loch_msg::realtime::{RealtimeItem, RealtimeSettings, apply};
+use loch_runtime::realtime::{RealtimeItem, RealtimeSettings, apply};
 use std::process::Command;
 
 /// The locked memory of this process (kB), from `/proc/self/status`.

@@ -17,8 +17,8 @@
 //! The source reads whatever bytes are there without blocking, finds packets by their magic,
 //! drops those whose CRC, version or values are wrong (counted), and gives the newest good one.
 
-use crate::{SensorSource, SourceError, nanos};
-use loch_msg::{SensorFrame, SensorSource as SourceCode};
+use crate::{FrameSource, SourceError, nanos};
+use loch_msg::{SensorFrame, SensorSource};
 use std::fs::File;
 use std::io::{ErrorKind, Read};
 use std::os::unix::fs::OpenOptionsExt;
@@ -111,7 +111,7 @@ const fn libc_nonblock() -> i32 {
     0o4000
 }
 
-impl SensorSource for HardwareSource {
+impl FrameSource for HardwareSource {
     fn name(&self) -> &'static str {
         "hardware"
     }
@@ -142,7 +142,7 @@ impl SensorSource for HardwareSource {
             sole_right_n: std::array::from_fn(|k| f(16 + k)),
             gyro_rpy_w_rad: std::array::from_fn(|k| f(20 + k)),
             gyro_rate_rad_s: std::array::from_fn(|k| f(23 + k)),
-            source: SourceCode::Hardware as u8,
+            source: SensorSource::Hardware as u8,
             ..SensorFrame::default()
         };
         if let Err(e) = frame.validate() {
@@ -200,7 +200,7 @@ mod tests {
         let mut src = HardwareSource::open(&path).expect("open");
         let frame = src.read(1.0).expect("reads").expect("a frame");
         assert_eq!(frame.ft_left_lf[2], 320.0, "the newest good packet");
-        assert_eq!(frame.source, SourceCode::Hardware as u8);
+        assert_eq!(frame.source, SensorSource::Hardware as u8);
         let c = src.counters();
         assert_eq!((c.packets, c.crc_errors), (2, 1));
         assert!(c.skipped_bytes >= 5);

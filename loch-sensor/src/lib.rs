@@ -3,7 +3,7 @@
 pub mod hardware;
 pub mod replay;
 
-use loch_msg::{SIM_SENSOR_SERVICE, SensorFrame, SensorSource as SourceCode, Subscriber};
+use loch_msg::{SIM_SENSOR_SERVICE, SensorFrame, SensorSource, Subscriber};
 
 pub use loch_msg::nanos;
 
@@ -23,7 +23,7 @@ pub enum SourceError {
 
 /// A sensor source: the simulator, a recorded trace, or the hardware. Non-blocking: `Ok(None)`
 /// means nothing new yet.
-pub trait SensorSource {
+pub trait FrameSource {
     /// The source's name, for logs.
     fn name(&self) -> &'static str;
     /// The next sample at `now_s`, if there is one.
@@ -40,7 +40,7 @@ pub trait SensorSource {
 /// time it was sensed and each is published once (numbered by this source): a simulator that
 /// stops shows up as no new frames (the planner's staleness check), never as fresh copies; a
 /// frame that fails validation is refused. The simulator announces each frame, so the loop reads
-/// it as it arrives ([`SensorSource::arrivals`]).
+/// it as it arrives ([`FrameSource::arrivals`]).
 pub struct SimLinkSource {
     raw: Subscriber<SensorFrame>,
     arrivals: loch_msg::Arrivals,
@@ -62,7 +62,7 @@ impl SimLinkSource {
     }
 }
 
-impl SensorSource for SimLinkSource {
+impl FrameSource for SimLinkSource {
     fn name(&self) -> &'static str {
         "sim"
     }
@@ -71,7 +71,7 @@ impl SensorSource for SimLinkSource {
         let Some(raw) = self.raw.try_latest().map_err(|e| SourceError::Sim(e.to_string()))? else {
             return Ok(None);
         };
-        let frame = SensorFrame { seq: self.seq + 1, source: SourceCode::Sim as u8, ..raw };
+        let frame = SensorFrame { seq: self.seq + 1, source: SensorSource::Sim as u8, ..raw };
         frame.validate().map_err(SourceError::Invalid)?;
         self.seq += 1;
         Ok(Some(frame))

@@ -4,7 +4,7 @@
 use anyhow::{Context, bail};
 use clap::{Parser, ValueEnum};
 use loch_msg::{SENSOR_SERVICE, SensorFrame, monotonic_ns};
-use loch_sensor::{SensorSource, SimLinkSource};
+use loch_sensor::{FrameSource, SimLinkSource};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -68,7 +68,7 @@ fn run(args: &Args) -> anyhow::Result<()> {
         args.ipc_prefix.as_deref(),
         args.ipc_root.as_deref(),
     )?;
-    let mut source: Box<dyn SensorSource> = match args.source {
+    let mut source: Box<dyn FrameSource> = match args.source {
         Source::Sim => Box::new(SimLinkSource::open(&node)?),
         Source::Replay => {
             let Some(file) = &args.file else {

@@ -1,8 +1,8 @@
 //! A recorded trace as the sensor source: the sensor frames of an MCAP trace (`loch/sensor`),
 //! published again at their recorded pace from the moment the replay starts.
 
-use crate::{SensorSource, SourceError, nanos};
-use loch_msg::{SensorFrame, SensorSource as SourceCode};
+use crate::{FrameSource, SourceError, nanos};
+use loch_msg::{SensorFrame, SensorSource};
 use loch_trace::{Record, TraceReader};
 use std::path::Path;
 
@@ -31,7 +31,7 @@ impl ReplaySource {
                     sole_right_n: s.sole_right_n,
                     gyro_rpy_w_rad: s.gyro_rpy_w_rad,
                     gyro_rate_rad_s: s.gyro_rate_rad_s,
-                    source: SourceCode::Replay as u8,
+                    source: SensorSource::Replay as u8,
                     ..SensorFrame::default()
                 };
                 frames.push((m.log_time_ns, frame));
@@ -65,7 +65,7 @@ impl ReplaySource {
     }
 }
 
-impl SensorSource for ReplaySource {
+impl FrameSource for ReplaySource {
     fn name(&self) -> &'static str {
         "replay"
     }
@@ -100,7 +100,7 @@ mod tests {
         let mut src = ReplaySource::open(&path).expect("opens");
         assert!(src.len() > 500);
         let first = src.read(100.0).expect("reads").expect("the first frame");
-        assert_eq!(first.source, SourceCode::Replay as u8);
+        assert_eq!(first.source, SensorSource::Replay as u8);
         assert_eq!(first.t_ns, nanos(100.0));
         // Nothing more is due at the same instant; 0.1 s later about 20 frames (200 Hz) are.
         assert!(src.read(100.0).expect("reads").is_none());

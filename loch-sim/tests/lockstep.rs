@@ -60,7 +60,8 @@ fn hump_with_and_without_controllers() {
 /// hump than with the approach.
 /// The simulated robot process's set-up in lockstep: the settled contact model and the force
 /// sensing of configs/sim-robot.toml, the landing of configs/sim.toml, and `in_flight`
-/// commands between the controller and the drives (configs/can/sim.toml keeps about 12).
+/// commands between the controller and the drives (configs/can/sim.toml keeps 3; it drops
+/// commands older than 16 periods).
 fn behind_the_buffer(in_flight: u32, landing: LandingConfig) -> Summary {
     let landing = LandingConfig { fraction: 0.55, approach_m: 0.02, descent_m_s: 0.04, ..landing };
     let mut opts = options("hump", ControlConfig::default(), landing, true);

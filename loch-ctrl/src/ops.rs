@@ -32,7 +32,7 @@ pub struct WalkArgs {
     pub params: crate::params::WalkParamArgs,
     /// Configuration file whose walking parameters `--from-sets` starts from (default: the
     /// built-in one).
-    #[arg(long)]
+    #[arg(long, requires = "from_sets")]
     pub config: Option<PathBuf>,
     /// Take the pelvis offset, pelvis height and phase times from the nearest allowed set in
     /// this file (written by `loch-ctrl tune`, e.g. configs/gait_sets.toml), as `plan

@@ -95,7 +95,7 @@ pub fn joint_state_message(r: &JointStateRecord) -> Option<JointState> {
 /// The planner's status as its record.
 ///
 /// # Errors
-/// A `state` or `support` that is no code (a status that was not validated).
+/// A `state` or `base_foot` that is no code (a status that was not validated).
 pub fn status(s: &PlannerStatus) -> Result<StatusRecord, InvalidCode> {
     Ok(StatusRecord {
         seq: s.seq,

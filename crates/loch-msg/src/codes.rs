@@ -150,7 +150,7 @@ code_enum! {
 }
 
 code_enum! {
-    /// A foot (`PlannerStatus::support`: the base foot of the current phase).
+    /// A foot (`PlannerStatus::base_foot`: the base foot of the current phase).
     Side, "side" {
         /// The left foot, frame {LF}.
         Left = 1 => "left",

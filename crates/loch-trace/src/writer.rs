@@ -21,8 +21,11 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// The version of the trace layout, written into the `loch.trace` metadata record.
-pub const FORMAT_VERSION: &str = "1";
+/// The version of the trace layout, written into the `loch.trace` metadata record. 2: the
+/// fields name their frame and unit (`q_rad`, `ft_left_lf`, `zmp_ref_w_m`, ...), the codes
+/// are loch-msg's names (`emergency-stop`), the status's `support` is `base_foot`. This crate
+/// reads version 1 too.
+pub const FORMAT_VERSION: &str = "2";
 
 /// The name of the metadata record every LOCH trace starts with.
 pub const TRACE_METADATA: &str = "loch.trace";

@@ -169,7 +169,7 @@ pub fn walk(n: &mut Numbers, seq: u64, t_ns: u64) -> WalkRecord {
             WalkKind::Stop,
             WalkKind::EmergencyStop,
             WalkKind::ClearFault,
-        ][(seq % 4) as usize],
+        ][(seq % 5) as usize],
         params: WalkParamsRecord::from_fn(|p| match p {
             WalkParam::StepLengthM | WalkParam::TurnRad => n.f64(),
             _ => p.default_value(),

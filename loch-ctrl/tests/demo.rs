@@ -290,3 +290,88 @@ fn physics_without_its_library_is_a_clear_error() {
     assert_eq!(code, Some(0), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A lockstep trace shows the robot in Foxglove's 3D panel without any set-up: each tick's
+/// `loch/viz/transforms` (`foxglove.FrameTransforms`) places every link of the URDF, each one
+/// reaching `world` through its parents, the pelvis where the simulator has it; and every
+/// message validates against Foxglove's own schema (its npm package, with Python's
+/// `jsonschema`; scripts/setup installs both, `LOCH_REQUIRE_TOOLS=1` makes them required).
+#[test]
+fn the_lockstep_trace_places_every_link_for_foxglove() {
+    let dir = std::env::temp_dir().join(format!("loch-demo-viz-{}", std::process::id()));
+    demo(&dir, &["--floor", "flat", "--steps", "2"]);
+    let trace = loch_trace::TraceReader::open(dir.join("trace.mcap")).expect("trace.mcap");
+    let urdf = String::from_utf8(trace.attachment("loch.urdf").expect("urdf").data.clone()).expect("utf8");
+    let links: Vec<String> = loch_model::LinkTree::from_urdf_str(&urdf, "loch.urdf")
+        .expect("urdf")
+        .joints
+        .into_iter()
+        .map(|j| j.child)
+        .collect();
+    let (mut transforms, mut pelvis_truth, mut json) = (Vec::new(), Vec::new(), Vec::new());
+    for m in trace.messages().expect("messages") {
+        let m = m.expect("message");
+        match &m.record {
+            loch_trace::Record::Transforms(t) => {
+                json.push(format!(
+                    "foxglove.FrameTransforms\t{}",
+                    serde_json::to_string(&m.record).expect("json")
+                ));
+                transforms.push((m.log_time_ns, t.clone()));
+            }
+            loch_trace::Record::SimState(s) => pelvis_truth.push((m.log_time_ns, s.pelvis_w_m)),
+            _ => {}
+        }
+    }
+    let commands = trace.channel(loch_trace::Topic::Command).expect("commands").message_count;
+    assert_eq!(transforms.len() as u64, commands, "one set of frames per tick");
+    for (t, frames) in &transforms {
+        let parent_of = |child: &str| {
+            frames.transforms.iter().find(|f| f.child_frame_id == child).map(|f| f.parent_frame_id.as_str())
+        };
+        for link in links.iter().map(String::as_str).chain(["pelvis"]) {
+            let (mut name, mut hops) = (link, 0);
+            while name != "world" {
+                name = parent_of(name).unwrap_or_else(|| panic!("{t} ns: {link} does not reach world"));
+                hops += 1;
+                assert!(hops < 20, "{t} ns: {link}: a cycle");
+            }
+        }
+        assert_eq!(frames.transforms.len(), links.len() + 1, "{t} ns: one frame per link");
+        if let Some((_, p)) = pelvis_truth.iter().find(|(ts, _)| ts == t) {
+            let w = frames.transforms.iter().find(|f| f.child_frame_id == "pelvis").expect("pelvis");
+            assert_eq!([w.translation.x, w.translation.y, w.translation.z], *p, "{t} ns: the pelvis");
+        }
+    }
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let deps = root.join(".deps");
+    let tools = deps.join("foxglove-schemas/FrameTransforms.json").exists()
+        && Command::new("python3")
+            .args(["-c", "import jsonschema"])
+            .env("PYTHONPATH", deps.join("jsonschema"))
+            .output()
+            .is_ok_and(|o| o.status.success());
+    if !tools {
+        assert!(
+            std::env::var("LOCH_REQUIRE_TOOLS").as_deref() != Ok("1"),
+            "no Foxglove schemas or jsonschema"
+        );
+        eprintln!("note: Foxglove's schemas or jsonschema not installed (scripts/setup): validation skipped");
+        return;
+    }
+    let mut child = Command::new("python3")
+        .arg(root.join("scripts/validate_foxglove.py"))
+        .arg(deps.join("foxglove-schemas"))
+        .env("PYTHONPATH", deps.join("jsonschema"))
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the validator starts");
+    use std::io::Write as _;
+    child.stdin.take().expect("stdin").write_all((json.join("\n") + "\n").as_bytes()).expect("written");
+    let out = child.wait_with_output().expect("validator");
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success() && text.contains(&format!("{} messages valid", json.len())), "{text}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -18,7 +18,8 @@ use loch_core::PlannerCore;
 use loch_model::RobotModel;
 use loch_msg::{JointState, SensorFrame, WalkRequest, command_flags, seconds};
 use loch_trace::{
-    CommandRecord, Record, SimStateRecord, Topic, TraceError, TraceOptions, TraceReader, TraceWriter,
+    CommandRecord, FrameTransformRecord, FrameTransformsRecord, Record, SimStateRecord, Topic, TraceError,
+    TraceOptions, TraceReader, TraceWriter,
 };
 use serde::Serialize;
 use std::collections::HashMap;
@@ -54,7 +55,12 @@ pub struct Recorder {
     truth: Option<(u64, SimStateRecord)>,
     /// Deepest sole point below the floor over the ticks so far (m).
     max_penetration_m: f64,
+    /// The URDF's links, for the frames of `loch/viz/transforms`.
+    links: loch_model::LinkTree,
 }
+
+/// The name of {W} in the frame transforms.
+pub const WORLD_FRAME: &str = "world";
 
 impl Recorder {
     /// A new trace at `path` (replaced if it exists) with the URDF and configuration inside.
@@ -63,7 +69,23 @@ impl Recorder {
             TraceWriter::create(path, TraceOptions { overwrite: true, ..TraceOptions::default() })?;
         writer.attach("loch.urdf", "application/xml", urdf.as_bytes())?;
         writer.attach("loch.toml", "application/toml", config_toml.as_bytes())?;
-        Ok(Self { writer, truth: None, max_penetration_m: 0.0 })
+        let links = loch_model::LinkTree::from_urdf_str(urdf, "loch.urdf")
+            .map_err(|e| ReplayError::Content { file: "loch.urdf".into(), what: e.to_string() })?;
+        Ok(Self { writer, truth: None, max_penetration_m: 0.0, links })
+    }
+
+    /// The robot's frames at a tick: {W} <- pelvis from the simulator's ground truth, then
+    /// every URDF link from its parent at the joint angles the drives reported.
+    fn transforms(&self, seq: u64, log: &TickLog) -> FrameTransformsRecord {
+        let frame = |parent: &str, child: &str, iso: &nalgebra::Isometry3<f64>| {
+            let (t, q) = (iso.translation.vector, iso.rotation.quaternion());
+            FrameTransformRecord::new(log.t_ns, parent, child, [t.x, t.y, t.z], [q.i, q.j, q.k, q.w])
+        };
+        let mut transforms = Vec::with_capacity(self.links.joints.len() + 1);
+        transforms.push(frame(WORLD_FRAME, &self.links.root, &log.truth.w_from_pv));
+        let q = &log.joint_state.q_rad;
+        transforms.extend(self.links.transforms(q).map(|(parent, child, iso)| frame(parent, child, &iso)));
+        FrameTransformsRecord { seq, transforms }
     }
 
     /// The ground truth of a tick, as `loch-sim run` publishes it (penetration at least 0),
@@ -101,6 +123,11 @@ impl Recorder {
         self.writer.write(Topic::JointState, t, t, &records::joint_state(&log.joint_state))?;
         self.writer.write(Topic::Command, t, t, &records::command(&log.command))?;
         self.writer.write(Topic::Status, t, t, &records::status(&log.status)?)?;
+        let transforms = self.transforms(seq, log);
+        // A pose that is not finite (a robot gone numerically wrong) is left out of the view.
+        if transforms.validate().is_ok() {
+            self.writer.write(Topic::Transforms, t, t, &transforms)?;
+        }
         let truth = self.sim_state(seq, log);
         self.truth = Some((t, truth));
         Ok(())
@@ -410,7 +437,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("loch-sim-trace-{}-{name}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("tmp");
         let path = dir.join("trace.mcap");
-        let mut recorder = Recorder::create(&path, "<robot name=\"loch\"/>", "").expect("create");
+        let mut recorder = Recorder::create(&path, loch_model::NOMINAL_URDF, "").expect("create");
         let mut failed = None;
         let summary = crate::run(&model, &opts, |log| {
             if let Err(e) = recorder.tick(log)

@@ -4,6 +4,7 @@ pub mod error;
 pub mod frames;
 pub mod joints;
 pub mod kinematics;
+pub mod links;
 pub mod model;
 
 pub use error::{IkError, ModelError};
@@ -13,6 +14,7 @@ pub use joints::{
     joint_name, leg_angles, leg_offset, set_leg_angles,
 };
 pub use kinematics::{BodyState, FeetPoses, IkClamp, LegTrig};
+pub use links::{LinkTree, TreeJoint};
 pub use model::{BodyMass, ChainJoint, JointLimits, LegModel, RobotModel, SoleModel};
 
 /// Standard gravity (m/s²).

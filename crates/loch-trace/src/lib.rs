@@ -15,8 +15,11 @@ pub use reader::{
     TraceMetadata, TraceReader,
 };
 pub use record::{
-    CanRecord, CommandRecord, JointStateRecord, MAX_CAN_DATA, Record, RecordError, SensorRecord,
-    SimStateRecord, StatusRecord, TraceRecord, WalkParamsRecord, WalkRecord, can_flags,
+    CanRecord, CommandRecord, FoxgloveTime, FrameTransformRecord, FrameTransformsRecord, JointStateRecord,
+    MAX_CAN_DATA, Record, RecordError, SensorRecord, SimStateRecord, StatusRecord, TraceRecord,
+    WalkParamsRecord, WalkRecord, Xyz, Xyzw, can_flags,
 };
-pub use topic::{BusName, MESSAGE_ENCODING, RecordKind, SCHEMA_ENCODING, Topic, TopicError};
+pub use topic::{
+    BusName, MESSAGE_ENCODING, RecordKind, SCHEMA_ENCODING, TRANSFORMS_CHANNEL, Topic, TopicError,
+};
 pub use writer::{FORMAT_VERSION, TRACE_METADATA, TraceOptions, TraceStats, TraceWriter};

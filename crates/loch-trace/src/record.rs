@@ -272,6 +272,115 @@ pub struct SimStateRecord {
     pub fall: Option<String>,
 }
 
+/// `loch/viz/transforms` (Foxglove's own schema `foxglove.FrameTransforms`, which its 3D panel
+/// draws without any set-up): the robot's frames at one tick, `world` -> `pelvis` and every
+/// URDF link from its parent.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrameTransformsRecord {
+    /// The tick's number: the MCAP sequence (Foxglove's schema has no such field; 0 when read).
+    #[serde(skip)]
+    pub seq: u64,
+    /// One transform per child frame.
+    pub transforms: Vec<FrameTransformRecord>,
+}
+
+/// One frame of a [`FrameTransformsRecord`]: the child frame in the parent frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrameTransformRecord {
+    /// When (Foxglove's time: seconds and nanoseconds).
+    pub timestamp: FoxgloveTime,
+    /// The parent frame.
+    pub parent_frame_id: String,
+    /// The child frame.
+    pub child_frame_id: String,
+    /// The child frame's origin in the parent frame (m).
+    pub translation: Xyz,
+    /// The child frame's orientation in the parent frame (unit quaternion).
+    pub rotation: Xyzw,
+}
+
+impl FrameTransformRecord {
+    /// `parent <- child` at `t_ns` (nanoseconds on the publisher's clock): the child's origin
+    /// `[x, y, z]` (m) and orientation `[x, y, z, w]` in the parent frame.
+    #[must_use]
+    pub fn new(
+        t_ns: u64,
+        parent: &str,
+        child: &str,
+        translation_m: [f64; 3],
+        rotation_xyzw: [f64; 4],
+    ) -> Self {
+        let ([x, y, z], [qx, qy, qz, qw]) = (translation_m, rotation_xyzw);
+        Self {
+            timestamp: FoxgloveTime::from_ns(t_ns),
+            parent_frame_id: parent.to_string(),
+            child_frame_id: child.to_string(),
+            translation: Xyz { x, y, z },
+            rotation: Xyzw { x: qx, y: qy, z: qz, w: qw },
+        }
+    }
+}
+
+impl FrameTransformsRecord {
+    /// Every number finite (JSON has no NaN, and Foxglove's schema wants numbers).
+    ///
+    /// # Errors
+    /// The first frame with a number that is not finite.
+    pub fn validate(&self) -> Result<(), RecordError> {
+        for t in &self.transforms {
+            let (v, q) = (&t.translation, &t.rotation);
+            if ![v.x, v.y, v.z, q.x, q.y, q.z, q.w].iter().all(|x| x.is_finite()) {
+                return Err(RecordError(format!(
+                    "the transform {} -> {} is not finite",
+                    t.parent_frame_id, t.child_frame_id
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Foxglove's time: whole seconds and the nanoseconds past them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FoxgloveTime {
+    /// Seconds.
+    pub sec: u64,
+    /// Nanoseconds, 0..=999 999 999.
+    pub nsec: u32,
+}
+
+impl FoxgloveTime {
+    /// `t_ns` as seconds and nanoseconds.
+    #[must_use]
+    pub fn from_ns(t_ns: u64) -> Self {
+        Self { sec: t_ns / 1_000_000_000, nsec: u32::try_from(t_ns % 1_000_000_000).unwrap_or(0) }
+    }
+}
+
+/// A vector in Foxglove's form.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Xyz {
+    /// x.
+    pub x: f64,
+    /// y.
+    pub y: f64,
+    /// z.
+    pub z: f64,
+}
+
+/// A quaternion in Foxglove's form.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Xyzw {
+    /// x.
+    pub x: f64,
+    /// y.
+    pub y: f64,
+    /// z.
+    pub z: f64,
+    /// w.
+    pub w: f64,
+}
+
 /// Flag bits of [`CanRecord::flags`].
 pub mod can_flags {
     /// A 29-bit (extended) identifier.
@@ -375,6 +484,8 @@ pub enum Record {
     SimState(SimStateRecord),
     /// `loch/can/<bus>`.
     Can(CanRecord),
+    /// `loch/viz/transforms` (Foxglove's `foxglove.FrameTransforms`).
+    Transforms(FrameTransformsRecord),
 }
 
 impl Record {
@@ -391,6 +502,7 @@ impl Record {
             RecordKind::Status => Record::Status(serde_json::from_slice(json)?),
             RecordKind::SimState => Record::SimState(serde_json::from_slice(json)?),
             RecordKind::Can => Record::Can(serde_json::from_slice(json)?),
+            RecordKind::Transforms => Record::Transforms(serde_json::from_slice(json)?),
         })
     }
 
@@ -435,6 +547,12 @@ impl Record {
     pub fn as_can(&self) -> Option<&CanRecord> {
         if let Record::Can(r) = self { Some(r) } else { None }
     }
+
+    /// The frame transforms, if they are.
+    #[must_use]
+    pub fn as_transforms(&self) -> Option<&FrameTransformsRecord> {
+        if let Record::Transforms(r) = self { Some(r) } else { None }
+    }
 }
 
 impl Serialize for Record {
@@ -447,6 +565,7 @@ impl Serialize for Record {
             Record::Status(r) => r.serialize(s),
             Record::SimState(r) => r.serialize(s),
             Record::Can(r) => r.serialize(s),
+            Record::Transforms(r) => r.serialize(s),
         }
     }
 }
@@ -476,6 +595,7 @@ trace_record!(JointStateRecord, JointState);
 trace_record!(WalkRecord, Walk);
 trace_record!(StatusRecord, Status);
 trace_record!(SimStateRecord, SimState);
+trace_record!(FrameTransformsRecord, Transforms);
 
 impl TraceRecord for CanRecord {
     fn kind(&self) -> RecordKind {
@@ -505,6 +625,7 @@ impl TraceRecord for Record {
             Record::Status(_) => RecordKind::Status,
             Record::SimState(_) => RecordKind::SimState,
             Record::Can(_) => RecordKind::Can,
+            Record::Transforms(_) => RecordKind::Transforms,
         }
     }
 
@@ -517,12 +638,14 @@ impl TraceRecord for Record {
             Record::Status(r) => r.seq,
             Record::SimState(r) => r.seq,
             Record::Can(r) => r.seq,
+            Record::Transforms(r) => r.seq,
         }
     }
 
     fn check(&self) -> Result<(), RecordError> {
         match self {
             Record::Can(r) => r.validate(),
+            Record::Transforms(r) => r.validate(),
             _ => Ok(()),
         }
     }

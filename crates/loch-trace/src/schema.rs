@@ -188,3 +188,8 @@ pub const CAN: &str = r#"{
   "required": ["seq", "t_ns", "id", "flags", "len", "data"],
   "additionalProperties": false
 }"#;
+
+/// `foxglove.FrameTransforms` on `loch/viz/transforms`: Foxglove's own schema, as its npm
+/// package `@foxglove/schemas` publishes it (`scripts/foxglove_schemas.py vendor` copies it
+/// here; a test compares the copy with the package that `scripts/setup` fetches).
+pub const FOXGLOVE_FRAME_TRANSFORMS: &str = include_str!("../schemas/foxglove/FrameTransforms.json");

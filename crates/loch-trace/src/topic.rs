@@ -16,6 +16,10 @@ pub const CAN_PREFIX: &str = loch_msg::CAN_SERVICE_PREFIX;
 /// The longest CAN bus name, in bytes.
 pub const MAX_BUS_NAME_LEN: usize = loch_msg::MAX_BUS_NAME_LEN;
 
+/// The channel of the robot's frames (Foxglove's `foxglove.FrameTransforms`): no service
+/// carries them, the recorders compute them.
+pub const TRANSFORMS_CHANNEL: &str = "loch/viz/transforms";
+
 /// The channels named after a fixed service, with the service's name from loch-msg.
 const NAMED: [(&str, Topic); 6] = [
     (loch_msg::SENSOR_SERVICE, Topic::Sensor),
@@ -43,11 +47,13 @@ pub enum RecordKind {
     SimState,
     /// [`CanRecord`](crate::CanRecord) on `loch/can/<bus>`.
     Can,
+    /// [`FrameTransformsRecord`](crate::FrameTransformsRecord) on `loch/viz/transforms`.
+    Transforms,
 }
 
 impl RecordKind {
     /// Every kind, in a fixed order.
-    pub const ALL: [RecordKind; 7] = [
+    pub const ALL: [RecordKind; 8] = [
         RecordKind::Sensor,
         RecordKind::Command,
         RecordKind::JointState,
@@ -55,6 +61,7 @@ impl RecordKind {
         RecordKind::Status,
         RecordKind::SimState,
         RecordKind::Can,
+        RecordKind::Transforms,
     ];
 
     /// The MCAP schema name, e.g. `loch.SensorFrame`.
@@ -68,6 +75,7 @@ impl RecordKind {
             RecordKind::Status => "loch.PlannerStatus",
             RecordKind::SimState => "loch.SimState",
             RecordKind::Can => "loch.CanFrame",
+            RecordKind::Transforms => "foxglove.FrameTransforms",
         }
     }
 
@@ -82,6 +90,7 @@ impl RecordKind {
             RecordKind::Status => schema::STATUS.as_str(),
             RecordKind::SimState => schema::SIM_STATE,
             RecordKind::Can => schema::CAN,
+            RecordKind::Transforms => schema::FOXGLOVE_FRAME_TRANSFORMS,
         }
     }
 
@@ -165,6 +174,8 @@ pub enum Topic {
     SimState,
     /// `loch/can/<bus>`: raw CAN frames of one bus.
     Can(BusName),
+    /// `loch/viz/transforms`: the robot's frames, for Foxglove's 3D panel.
+    Transforms,
 }
 
 impl Topic {
@@ -181,6 +192,7 @@ impl Topic {
     pub fn channel(&self) -> Cow<'static, str> {
         match self {
             Topic::Can(bus) => Cow::Owned(format!("{CAN_PREFIX}{bus}")),
+            Topic::Transforms => Cow::Borrowed(TRANSFORMS_CHANNEL),
             fixed => Cow::Borrowed(NAMED.iter().find(|(_, t)| t == fixed).map_or("", |(name, _)| name)),
         }
     }
@@ -188,6 +200,9 @@ impl Topic {
     /// The topic of a channel name; `None` for a channel that is not a LOCH topic.
     #[must_use]
     pub fn from_channel(name: &str) -> Option<Topic> {
+        if name == TRANSFORMS_CHANNEL {
+            return Some(Topic::Transforms);
+        }
         match NAMED.iter().find(|(n, _)| *n == name) {
             Some((_, topic)) => Some(*topic),
             None => Some(Topic::Can(BusName::new(name.strip_prefix(CAN_PREFIX)?).ok()?)),
@@ -205,6 +220,7 @@ impl Topic {
             Topic::Status => RecordKind::Status,
             Topic::SimState => RecordKind::SimState,
             Topic::Can(_) => RecordKind::Can,
+            Topic::Transforms => RecordKind::Transforms,
         }
     }
 }

@@ -20,6 +20,7 @@ fn sample(kind: RecordKind) -> Vec<Record> {
             RecordKind::Status => common::status(&mut n, seq, seq).into(),
             RecordKind::SimState => common::sim_state(&mut n, seq, seq).into(),
             RecordKind::Can => common::can(&mut n, seq, seq).into(),
+            RecordKind::Transforms => common::transforms(&mut n, seq, seq).into(),
         });
     }
     out
@@ -85,7 +86,8 @@ fn check(schema: &Value, value: &Value, at: &str) {
 
 #[test]
 fn every_schema_matches_its_records() {
-    for kind in RecordKind::ALL {
+    // Foxglove's schemas are its own (checked against its package in tests/foxglove.rs).
+    for kind in RecordKind::ALL.into_iter().filter(|k| k.schema_name().starts_with("loch.")) {
         let schema: Value = serde_json::from_str(kind.schema()).unwrap_or_else(|e| panic!("{kind}: {e}"));
         assert_eq!(schema["$schema"], "http://json-schema.org/draft-07/schema#");
         assert_eq!(schema["title"], kind.schema_name());
@@ -139,9 +141,10 @@ fn the_contract_fields_are_there() {
             "fall",
         ],
     );
-    for kind in RecordKind::ALL {
+    for kind in RecordKind::ALL.into_iter().filter(|k| k.schema_name().starts_with("loch.")) {
         has(kind, &["seq"]);
     }
+    has(RecordKind::Transforms, &["transforms"]);
 }
 
 #[test]

@@ -4,8 +4,9 @@
 
 use loch_msg::{PlannerState, SensorSource, Side, WalkKind, WalkParam};
 use loch_trace::{
-    CanRecord, CommandRecord, JointStateRecord, Record, SensorRecord, SimStateRecord, StatusRecord, Topic,
-    TraceMessage, TraceOptions, TraceWriter, WalkParamsRecord, WalkRecord,
+    CanRecord, CommandRecord, FrameTransformRecord, FrameTransformsRecord, JointStateRecord, Record,
+    SensorRecord, SimStateRecord, StatusRecord, Topic, TraceMessage, TraceOptions, TraceWriter,
+    WalkParamsRecord, WalkRecord,
 };
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -156,6 +157,28 @@ pub fn sim_state(n: &mut Numbers, seq: u64, t_ns: u64) -> SimStateRecord {
         fallen,
         // Also a fall without a reason, and a reason with quotes and non-ASCII text.
         fall: (fallen && seq.is_multiple_of(2)).then(|| format!("left foot {seq} mm into the \"floor\" ü")),
+    }
+}
+
+pub fn transforms(n: &mut Numbers, seq: u64, t_ns: u64) -> FrameTransformsRecord {
+    // Transforms are finite (JSON has no NaN, Foxglove's schema wants numbers).
+    let mut finite = || {
+        let v = n.f64();
+        if v.is_finite() { v } else { 0.25 }
+    };
+    let (s, c) = (0.5 * finite().clamp(-1.0, 1.0)).sin_cos();
+    FrameTransformsRecord {
+        seq,
+        transforms: vec![
+            FrameTransformRecord::new(t_ns, "world", "pelvis", [finite(), finite(), 0.7], [0.0, 0.0, s, c]),
+            FrameTransformRecord::new(
+                t_ns,
+                "pelvis",
+                "l_hip_yaw_link",
+                [0.0, 0.09, -0.05],
+                [0.0, 0.0, 0.0, 1.0],
+            ),
+        ],
     }
 }
 
@@ -336,6 +359,8 @@ pub fn same_record(sent: &Record, read: &Record) -> bool {
                 && a.fall == b.fall
         }
         (Record::Can(a), Record::Can(b)) => a == b,
+        // The sequence number is the MCAP message's, not in the JSON.
+        (Record::Transforms(a), Record::Transforms(b)) => a.transforms == b.transforms,
         _ => false,
     }
 }

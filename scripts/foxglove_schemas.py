@@ -13,7 +13,7 @@ import sys
 import tarfile
 
 # The schemas LOCH's traces carry.
-USED = ["FrameTransforms"]
+USED = ["FrameTransforms", "SceneUpdate"]
 
 
 def extract(tgz, out):

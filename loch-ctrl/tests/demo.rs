@@ -293,7 +293,8 @@ fn physics_without_its_library_is_a_clear_error() {
 
 /// A lockstep trace shows the robot in Foxglove's 3D panel without any set-up: each tick's
 /// `loch/viz/transforms` (`foxglove.FrameTransforms`) places every link of the URDF, each one
-/// reaching `world` through its parents, the pelvis where the simulator has it; and every
+/// reaching `world` through its parents, the pelvis where the simulator has it;
+/// `loch/viz/scene` (`foxglove.SceneUpdate`) holds both soles and the ZMPs; and every
 /// message validates against Foxglove's own schema (its npm package, with Python's
 /// `jsonschema`; scripts/setup installs both, `LOCH_REQUIRE_TOOLS=1` makes them required).
 #[test]
@@ -308,7 +309,8 @@ fn the_lockstep_trace_places_every_link_for_foxglove() {
         .into_iter()
         .map(|j| j.child)
         .collect();
-    let (mut transforms, mut pelvis_truth, mut json) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut transforms, mut pelvis_truth, mut json, mut scenes) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for m in trace.messages().expect("messages") {
         let m = m.expect("message");
         match &m.record {
@@ -320,11 +322,26 @@ fn the_lockstep_trace_places_every_link_for_foxglove() {
                 transforms.push((m.log_time_ns, t.clone()));
             }
             loch_trace::Record::SimState(s) => pelvis_truth.push((m.log_time_ns, s.pelvis_w_m)),
+            loch_trace::Record::Scene(scene) => {
+                json.push(format!(
+                    "foxglove.SceneUpdate\t{}",
+                    serde_json::to_string(&m.record).expect("json")
+                ));
+                scenes.push(scene.clone());
+            }
             _ => {}
         }
     }
     let commands = trace.channel(loch_trace::Topic::Command).expect("commands").message_count;
     assert_eq!(transforms.len() as u64, commands, "one set of frames per tick");
+    assert_eq!(scenes.len() as u64, commands, "one scene per tick");
+    for scene in &scenes {
+        let entity = |id: &str| scene.entities.iter().find(|e| e.id == id).unwrap_or_else(|| panic!("{id}"));
+        assert_eq!(entity("soles").cubes.len(), 2, "both soles");
+        assert_eq!(entity("zmp_ref").spheres.len(), 1, "the desired ZMP is always known");
+        assert!(scene.entities.iter().all(|e| e.frame_id == "world"));
+    }
+    assert!(scenes.iter().any(|s| s.entities.iter().any(|e| e.id == "zmp_meas" && e.spheres.len() == 1)));
     for (t, frames) in &transforms {
         let parent_of = |child: &str| {
             frames.transforms.iter().find(|f| f.child_frame_id == child).map(|f| f.parent_frame_id.as_str())

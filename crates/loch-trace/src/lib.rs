@@ -16,10 +16,12 @@ pub use reader::{
 };
 pub use record::{
     CanRecord, CommandRecord, FoxgloveTime, FrameTransformRecord, FrameTransformsRecord, JointStateRecord,
-    MAX_CAN_DATA, Record, RecordError, SensorRecord, SimStateRecord, StatusRecord, TraceRecord,
-    WalkParamsRecord, WalkRecord, Xyz, Xyzw, can_flags,
+    MAX_CAN_DATA, PoseRecord, Record, RecordError, Rgba, SceneEntityRecord, SceneUpdateRecord, SensorRecord,
+    ShapeRecord, SimStateRecord, StatusRecord, TraceRecord, WalkParamsRecord, WalkRecord, Xyz, Xyzw,
+    can_flags,
 };
 pub use topic::{
-    BusName, MESSAGE_ENCODING, RecordKind, SCHEMA_ENCODING, TRANSFORMS_CHANNEL, Topic, TopicError,
+    BusName, MESSAGE_ENCODING, RecordKind, SCENE_CHANNEL, SCHEMA_ENCODING, TRANSFORMS_CHANNEL, Topic,
+    TopicError,
 };
 pub use writer::{FORMAT_VERSION, TRACE_METADATA, TraceOptions, TraceStats, TraceWriter};

@@ -340,6 +340,135 @@ impl FrameTransformsRecord {
     }
 }
 
+/// `loch/viz/scene` (Foxglove's own schema `foxglove.SceneUpdate`): what lies on the floor at
+/// one tick, as entities of spheres and boxes in `world` (the ZMPs, the centre of mass, the
+/// soles). Each entity keeps its id from tick to tick, so each update replaces the last.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneUpdateRecord {
+    /// The tick's number: the MCAP sequence (not in Foxglove's schema; 0 when read).
+    #[serde(skip)]
+    pub seq: u64,
+    /// Entities removed (none are: each is replaced by its id).
+    pub deletions: Vec<serde_json::Value>,
+    /// The entities.
+    pub entities: Vec<SceneEntityRecord>,
+}
+
+/// One entity of a [`SceneUpdateRecord`]. Foxglove's schema requires every list; the ones
+/// LOCH does not draw with are empty.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneEntityRecord {
+    /// When.
+    pub timestamp: FoxgloveTime,
+    /// The frame its primitives are given in (`world`).
+    pub frame_id: String,
+    /// Its id: an update with the same id replaces it.
+    pub id: String,
+    /// How long it stays after `timestamp` (zero: until it is replaced).
+    pub lifetime: FoxgloveTime,
+    /// Whether it moves with its frame.
+    pub frame_locked: bool,
+    /// Key-value pairs (none).
+    pub metadata: Vec<serde_json::Value>,
+    /// Arrows (none).
+    pub arrows: Vec<serde_json::Value>,
+    /// Boxes.
+    pub cubes: Vec<ShapeRecord>,
+    /// Spheres.
+    pub spheres: Vec<ShapeRecord>,
+    /// Cylinders (none).
+    pub cylinders: Vec<serde_json::Value>,
+    /// Lines (none).
+    pub lines: Vec<serde_json::Value>,
+    /// Triangles (none).
+    pub triangles: Vec<serde_json::Value>,
+    /// Texts (none).
+    pub texts: Vec<serde_json::Value>,
+    /// Models (none).
+    pub models: Vec<serde_json::Value>,
+}
+
+impl SceneEntityRecord {
+    /// An entity `id` in `frame_id` at `t_ns` with these boxes and spheres, until replaced.
+    #[must_use]
+    pub fn new(
+        t_ns: u64,
+        frame_id: &str,
+        id: &str,
+        cubes: Vec<ShapeRecord>,
+        spheres: Vec<ShapeRecord>,
+    ) -> Self {
+        Self {
+            timestamp: FoxgloveTime::from_ns(t_ns),
+            frame_id: frame_id.to_string(),
+            id: id.to_string(),
+            lifetime: FoxgloveTime { sec: 0, nsec: 0 },
+            frame_locked: false,
+            metadata: Vec::new(),
+            arrows: Vec::new(),
+            cubes,
+            spheres,
+            cylinders: Vec::new(),
+            lines: Vec::new(),
+            triangles: Vec::new(),
+            texts: Vec::new(),
+            models: Vec::new(),
+        }
+    }
+}
+
+/// A box or a sphere: its centre and orientation, its size along its axes (m), its colour.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ShapeRecord {
+    /// Where.
+    pub pose: PoseRecord,
+    /// Size along x, y, z (m).
+    pub size: Xyz,
+    /// Colour.
+    pub color: Rgba,
+}
+
+/// A pose in Foxglove's form.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PoseRecord {
+    /// Position (m).
+    pub position: Xyz,
+    /// Orientation (unit quaternion).
+    pub orientation: Xyzw,
+}
+
+/// A colour, each channel 0..=1.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Rgba {
+    /// Red.
+    pub r: f64,
+    /// Green.
+    pub g: f64,
+    /// Blue.
+    pub b: f64,
+    /// Opacity.
+    pub a: f64,
+}
+
+impl SceneUpdateRecord {
+    /// Every number finite (JSON has no NaN, and Foxglove's schema wants numbers).
+    ///
+    /// # Errors
+    /// The first entity with a number that is not finite.
+    pub fn validate(&self) -> Result<(), RecordError> {
+        for e in &self.entities {
+            for s in e.cubes.iter().chain(&e.spheres) {
+                let (p, q, z, c) = (s.pose.position, s.pose.orientation, s.size, s.color);
+                let all = [p.x, p.y, p.z, q.x, q.y, q.z, q.w, z.x, z.y, z.z, c.r, c.g, c.b, c.a];
+                if !all.iter().all(|x| x.is_finite()) {
+                    return Err(RecordError(format!("the scene entity {} is not finite", e.id)));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Foxglove's time: whole seconds and the nanoseconds past them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct FoxgloveTime {
@@ -486,6 +615,8 @@ pub enum Record {
     Can(CanRecord),
     /// `loch/viz/transforms` (Foxglove's `foxglove.FrameTransforms`).
     Transforms(FrameTransformsRecord),
+    /// `loch/viz/scene` (Foxglove's `foxglove.SceneUpdate`).
+    Scene(SceneUpdateRecord),
 }
 
 impl Record {
@@ -503,6 +634,7 @@ impl Record {
             RecordKind::SimState => Record::SimState(serde_json::from_slice(json)?),
             RecordKind::Can => Record::Can(serde_json::from_slice(json)?),
             RecordKind::Transforms => Record::Transforms(serde_json::from_slice(json)?),
+            RecordKind::Scene => Record::Scene(serde_json::from_slice(json)?),
         })
     }
 
@@ -566,6 +698,7 @@ impl Serialize for Record {
             Record::SimState(r) => r.serialize(s),
             Record::Can(r) => r.serialize(s),
             Record::Transforms(r) => r.serialize(s),
+            Record::Scene(r) => r.serialize(s),
         }
     }
 }
@@ -596,6 +729,7 @@ trace_record!(WalkRecord, Walk);
 trace_record!(StatusRecord, Status);
 trace_record!(SimStateRecord, SimState);
 trace_record!(FrameTransformsRecord, Transforms);
+trace_record!(SceneUpdateRecord, Scene);
 
 impl TraceRecord for CanRecord {
     fn kind(&self) -> RecordKind {
@@ -626,6 +760,7 @@ impl TraceRecord for Record {
             Record::SimState(_) => RecordKind::SimState,
             Record::Can(_) => RecordKind::Can,
             Record::Transforms(_) => RecordKind::Transforms,
+            Record::Scene(_) => RecordKind::Scene,
         }
     }
 
@@ -639,6 +774,7 @@ impl TraceRecord for Record {
             Record::SimState(r) => r.seq,
             Record::Can(r) => r.seq,
             Record::Transforms(r) => r.seq,
+            Record::Scene(r) => r.seq,
         }
     }
 
@@ -646,6 +782,7 @@ impl TraceRecord for Record {
         match self {
             Record::Can(r) => r.validate(),
             Record::Transforms(r) => r.validate(),
+            Record::Scene(r) => r.validate(),
             _ => Ok(()),
         }
     }

@@ -193,3 +193,6 @@ pub const CAN: &str = r#"{
 /// package `@foxglove/schemas` publishes it (`scripts/foxglove_schemas.py vendor` copies it
 /// here; a test compares the copy with the package that `scripts/setup` fetches).
 pub const FOXGLOVE_FRAME_TRANSFORMS: &str = include_str!("../schemas/foxglove/FrameTransforms.json");
+
+/// `foxglove.SceneUpdate` on `loch/viz/scene`: Foxglove's own schema, from the same package.
+pub const FOXGLOVE_SCENE_UPDATE: &str = include_str!("../schemas/foxglove/SceneUpdate.json");

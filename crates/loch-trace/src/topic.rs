@@ -20,6 +20,10 @@ pub const MAX_BUS_NAME_LEN: usize = loch_msg::MAX_BUS_NAME_LEN;
 /// carries them, the recorders compute them.
 pub const TRANSFORMS_CHANNEL: &str = "loch/viz/transforms";
 
+/// The channel of what lies on the floor (Foxglove's `foxglove.SceneUpdate`): the recorders
+/// compute it.
+pub const SCENE_CHANNEL: &str = "loch/viz/scene";
+
 /// The channels named after a fixed service, with the service's name from loch-msg.
 const NAMED: [(&str, Topic); 6] = [
     (loch_msg::SENSOR_SERVICE, Topic::Sensor),
@@ -49,11 +53,13 @@ pub enum RecordKind {
     Can,
     /// [`FrameTransformsRecord`](crate::FrameTransformsRecord) on `loch/viz/transforms`.
     Transforms,
+    /// [`SceneUpdateRecord`](crate::SceneUpdateRecord) on `loch/viz/scene`.
+    Scene,
 }
 
 impl RecordKind {
     /// Every kind, in a fixed order.
-    pub const ALL: [RecordKind; 8] = [
+    pub const ALL: [RecordKind; 9] = [
         RecordKind::Sensor,
         RecordKind::Command,
         RecordKind::JointState,
@@ -62,6 +68,7 @@ impl RecordKind {
         RecordKind::SimState,
         RecordKind::Can,
         RecordKind::Transforms,
+        RecordKind::Scene,
     ];
 
     /// The MCAP schema name, e.g. `loch.SensorFrame`.
@@ -76,6 +83,7 @@ impl RecordKind {
             RecordKind::SimState => "loch.SimState",
             RecordKind::Can => "loch.CanFrame",
             RecordKind::Transforms => "foxglove.FrameTransforms",
+            RecordKind::Scene => "foxglove.SceneUpdate",
         }
     }
 
@@ -91,6 +99,7 @@ impl RecordKind {
             RecordKind::SimState => schema::SIM_STATE,
             RecordKind::Can => schema::CAN,
             RecordKind::Transforms => schema::FOXGLOVE_FRAME_TRANSFORMS,
+            RecordKind::Scene => schema::FOXGLOVE_SCENE_UPDATE,
         }
     }
 
@@ -176,6 +185,8 @@ pub enum Topic {
     Can(BusName),
     /// `loch/viz/transforms`: the robot's frames, for Foxglove's 3D panel.
     Transforms,
+    /// `loch/viz/scene`: the ZMPs, the centre of mass and the soles, for the 3D panel.
+    Scene,
 }
 
 impl Topic {
@@ -193,6 +204,7 @@ impl Topic {
         match self {
             Topic::Can(bus) => Cow::Owned(format!("{CAN_PREFIX}{bus}")),
             Topic::Transforms => Cow::Borrowed(TRANSFORMS_CHANNEL),
+            Topic::Scene => Cow::Borrowed(SCENE_CHANNEL),
             fixed => Cow::Borrowed(NAMED.iter().find(|(_, t)| t == fixed).map_or("", |(name, _)| name)),
         }
     }
@@ -202,6 +214,9 @@ impl Topic {
     pub fn from_channel(name: &str) -> Option<Topic> {
         if name == TRANSFORMS_CHANNEL {
             return Some(Topic::Transforms);
+        }
+        if name == SCENE_CHANNEL {
+            return Some(Topic::Scene);
         }
         match NAMED.iter().find(|(n, _)| *n == name) {
             Some((_, topic)) => Some(*topic),
@@ -221,6 +236,7 @@ impl Topic {
             Topic::SimState => RecordKind::SimState,
             Topic::Can(_) => RecordKind::Can,
             Topic::Transforms => RecordKind::Transforms,
+            Topic::Scene => RecordKind::Scene,
         }
     }
 }

@@ -68,7 +68,7 @@ fn the_embedded_schemas_are_foxgloves_own() {
 }
 
 #[test]
-fn frame_transforms_validate_against_foxgloves_schema() {
+fn frame_transforms_and_scene_updates_validate_against_foxgloves_schemas() {
     let Some(schemas) = tools() else { return };
     let mut n = common::Numbers::new(5);
     let name = RecordKind::Transforms.schema_name().to_string();
@@ -78,8 +78,14 @@ fn frame_transforms_validate_against_foxgloves_schema() {
             (name.clone(), serde_json::to_string(&r).unwrap())
         })
         .collect();
-    let (ok, text) = validate(&schemas, &messages);
-    assert!(ok && text.contains("50 messages valid"), "{text}");
+    let scene = RecordKind::Scene.schema_name().to_string();
+    let scenes = (0..50).map(|seq| {
+        let r = Record::from(common::scene(&mut n, seq, seq * 5_000_000));
+        (scene.clone(), serde_json::to_string(&r).unwrap())
+    });
+    let all: Vec<(String, String)> = messages.iter().cloned().chain(scenes).collect();
+    let (ok, text) = validate(&schemas, &all);
+    assert!(ok && text.contains("100 messages valid"), "{text}");
     // The validator is not a rubber stamp: a transform without its child frame is refused.
     let broken = messages[0].1.replace("\"child_frame_id\"", "\"child\"");
     let (ok, text) = validate(&schemas, &[(name, broken)]);

@@ -21,6 +21,7 @@ fn sample(kind: RecordKind) -> Vec<Record> {
             RecordKind::SimState => common::sim_state(&mut n, seq, seq).into(),
             RecordKind::Can => common::can(&mut n, seq, seq).into(),
             RecordKind::Transforms => common::transforms(&mut n, seq, seq).into(),
+            RecordKind::Scene => common::scene(&mut n, seq, seq).into(),
         });
     }
     out
@@ -145,6 +146,7 @@ fn the_contract_fields_are_there() {
         has(kind, &["seq"]);
     }
     has(RecordKind::Transforms, &["transforms"]);
+    has(RecordKind::Scene, &["entities"]);
 }
 
 #[test]

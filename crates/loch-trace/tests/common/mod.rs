@@ -4,9 +4,9 @@
 
 use loch_msg::{PlannerState, SensorSource, Side, WalkKind, WalkParam};
 use loch_trace::{
-    CanRecord, CommandRecord, FrameTransformRecord, FrameTransformsRecord, JointStateRecord, Record,
-    SensorRecord, SimStateRecord, StatusRecord, Topic, TraceMessage, TraceOptions, TraceWriter,
-    WalkParamsRecord, WalkRecord,
+    CanRecord, CommandRecord, FrameTransformRecord, FrameTransformsRecord, JointStateRecord, PoseRecord,
+    Record, Rgba, SceneEntityRecord, SceneUpdateRecord, SensorRecord, ShapeRecord, SimStateRecord,
+    StatusRecord, Topic, TraceMessage, TraceOptions, TraceWriter, WalkParamsRecord, WalkRecord, Xyz, Xyzw,
 };
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -178,6 +178,31 @@ pub fn transforms(n: &mut Numbers, seq: u64, t_ns: u64) -> FrameTransformsRecord
                 [0.0, 0.09, -0.05],
                 [0.0, 0.0, 0.0, 1.0],
             ),
+        ],
+    }
+}
+
+pub fn scene(n: &mut Numbers, seq: u64, t_ns: u64) -> SceneUpdateRecord {
+    let mut finite = || {
+        let v = n.f64();
+        if v.is_finite() { v } else { -0.5 }
+    };
+    let shape = |x: f64, y: f64| ShapeRecord {
+        pose: PoseRecord {
+            position: Xyz { x, y, z: 0.0 },
+            orientation: Xyzw { x: 0.0, y: 0.0, z: 0.0, w: 1.0 },
+        },
+        size: Xyz { x: 0.02, y: 0.02, z: 0.02 },
+        color: Rgba { r: 0.1, g: 0.8, b: 0.2, a: 1.0 },
+    };
+    let zmp = shape(finite(), finite());
+    let sole = shape(finite(), 0.09);
+    SceneUpdateRecord {
+        seq,
+        deletions: Vec::new(),
+        entities: vec![
+            SceneEntityRecord::new(t_ns, "world", "zmp_ref", Vec::new(), vec![zmp]),
+            SceneEntityRecord::new(t_ns, "world", "soles", vec![sole], Vec::new()),
         ],
     }
 }
@@ -361,6 +386,7 @@ pub fn same_record(sent: &Record, read: &Record) -> bool {
         (Record::Can(a), Record::Can(b)) => a == b,
         // The sequence number is the MCAP message's, not in the JSON.
         (Record::Transforms(a), Record::Transforms(b)) => a.transforms == b.transforms,
+        (Record::Scene(a), Record::Scene(b)) => a.entities == b.entities,
         _ => false,
     }
 }

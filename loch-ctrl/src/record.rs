@@ -94,11 +94,18 @@ pub fn record_until(
         .with_context(|| format!("creating {}", out.display()))?;
     w.attach("loch.urdf", "application/xml", urdf.as_bytes())?;
     w.attach("loch.toml", "application/toml", config_toml.as_bytes())?;
+    // The 3D view needs the pelvis in {W}: only the simulator's ground truth has it.
+    let viz = if options.sim_state {
+        Some(loch_sim::viz::Viz::from_urdf_str(urdf, "loch.urdf").context("the URDF, for the 3D view")?)
+    } else {
+        None
+    };
     ready();
     let start = Instant::now();
     let mut n = Recorded::default();
     let mut last_log = 0u64;
     let mut failed = None;
+    let (mut latest_frame, mut latest_joints, mut latest_sim) = (None, None, None);
     while !stop.load(Ordering::Relaxed) && seconds.is_none_or(|s| start.elapsed().as_secs_f64() < s) {
         if node.wait(Duration::ZERO).is_err() {
             break;
@@ -138,13 +145,17 @@ pub fn record_until(
         sensors.try_recv_all(|f| {
             put(&mut w, Topic::Sensor, records::sensor(&f).map(loch_trace::Record::Sensor), f.t_ns, &mut n);
             n.sensor += 1;
+            latest_frame = Some(f);
         })?;
         states.try_recv_all(|j| {
             let rec = loch_trace::Record::JointState(records::joint_state(&j));
             put(&mut w, Topic::JointState, Ok(rec), j.t_ns, &mut n);
+            latest_joints = Some(j);
         })?;
+        let mut newest_status = None;
         status.try_recv_all(|s| {
-            put(&mut w, Topic::Status, records::status(&s).map(loch_trace::Record::Status), s.t_ns, &mut n)
+            put(&mut w, Topic::Status, records::status(&s).map(loch_trace::Record::Status), s.t_ns, &mut n);
+            newest_status = Some(s);
         })?;
         walks.try_recv_all(|r| {
             put(&mut w, Topic::Walk, records::walk(&r).map(loch_trace::Record::Walk), r.t_ns, &mut n)
@@ -154,7 +165,27 @@ pub fn record_until(
                 let rec = loch_trace::Record::SimState(records::sim_state(&s));
                 put(&mut w, Topic::SimState, Ok(rec), s.t_ns, &mut n);
                 n.sim_states += 1;
+                latest_sim = Some(s);
             })?;
+        }
+        // The 3D view at each pass that brought a status (the control rate): the pelvis where
+        // the simulator has it, turned as the gyro says, the joints as the drives report.
+        if let (Some(viz), Some(st), Some(f), Some(j), Some(sim)) =
+            (&viz, newest_status, &latest_frame, &latest_joints, &latest_sim)
+        {
+            let [x, y, z] = sim.pelvis_w_m;
+            let [roll_rad, pitch_rad, yaw_rad] = f.gyro_rpy_w_rad;
+            let rotation = loch_model::rot_from_rpy(loch_model::Rpy { roll_rad, pitch_rad, yaw_rad });
+            let w_from_pv = nalgebra::Isometry3::from_parts(
+                nalgebra::Translation3::new(x, y, z),
+                nalgebra::UnitQuaternion::from_rotation_matrix(&rotation),
+            );
+            let frames = viz.transforms(st.seq, st.t_ns, &w_from_pv, &j.q_rad);
+            let scene = viz.scene(st.seq, st.t_ns, &w_from_pv, &j.q_rad, &st);
+            if frames.validate().is_ok() && scene.validate().is_ok() {
+                put(&mut w, Topic::Transforms, Ok(loch_trace::Record::Transforms(frames)), st.t_ns, &mut n);
+                put(&mut w, Topic::Scene, Ok(loch_trace::Record::Scene(scene)), st.t_ns, &mut n);
+            }
         }
         if let Some(e) = failed.take() {
             return Err(e);

@@ -120,6 +120,10 @@ fn processes(engine: &str) {
     assert!(commands > 500, "{report}");
     assert_eq!(report["max_deviation_rad"], 0.0, "{report}");
     assert!(report["first_divergence_t_s"].is_null() && report["missing"].is_null(), "{report}");
+    // The 3D view of the running robot, about one per control tick (a status the recorder
+    // reads in the same pass as the next one shares its view).
+    let (frames, scenes, _) = check_view(&dir.join("trace.mcap"));
+    assert!(frames == scenes && frames * 2 > commands, "{frames} views for {commands} commands");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -291,17 +295,25 @@ fn physics_without_its_library_is_a_clear_error() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// A lockstep trace shows the robot in Foxglove's 3D panel without any set-up: each tick's
-/// `loch/viz/transforms` (`foxglove.FrameTransforms`) places every link of the URDF, each one
-/// reaching `world` through its parents, the pelvis where the simulator has it;
-/// `loch/viz/scene` (`foxglove.SceneUpdate`) holds both soles and the ZMPs; and every
-/// message validates against Foxglove's own schema (its npm package, with Python's
-/// `jsonschema`; scripts/setup installs both, `LOCH_REQUIRE_TOOLS=1` makes them required).
+/// A lockstep trace shows the robot in Foxglove's 3D panel without any set-up (see
+/// [`check_view`]): one set of frames and one scene per tick.
 #[test]
 fn the_lockstep_trace_places_every_link_for_foxglove() {
     let dir = std::env::temp_dir().join(format!("loch-demo-viz-{}", std::process::id()));
     demo(&dir, &["--floor", "flat", "--steps", "2"]);
-    let trace = loch_trace::TraceReader::open(dir.join("trace.mcap")).expect("trace.mcap");
+    let (frames, scenes, commands) = check_view(&dir.join("trace.mcap"));
+    assert_eq!((frames, scenes), (commands, commands), "one set of frames and one scene per tick");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The 3D view of a trace: each `loch/viz/transforms` (`foxglove.FrameTransforms`) places
+/// every link of the URDF, each one reaching `world` through its parents, the pelvis where
+/// the simulator has it; each `loch/viz/scene` (`foxglove.SceneUpdate`) holds both soles and
+/// the desired ZMP; and every message validates against Foxglove's own schema (its npm
+/// package, with Python's `jsonschema`; scripts/setup installs both, `LOCH_REQUIRE_TOOLS=1`
+/// makes them required). Returns the frame and scene messages and the commands.
+fn check_view(path: &std::path::Path) -> (u64, u64, u64) {
+    let trace = loch_trace::TraceReader::open(path).expect("trace.mcap");
     let urdf = String::from_utf8(trace.attachment("loch.urdf").expect("urdf").data.clone()).expect("utf8");
     let links: Vec<String> = loch_model::LinkTree::from_urdf_str(&urdf, "loch.urdf")
         .expect("urdf")
@@ -333,8 +345,6 @@ fn the_lockstep_trace_places_every_link_for_foxglove() {
         }
     }
     let commands = trace.channel(loch_trace::Topic::Command).expect("commands").message_count;
-    assert_eq!(transforms.len() as u64, commands, "one set of frames per tick");
-    assert_eq!(scenes.len() as u64, commands, "one scene per tick");
     for scene in &scenes {
         let entity = |id: &str| scene.entities.iter().find(|e| e.id == id).unwrap_or_else(|| panic!("{id}"));
         assert_eq!(entity("soles").cubes.len(), 2, "both soles");
@@ -368,27 +378,28 @@ fn the_lockstep_trace_places_every_link_for_foxglove() {
             .env("PYTHONPATH", deps.join("jsonschema"))
             .output()
             .is_ok_and(|o| o.status.success());
-    if !tools {
+    if tools {
+        let mut child = Command::new("python3")
+            .arg(root.join("scripts/validate_foxglove.py"))
+            .arg(deps.join("foxglove-schemas"))
+            .env("PYTHONPATH", deps.join("jsonschema"))
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("the validator starts");
+        use std::io::Write as _;
+        child.stdin.take().expect("stdin").write_all((json.join("\n") + "\n").as_bytes()).expect("written");
+        let out = child.wait_with_output().expect("validator");
+        let text =
+            format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        assert!(out.status.success() && text.contains(&format!("{} messages valid", json.len())), "{text}");
+    } else {
         assert!(
             std::env::var("LOCH_REQUIRE_TOOLS").as_deref() != Ok("1"),
             "no Foxglove schemas or jsonschema"
         );
         eprintln!("note: Foxglove's schemas or jsonschema not installed (scripts/setup): validation skipped");
-        return;
     }
-    let mut child = Command::new("python3")
-        .arg(root.join("scripts/validate_foxglove.py"))
-        .arg(deps.join("foxglove-schemas"))
-        .env("PYTHONPATH", deps.join("jsonschema"))
-        .stdin(std::process::Stdio::piped())
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("the validator starts");
-    use std::io::Write as _;
-    child.stdin.take().expect("stdin").write_all((json.join("\n") + "\n").as_bytes()).expect("written");
-    let out = child.wait_with_output().expect("validator");
-    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    assert!(out.status.success() && text.contains(&format!("{} messages valid", json.len())), "{text}");
-    std::fs::remove_dir_all(&dir).ok();
+    (transforms.len() as u64, scenes.len() as u64, commands)
 }

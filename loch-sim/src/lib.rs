@@ -14,6 +14,7 @@ pub mod robot;
 pub mod serve;
 pub mod trace;
 pub mod twin;
+pub mod viz;
 
 pub use error::SimError;
 pub use floor::Floor;

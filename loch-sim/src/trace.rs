@@ -18,9 +18,7 @@ use loch_core::PlannerCore;
 use loch_model::RobotModel;
 use loch_msg::{JointState, SensorFrame, WalkRequest, command_flags, seconds};
 use loch_trace::{
-    CommandRecord, FrameTransformRecord, FrameTransformsRecord, PoseRecord, Record, Rgba, SceneEntityRecord,
-    SceneUpdateRecord, ShapeRecord, SimStateRecord, Topic, TraceError, TraceOptions, TraceReader,
-    TraceWriter, Xyz, Xyzw,
+    CommandRecord, Record, SimStateRecord, Topic, TraceError, TraceOptions, TraceReader, TraceWriter,
 };
 use serde::Serialize;
 use std::collections::HashMap;
@@ -56,14 +54,9 @@ pub struct Recorder {
     truth: Option<(u64, SimStateRecord)>,
     /// Deepest sole point below the floor over the ticks so far (m).
     max_penetration_m: f64,
-    /// The URDF's links, for the frames of `loch/viz/transforms`.
-    links: loch_model::LinkTree,
-    /// The soles, for the boxes of `loch/viz/scene`.
-    soles: [loch_model::SoleModel; 2],
+    /// The robot for Foxglove's 3D panel.
+    viz: crate::viz::Viz,
 }
-
-/// The name of {W} in the frame transforms.
-pub const WORLD_FRAME: &str = "world";
 
 impl Recorder {
     /// A new trace at `path` (replaced if it exists) with the URDF and configuration inside.
@@ -72,84 +65,9 @@ impl Recorder {
             TraceWriter::create(path, TraceOptions { overwrite: true, ..TraceOptions::default() })?;
         writer.attach("loch.urdf", "application/xml", urdf.as_bytes())?;
         writer.attach("loch.toml", "application/toml", config_toml.as_bytes())?;
-        let model_error = |e: loch_model::ModelError| ReplayError::Content {
-            file: "loch.urdf".into(),
-            what: e.to_string(),
-        };
-        let links = loch_model::LinkTree::from_urdf_str(urdf, "loch.urdf").map_err(model_error)?;
-        let soles = RobotModel::from_urdf_str(urdf, "loch.urdf").map_err(model_error)?.soles;
-        Ok(Self { writer, truth: None, max_penetration_m: 0.0, links, soles })
-    }
-
-    /// What lies on the floor at a tick, in {W}: the soles as thin boxes where the simulator
-    /// has the feet, the desired ZMP (green), the measured one (red, while a foot carries
-    /// load) and the planned centre of mass projected on the floor (blue), at the height of
-    /// the lower sole.
-    fn scene(&self, seq: u64, log: &TickLog) -> SceneUpdateRecord {
-        const THICKNESS_M: f64 = 0.005;
-        const DOT_M: f64 = 0.03;
-        let identity = Xyzw { x: 0.0, y: 0.0, z: 0.0, w: 1.0 };
-        let colour = |r, g, b| Rgba { r, g, b, a: 0.9 };
-        let soles: Vec<ShapeRecord> = log
-            .truth
-            .w_from_foot
-            .iter()
-            .zip(&self.soles)
-            .map(|(w_from_foot, sole)| {
-                let [cx, cy] = sole.centre_in_foot_m;
-                let centre = nalgebra::Point3::new(cx, cy, sole.sole_in_foot_m.z + 0.5 * THICKNESS_M);
-                let p = w_from_foot * centre;
-                let q = w_from_foot.rotation.quaternion();
-                ShapeRecord {
-                    pose: PoseRecord {
-                        position: Xyz { x: p.x, y: p.y, z: p.z },
-                        orientation: Xyzw { x: q.i, y: q.j, z: q.k, w: q.w },
-                    },
-                    size: Xyz { x: sole.length_m, y: sole.width_m, z: THICKNESS_M },
-                    color: colour(0.6, 0.6, 0.6),
-                }
-            })
-            .collect();
-        let floor_z = soles.iter().map(|s| s.pose.position.z).fold(f64::INFINITY, f64::min) + THICKNESS_M;
-        let dot = |[x, y]: [f64; 2], color: Rgba| ShapeRecord {
-            pose: PoseRecord { position: Xyz { x, y, z: floor_z }, orientation: identity },
-            size: Xyz { x: DOT_M, y: DOT_M, z: DOT_M },
-            color,
-        };
-        let st = &log.status;
-        let one = |id: &str, point: Option<[f64; 2]>, color: Rgba| {
-            SceneEntityRecord::new(
-                log.t_ns,
-                WORLD_FRAME,
-                id,
-                Vec::new(),
-                point.map(|p| dot(p, color)).into_iter().collect(),
-            )
-        };
-        SceneUpdateRecord {
-            seq,
-            deletions: Vec::new(),
-            entities: vec![
-                SceneEntityRecord::new(log.t_ns, WORLD_FRAME, "soles", soles, Vec::new()),
-                one("zmp_ref", st.zmp_ref_w(), colour(0.1, 0.8, 0.2)),
-                one("zmp_meas", st.zmp_meas_w(), colour(0.9, 0.1, 0.1)),
-                one("com", st.com_w().map(|[x, y, _]| [x, y]), colour(0.1, 0.3, 0.9)),
-            ],
-        }
-    }
-
-    /// The robot's frames at a tick: {W} <- pelvis from the simulator's ground truth, then
-    /// every URDF link from its parent at the joint angles the drives reported.
-    fn transforms(&self, seq: u64, log: &TickLog) -> FrameTransformsRecord {
-        let frame = |parent: &str, child: &str, iso: &nalgebra::Isometry3<f64>| {
-            let (t, q) = (iso.translation.vector, iso.rotation.quaternion());
-            FrameTransformRecord::new(log.t_ns, parent, child, [t.x, t.y, t.z], [q.i, q.j, q.k, q.w])
-        };
-        let mut transforms = Vec::with_capacity(self.links.joints.len() + 1);
-        transforms.push(frame(WORLD_FRAME, &self.links.root, &log.truth.w_from_pv));
-        let q = &log.joint_state.q_rad;
-        transforms.extend(self.links.transforms(q).map(|(parent, child, iso)| frame(parent, child, &iso)));
-        FrameTransformsRecord { seq, transforms }
+        let viz = crate::viz::Viz::from_urdf_str(urdf, "loch.urdf")
+            .map_err(|e| ReplayError::Content { file: "loch.urdf".into(), what: e.to_string() })?;
+        Ok(Self { writer, truth: None, max_penetration_m: 0.0, viz })
     }
 
     /// The ground truth of a tick, as `loch-sim run` publishes it (penetration at least 0),
@@ -187,12 +105,14 @@ impl Recorder {
         self.writer.write(Topic::JointState, t, t, &records::joint_state(&log.joint_state))?;
         self.writer.write(Topic::Command, t, t, &records::command(&log.command))?;
         self.writer.write(Topic::Status, t, t, &records::status(&log.status)?)?;
-        let transforms = self.transforms(seq, log);
+        // The robot's pose from the simulator's ground truth, its joints as the drives report.
+        let (w_from_pv, q) = (&log.truth.w_from_pv, &log.joint_state.q_rad);
+        let transforms = self.viz.transforms(seq, t, w_from_pv, q);
         // A pose that is not finite (a robot gone numerically wrong) is left out of the view.
         if transforms.validate().is_ok() {
             self.writer.write(Topic::Transforms, t, t, &transforms)?;
         }
-        let scene = self.scene(seq, log);
+        let scene = self.viz.scene(seq, t, w_from_pv, q, &log.status);
         if scene.validate().is_ok() {
             self.writer.write(Topic::Scene, t, t, &scene)?;
         }

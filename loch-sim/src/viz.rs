@@ -1,0 +1,154 @@
+//! What Foxglove's 3D panel draws, in Foxglove's own schemas: the robot's frames
+//! (`foxglove.FrameTransforms` on `loch/viz/transforms`) and what lies on the floor
+//! (`foxglove.SceneUpdate` on `loch/viz/scene`). One builder for every recorder: the lockstep
+//! run's, and `loch-ctrl record`'s of the running processes.
+
+use loch_model::{JOINT_COUNT, LinkTree, ModelError, RobotModel, SoleModel};
+use loch_msg::PlannerStatus;
+use loch_trace::{
+    FrameTransformRecord, FrameTransformsRecord, PoseRecord, Rgba, SceneEntityRecord, SceneUpdateRecord,
+    ShapeRecord, Xyz, Xyzw,
+};
+use nalgebra::{Isometry3, Point3};
+
+/// The name of {W} in the frame transforms and the scene.
+pub const WORLD_FRAME: &str = "world";
+
+/// The links whose frames carry the soles, left then right.
+const FEET: [&str; 2] = ["l_foot", "r_foot"];
+
+/// Thickness of the sole boxes (m).
+const SOLE_THICKNESS_M: f64 = 0.005;
+
+/// Diameter of the ZMP and centre-of-mass dots (m).
+const DOT_M: f64 = 0.03;
+
+/// The robot as the 3D panel draws it: its links and its soles.
+#[derive(Debug, Clone)]
+pub struct Viz {
+    links: LinkTree,
+    soles: [SoleModel; 2],
+}
+
+impl Viz {
+    /// From the URDF text (`file` names it in errors).
+    ///
+    /// # Errors
+    /// A URDF that [`RobotModel::from_urdf_str`] refuses.
+    pub fn from_urdf_str(urdf: &str, file: &str) -> Result<Self, ModelError> {
+        let soles = RobotModel::from_urdf_str(urdf, file)?.soles;
+        Ok(Self { links: LinkTree::from_urdf_str(urdf, file)?, soles })
+    }
+
+    /// The frames at `t_ns`: {W} <- pelvis, then every URDF link from its parent at the
+    /// joint angles `q_rad`.
+    #[must_use]
+    pub fn transforms(
+        &self,
+        seq: u64,
+        t_ns: u64,
+        w_from_pv: &Isometry3<f64>,
+        q_rad: &[f64; JOINT_COUNT],
+    ) -> FrameTransformsRecord {
+        let frame = |parent: &str, child: &str, iso: &Isometry3<f64>| {
+            let (t, q) = (iso.translation.vector, iso.rotation.quaternion());
+            FrameTransformRecord::new(t_ns, parent, child, [t.x, t.y, t.z], [q.i, q.j, q.k, q.w])
+        };
+        let mut transforms = Vec::with_capacity(self.links.joints.len() + 1);
+        transforms.push(frame(WORLD_FRAME, &self.links.root, w_from_pv));
+        transforms
+            .extend(self.links.transforms(q_rad).map(|(parent, child, iso)| frame(parent, child, &iso)));
+        FrameTransformsRecord { seq, transforms }
+    }
+
+    /// What lies on the floor at `t_ns`, in {W}: both soles as thin boxes (where the pelvis
+    /// and the joint angles put the feet), the desired ZMP (green), the measured one (red,
+    /// while a foot carries load) and the planned centre of mass projected on the floor
+    /// (blue), each dot at the height of the lower sole. An estimate the status does not know
+    /// is left out.
+    #[must_use]
+    pub fn scene(
+        &self,
+        seq: u64,
+        t_ns: u64,
+        w_from_pv: &Isometry3<f64>,
+        q_rad: &[f64; JOINT_COUNT],
+        status: &PlannerStatus,
+    ) -> SceneUpdateRecord {
+        let colour = |r, g, b| Rgba { r, g, b, a: 0.9 };
+        let soles: Vec<ShapeRecord> = FEET
+            .iter()
+            .zip(&self.soles)
+            .filter_map(|(foot, sole)| {
+                let w_from_foot = w_from_pv * self.links.root_from(foot, q_rad)?;
+                let [cx, cy] = sole.centre_in_foot_m;
+                let p = w_from_foot * Point3::new(cx, cy, sole.sole_in_foot_m.z + 0.5 * SOLE_THICKNESS_M);
+                let q = w_from_foot.rotation.quaternion();
+                Some(ShapeRecord {
+                    pose: PoseRecord {
+                        position: Xyz { x: p.x, y: p.y, z: p.z },
+                        orientation: Xyzw { x: q.i, y: q.j, z: q.k, w: q.w },
+                    },
+                    size: Xyz { x: sole.length_m, y: sole.width_m, z: SOLE_THICKNESS_M },
+                    color: colour(0.6, 0.6, 0.6),
+                })
+            })
+            .collect();
+        let floor_z =
+            soles.iter().map(|s| s.pose.position.z).fold(f64::INFINITY, f64::min) + 0.5 * SOLE_THICKNESS_M;
+        let dot = |[x, y]: [f64; 2], color| ShapeRecord {
+            pose: PoseRecord {
+                position: Xyz { x, y, z: floor_z },
+                orientation: Xyzw { x: 0.0, y: 0.0, z: 0.0, w: 1.0 },
+            },
+            size: Xyz { x: DOT_M, y: DOT_M, z: DOT_M },
+            color,
+        };
+        let one = |id: &str, point: Option<[f64; 2]>, color| {
+            let spheres = point.map(|p| dot(p, color)).into_iter().collect();
+            SceneEntityRecord::new(t_ns, WORLD_FRAME, id, Vec::new(), spheres)
+        };
+        SceneUpdateRecord {
+            seq,
+            deletions: Vec::new(),
+            entities: vec![
+                SceneEntityRecord::new(t_ns, WORLD_FRAME, "soles", soles, Vec::new()),
+                one("zmp_ref", status.zmp_ref_w(), colour(0.1, 0.8, 0.2)),
+                one("zmp_meas", status.zmp_meas_w(), colour(0.9, 0.1, 0.1)),
+                one("com", status.com_w().map(|[x, y, _]| [x, y]), colour(0.1, 0.3, 0.9)),
+            ],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_soles_lie_under_the_feet_and_the_dots_on_the_lower_one() {
+        let viz = Viz::from_urdf_str(loch_model::NOMINAL_URDF, "loch.urdf").unwrap();
+        let w_from_pv = Isometry3::translation(0.1, 0.0, 0.8);
+        let q = [0.0; JOINT_COUNT];
+        let mut status = PlannerStatus::default();
+        status.zmp_ref_w_m = [0.12, 0.01];
+        status.known = loch_msg::status_known::ZMP_REF;
+        let scene = viz.scene(3, 7, &w_from_pv, &q, &status);
+        let soles = &scene.entities[0];
+        assert_eq!((soles.id.as_str(), soles.cubes.len()), ("soles", 2));
+        // Straight legs: the soles' tops a leg length below the pelvis, left at +y.
+        assert!(soles.cubes[0].pose.position.y > 0.0 && soles.cubes[1].pose.position.y < 0.0);
+        let zmp = &scene.entities[1].spheres;
+        assert_eq!(zmp.len(), 1);
+        assert_eq!((zmp[0].pose.position.x, zmp[0].pose.position.y), (0.12, 0.01));
+        let top =
+            soles.cubes.iter().map(|c| c.pose.position.z + 0.5 * c.size.z).fold(f64::INFINITY, f64::min);
+        assert!((zmp[0].pose.position.z - top).abs() < 1e-12, "on the lower sole");
+        // Unknown estimates are left out, not drawn at 0.
+        assert!(scene.entities[2].spheres.is_empty() && scene.entities[3].spheres.is_empty());
+        assert!(scene.validate().is_ok());
+        let frames = viz.transforms(3, 7, &w_from_pv, &q);
+        assert_eq!(frames.transforms[0].parent_frame_id, WORLD_FRAME);
+        assert_eq!(frames.transforms[0].translation.z, 0.8);
+    }
+}

@@ -130,9 +130,11 @@ mod tests {
         let viz = Viz::from_urdf_str(loch_model::NOMINAL_URDF, "loch.urdf").unwrap();
         let w_from_pv = Isometry3::translation(0.1, 0.0, 0.8);
         let q = [0.0; JOINT_COUNT];
-        let mut status = PlannerStatus::default();
-        status.zmp_ref_w_m = [0.12, 0.01];
-        status.known = loch_msg::status_known::ZMP_REF;
+        let status = PlannerStatus {
+            zmp_ref_w_m: [0.12, 0.01],
+            known: loch_msg::status_known::ZMP_REF,
+            ..PlannerStatus::default()
+        };
         let scene = viz.scene(3, 7, &w_from_pv, &q, &status);
         let soles = &scene.entities[0];
         assert_eq!((soles.id.as_str(), soles.cubes.len()), ("soles", 2));

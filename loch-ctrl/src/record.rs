@@ -106,6 +106,7 @@ pub fn record_until(
     let mut last_log = 0u64;
     let mut failed = None;
     let (mut latest_frame, mut latest_joints, mut latest_sim) = (None, None, None);
+    let mut fixed_at_ns = None;
     while !stop.load(Ordering::Relaxed) && seconds.is_none_or(|s| start.elapsed().as_secs_f64() < s) {
         if node.wait(Duration::ZERO).is_err() {
             break;
@@ -180,9 +181,13 @@ pub fn record_until(
                 nalgebra::Translation3::new(x, y, z),
                 nalgebra::UnitQuaternion::from_rotation_matrix(&rotation),
             );
-            let frames = viz.transforms(st.seq, st.t_ns, &w_from_pv, &j.q_rad);
+            let fixed = loch_sim::viz::fixed_due(fixed_at_ns, st.t_ns);
+            let frames = viz.transforms(st.seq, st.t_ns, &w_from_pv, &j.q_rad, fixed);
             let scene = viz.scene(st.seq, st.t_ns, &w_from_pv, &j.q_rad, &st);
             if frames.validate().is_ok() && scene.validate().is_ok() {
+                if fixed {
+                    fixed_at_ns = Some(st.t_ns);
+                }
                 put(&mut w, Topic::Transforms, Ok(loch_trace::Record::Transforms(frames)), st.t_ns, &mut n);
                 put(&mut w, Topic::Scene, Ok(loch_trace::Record::Scene(scene)), st.t_ns, &mut n);
             }

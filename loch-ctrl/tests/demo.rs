@@ -352,22 +352,32 @@ fn check_view(path: &std::path::Path) -> (u64, u64, u64) {
         assert!(scene.entities.iter().all(|e| e.frame_id == "world"));
     }
     assert!(scenes.iter().any(|s| s.entities.iter().any(|e| e.id == "zmp_meas" && e.spheres.len() == 1)));
+    // A frame stays where it was last put: the fixed links' frames come at the first message
+    // and then once a second, the moving ones every time.
+    let mut parents: std::collections::HashMap<String, String> = std::collections::HashMap::new();
+    let mut last_full = None;
     for (t, frames) in &transforms {
-        let parent_of = |child: &str| {
-            frames.transforms.iter().find(|f| f.child_frame_id == child).map(|f| f.parent_frame_id.as_str())
-        };
+        for f in &frames.transforms {
+            parents.insert(f.child_frame_id.clone(), f.parent_frame_id.clone());
+        }
+        if frames.transforms.len() == links.len() + 1 {
+            last_full = Some(*t);
+        }
+        let full = last_full.unwrap_or_else(|| panic!("{t} ns: no message with every link yet"));
+        // Once a second, at the first view after it (a few control periods later at most).
+        assert!(t - full <= 1_050_000_000, "{t} ns: the fixed links' frames last came at {full} ns");
         for link in links.iter().map(String::as_str).chain(["pelvis"]) {
             let (mut name, mut hops) = (link, 0);
             while name != "world" {
-                name = parent_of(name).unwrap_or_else(|| panic!("{t} ns: {link} does not reach world"));
+                name = parents.get(name).unwrap_or_else(|| panic!("{t} ns: {link} does not reach world"));
                 hops += 1;
                 assert!(hops < 20, "{t} ns: {link}: a cycle");
             }
         }
-        assert_eq!(frames.transforms.len(), links.len() + 1, "{t} ns: one frame per link");
         if let Some((_, p)) = pelvis_truth.iter().find(|(ts, _)| ts == t) {
             let w = frames.transforms.iter().find(|f| f.child_frame_id == "pelvis").expect("pelvis");
-            assert_eq!([w.translation.x, w.translation.y, w.translation.z], *p, "{t} ns: the pelvis");
+            let d = [w.translation.x - p[0], w.translation.y - p[1], w.translation.z - p[2]];
+            assert!(d.iter().all(|d| d.abs() <= 5e-7), "{t} ns: the pelvis {d:?} from the truth");
         }
     }
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");

@@ -56,6 +56,8 @@ pub struct Recorder {
     max_penetration_m: f64,
     /// The robot for Foxglove's 3D panel.
     viz: crate::viz::Viz,
+    /// When the fixed links' frames last went out (ns).
+    fixed_at_ns: Option<u64>,
 }
 
 impl Recorder {
@@ -67,7 +69,7 @@ impl Recorder {
         writer.attach("loch.toml", "application/toml", config_toml.as_bytes())?;
         let viz = crate::viz::Viz::from_urdf_str(urdf, "loch.urdf")
             .map_err(|e| ReplayError::Content { file: "loch.urdf".into(), what: e.to_string() })?;
-        Ok(Self { writer, truth: None, max_penetration_m: 0.0, viz })
+        Ok(Self { writer, truth: None, max_penetration_m: 0.0, viz, fixed_at_ns: None })
     }
 
     /// The ground truth of a tick, as `loch-sim run` publishes it (penetration at least 0),
@@ -107,10 +109,14 @@ impl Recorder {
         self.writer.write(Topic::Status, t, t, &records::status(&log.status)?)?;
         // The robot's pose from the simulator's ground truth, its joints as the drives report.
         let (w_from_pv, q) = (&log.truth.w_from_pv, &log.joint_state.q_rad);
-        let transforms = self.viz.transforms(seq, t, w_from_pv, q);
+        let fixed = crate::viz::fixed_due(self.fixed_at_ns, t);
+        let transforms = self.viz.transforms(seq, t, w_from_pv, q, fixed);
         // A pose that is not finite (a robot gone numerically wrong) is left out of the view.
         if transforms.validate().is_ok() {
             self.writer.write(Topic::Transforms, t, t, &transforms)?;
+            if fixed {
+                self.fixed_at_ns = Some(t);
+            }
         }
         let scene = self.viz.scene(seq, t, w_from_pv, q, &log.status);
         if scene.validate().is_ok() {

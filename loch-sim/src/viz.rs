@@ -9,7 +9,7 @@ use loch_trace::{
     FrameTransformRecord, FrameTransformsRecord, PoseRecord, Rgba, SceneEntityRecord, SceneUpdateRecord,
     ShapeRecord, Xyz, Xyzw,
 };
-use nalgebra::{Isometry3, Point3};
+use nalgebra::Isometry3;
 
 /// The name of {W} in the frame transforms and the scene.
 pub const WORLD_FRAME: &str = "world";
@@ -17,11 +17,33 @@ pub const WORLD_FRAME: &str = "world";
 /// The links whose frames carry the soles, left then right.
 const FEET: [&str; 2] = ["l_foot", "r_foot"];
 
+/// How often a recorder writes the frames of the fixed links again (ns).
+pub const FIXED_EVERY_NS: u64 = 1_000_000_000;
+
+/// Whether a recorder whose last fixed frames went out at `last_ns` (None: never) writes them
+/// again at `t_ns`.
+#[must_use]
+pub fn fixed_due(last_ns: Option<u64>, t_ns: u64) -> bool {
+    last_ns.is_none_or(|last| t_ns.saturating_sub(last) >= FIXED_EVERY_NS)
+}
+
 /// Thickness of the sole boxes (m).
 const SOLE_THICKNESS_M: f64 = 0.005;
 
 /// Diameter of the ZMP and centre-of-mass dots (m).
 const DOT_M: f64 = 0.03;
+
+/// A number of the view to a millionth (1 µm, 1e-6 of a unit quaternion): far finer than the
+/// 3D panel draws, and a third of the text of a full-precision number.
+fn fine(x: f64) -> f64 {
+    (x * 1e6).round() / 1e6
+}
+
+/// `iso` as Foxglove's translation and rotation, each number to a millionth.
+fn parts(iso: &Isometry3<f64>) -> ([f64; 3], [f64; 4]) {
+    let (t, q) = (iso.translation.vector, iso.rotation.quaternion());
+    ([fine(t.x), fine(t.y), fine(t.z)], [fine(q.i), fine(q.j), fine(q.k), fine(q.w)])
+}
 
 /// The robot as the 3D panel draws it: its links and its soles.
 #[derive(Debug, Clone)]
@@ -40,8 +62,11 @@ impl Viz {
         Ok(Self { links: LinkTree::from_urdf_str(urdf, file)?, soles })
     }
 
-    /// The frames at `t_ns`: {W} <- pelvis, then every URDF link from its parent at the
-    /// joint angles `q_rad`.
+    /// The frames at `t_ns`: {W} <- pelvis, then every URDF link that a walking joint moves
+    /// from its parent at the joint angles `q_rad`, and with `fixed` the links fixed to their
+    /// parents too (they never change: a recorder writes them at its first message and then
+    /// once a second, [`FIXED_EVERY_NS`], so a view opened anywhere in a trace has them
+    /// within a second).
     #[must_use]
     pub fn transforms(
         &self,
@@ -49,15 +74,21 @@ impl Viz {
         t_ns: u64,
         w_from_pv: &Isometry3<f64>,
         q_rad: &[f64; JOINT_COUNT],
+        fixed: bool,
     ) -> FrameTransformsRecord {
         let frame = |parent: &str, child: &str, iso: &Isometry3<f64>| {
-            let (t, q) = (iso.translation.vector, iso.rotation.quaternion());
-            FrameTransformRecord::new(t_ns, parent, child, [t.x, t.y, t.z], [q.i, q.j, q.k, q.w])
+            let (t, q) = parts(iso);
+            FrameTransformRecord::new(t_ns, parent, child, t, q)
         };
         let mut transforms = Vec::with_capacity(self.links.joints.len() + 1);
         transforms.push(frame(WORLD_FRAME, &self.links.root, w_from_pv));
-        transforms
-            .extend(self.links.transforms(q_rad).map(|(parent, child, iso)| frame(parent, child, &iso)));
+        transforms.extend(
+            self.links
+                .joints
+                .iter()
+                .filter(|j| fixed || j.motion.is_some())
+                .map(|j| frame(&j.parent, &j.child, &j.parent_from_child(q_rad))),
+        );
         FrameTransformsRecord { seq, transforms }
     }
 
@@ -82,12 +113,12 @@ impl Viz {
             .filter_map(|(foot, sole)| {
                 let w_from_foot = w_from_pv * self.links.root_from(foot, q_rad)?;
                 let [cx, cy] = sole.centre_in_foot_m;
-                let p = w_from_foot * Point3::new(cx, cy, sole.sole_in_foot_m.z + 0.5 * SOLE_THICKNESS_M);
-                let q = w_from_foot.rotation.quaternion();
+                let centre = Isometry3::translation(cx, cy, sole.sole_in_foot_m.z + 0.5 * SOLE_THICKNESS_M);
+                let ([x, y, z], [qx, qy, qz, qw]) = parts(&(w_from_foot * centre));
                 Some(ShapeRecord {
                     pose: PoseRecord {
-                        position: Xyz { x: p.x, y: p.y, z: p.z },
-                        orientation: Xyzw { x: q.i, y: q.j, z: q.k, w: q.w },
+                        position: Xyz { x, y, z },
+                        orientation: Xyzw { x: qx, y: qy, z: qz, w: qw },
                     },
                     size: Xyz { x: sole.length_m, y: sole.width_m, z: SOLE_THICKNESS_M },
                     color: colour(0.6, 0.6, 0.6),
@@ -98,7 +129,7 @@ impl Viz {
             soles.iter().map(|s| s.pose.position.z).fold(f64::INFINITY, f64::min) + 0.5 * SOLE_THICKNESS_M;
         let dot = |[x, y]: [f64; 2], color| ShapeRecord {
             pose: PoseRecord {
-                position: Xyz { x, y, z: floor_z },
+                position: Xyz { x: fine(x), y: fine(y), z: fine(floor_z) },
                 orientation: Xyzw { x: 0.0, y: 0.0, z: 0.0, w: 1.0 },
             },
             size: Xyz { x: DOT_M, y: DOT_M, z: DOT_M },
@@ -149,8 +180,13 @@ mod tests {
         // Unknown estimates are left out, not drawn at 0.
         assert!(scene.entities[2].spheres.is_empty() && scene.entities[3].spheres.is_empty());
         assert!(scene.validate().is_ok());
-        let frames = viz.transforms(3, 7, &w_from_pv, &q);
+        let frames = viz.transforms(3, 7, &w_from_pv, &q, true);
         assert_eq!(frames.transforms[0].parent_frame_id, WORLD_FRAME);
         assert_eq!(frames.transforms[0].translation.z, 0.8);
+        let moving = viz.transforms(3, 7, &w_from_pv, &q, false);
+        assert_eq!(moving.transforms.len(), JOINT_COUNT + 1, "the pelvis and the walking joints' links");
+        assert!(frames.transforms.len() > moving.transforms.len());
+        assert!(fixed_due(None, 0) && !fixed_due(Some(10), 10 + FIXED_EVERY_NS - 1));
+        assert!(fixed_due(Some(10), 10 + FIXED_EVERY_NS));
     }
 }

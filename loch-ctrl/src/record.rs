@@ -94,11 +94,15 @@ pub fn record_until(
         .with_context(|| format!("creating {}", out.display()))?;
     w.attach("loch.urdf", "application/xml", urdf.as_bytes())?;
     w.attach("loch.toml", "application/toml", config_toml.as_bytes())?;
-    // The 3D view needs the pelvis in {W}: only the simulator's ground truth has it.
-    let viz = if options.sim_state {
-        Some(loch_sim::viz::Viz::from_urdf_str(urdf, "loch.urdf").context("the URDF, for the 3D view")?)
-    } else {
-        None
+    // The 3D view needs the pelvis in {W}: only the simulator's ground truth has it. A URDF
+    // the view cannot draw costs the view, not the recording.
+    let viz = match options.sim_state.then(|| loch_sim::viz::Viz::from_urdf_str(urdf, "loch.urdf")) {
+        Some(Ok(viz)) => Some(viz),
+        Some(Err(e)) => {
+            eprintln!("recording without the 3D view (loch/viz/*): {e}");
+            None
+        }
+        None => None,
     };
     ready();
     let start = Instant::now();

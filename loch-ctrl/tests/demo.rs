@@ -2,9 +2,18 @@
 //! the controllers on, and falls without them.
 
 use std::process::Command;
+use std::sync::{Mutex, MutexGuard};
+
+/// One demo at a time: a processes demo is four busy processes, and beside another demo on a
+/// small machine its robot would be starved into a fall.
+fn one_at_a_time() -> MutexGuard<'static, ()> {
+    static ONE: Mutex<()> = Mutex::new(());
+    ONE.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
 
 /// Runs the lockstep demo, which exits 0, or 1 when the robot fell.
 fn demo(out: &std::path::Path, extra: &[&str]) -> serde_json::Value {
+    let _one = one_at_a_time();
     let mut args = vec!["demo", "--lockstep", "--out", out.to_str().expect("utf8")];
     args.extend_from_slice(extra);
     let o = Command::new(env!("CARGO_BIN_EXE_loch-ctrl")).args(&args).output().expect("runs");
@@ -76,6 +85,7 @@ fn demo_as_separate_processes_in_physics() {
 }
 
 fn processes(engine: &str) {
+    let _one = one_at_a_time();
     let dir = std::env::temp_dir().join(format!("loch-demo-mp-{engine}-{}", std::process::id()));
     let o = Command::new(env!("CARGO_BIN_EXE_loch-ctrl"))
         .args([

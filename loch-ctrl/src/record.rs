@@ -96,7 +96,7 @@ pub fn record_until(
     w.attach("loch.toml", "application/toml", config_toml.as_bytes())?;
     // The 3D view needs the pelvis in {W}: only the simulator's ground truth has it. A URDF
     // the view cannot draw costs the view, not the recording.
-    let viz = match options.sim_state.then(|| loch_sim::viz::Viz::from_urdf_str(urdf, "loch.urdf")) {
+    let mut viz = match options.sim_state.then(|| loch_sim::viz::Viz::from_urdf_str(urdf, "loch.urdf")) {
         Some(Ok(viz)) => Some(viz),
         Some(Err(e)) => {
             eprintln!("recording without the 3D view (loch/viz/*): {e}");
@@ -176,7 +176,7 @@ pub fn record_until(
         // The 3D view at each pass that brought a status (the control rate): the pelvis where
         // the simulator has it, turned as the gyro says, the joints as the drives report.
         if let (Some(viz), Some(st), Some(f), Some(j), Some(sim)) =
-            (&viz, newest_status, &latest_frame, &latest_joints, &latest_sim)
+            (&mut viz, newest_status, &latest_frame, &latest_joints, &latest_sim)
         {
             let [x, y, z] = sim.pelvis_w_m;
             let [roll_rad, pitch_rad, yaw_rad] = f.gyro_rpy_w_rad;

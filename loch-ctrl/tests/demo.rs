@@ -362,6 +362,10 @@ fn check_view(path: &std::path::Path) -> (u64, u64, u64) {
         assert!(scene.entities.iter().all(|e| e.frame_id == "world"));
     }
     assert!(scenes.iter().any(|s| s.entities.iter().any(|e| e.id == "zmp_meas" && e.spheres.len() == 1)));
+    // Both demos walk two steps: the first base foot and each landed one leave a footprint.
+    let last = scenes.last().expect("a scene");
+    let footprints = last.entities.iter().find(|e| e.id == "footprints").expect("footprints");
+    assert!(footprints.cubes.len() >= 3, "{} footprints after two steps", footprints.cubes.len());
     // A frame stays where it was last put: the fixed links' frames come at the first message
     // and then once a second, the moving ones every time.
     let mut parents: std::collections::HashMap<String, String> = std::collections::HashMap::new();

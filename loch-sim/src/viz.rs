@@ -45,11 +45,18 @@ fn parts(iso: &Isometry3<f64>) -> ([f64; 3], [f64; 4]) {
     ([fine(t.x), fine(t.y), fine(t.z)], [fine(q.i), fine(q.j), fine(q.k), fine(q.w)])
 }
 
-/// The robot as the 3D panel draws it: its links and its soles.
+/// Footprints the scene keeps: the latest ones, so a long walk's scene does not grow.
+pub const FOOTPRINTS: usize = 20;
+
+/// The robot as the 3D panel draws it: its links and its soles, and the footprints so far.
 #[derive(Debug, Clone)]
 pub struct Viz {
     links: LinkTree,
     soles: [SoleModel; 2],
+    /// Where each base foot stood when it became the base foot, the latest [`FOOTPRINTS`].
+    footprints: std::collections::VecDeque<ShapeRecord>,
+    /// The base foot of the last scene (a `Side` code).
+    base_foot: Option<u8>,
 }
 
 impl Viz {
@@ -59,7 +66,12 @@ impl Viz {
     /// A URDF that [`RobotModel::from_urdf_str`] refuses.
     pub fn from_urdf_str(urdf: &str, file: &str) -> Result<Self, ModelError> {
         let soles = RobotModel::from_urdf_str(urdf, file)?.soles;
-        Ok(Self { links: LinkTree::from_urdf_str(urdf, file)?, soles })
+        Ok(Self {
+            links: LinkTree::from_urdf_str(urdf, file)?,
+            soles,
+            footprints: std::collections::VecDeque::with_capacity(FOOTPRINTS),
+            base_foot: None,
+        })
     }
 
     /// The frames at `t_ns`: {W} <- pelvis, then every URDF link that a walking joint moves
@@ -96,10 +108,10 @@ impl Viz {
     /// and the joint angles put the feet), the desired ZMP (green), the measured one (red,
     /// while a foot carries load) and the planned centre of mass projected on the floor
     /// (blue), each dot at the height of the lower sole. An estimate the status does not know
-    /// is left out.
-    #[must_use]
+    /// is left out. `footprints`: the sole of each foot that became the base foot, where it
+    /// stood then (the latest [`FOOTPRINTS`]).
     pub fn scene(
-        &self,
+        &mut self,
         seq: u64,
         t_ns: u64,
         w_from_pv: &Isometry3<f64>,
@@ -125,6 +137,21 @@ impl Viz {
                 })
             })
             .collect();
+        let base = match loch_msg::Side::try_from(status.base_foot) {
+            Ok(loch_msg::Side::Left) => Some(0),
+            Ok(loch_msg::Side::Right) => Some(1),
+            Err(_) => None,
+        };
+        if self.base_foot != Some(status.base_foot)
+            && soles.len() == 2
+            && let Some(sole) = base.and_then(|k| soles.get(k))
+        {
+            if self.footprints.len() == FOOTPRINTS {
+                self.footprints.pop_front();
+            }
+            self.footprints.push_back(ShapeRecord { color: colour(0.2, 0.25, 0.35), ..*sole });
+            self.base_foot = Some(status.base_foot);
+        }
         let floor_z =
             soles.iter().map(|s| s.pose.position.z).fold(f64::INFINITY, f64::min) + 0.5 * SOLE_THICKNESS_M;
         let dot = |[x, y]: [f64; 2], color| ShapeRecord {
@@ -144,6 +171,13 @@ impl Viz {
             deletions: Vec::new(),
             entities: vec![
                 SceneEntityRecord::new(t_ns, WORLD_FRAME, "soles", soles, Vec::new()),
+                SceneEntityRecord::new(
+                    t_ns,
+                    WORLD_FRAME,
+                    "footprints",
+                    self.footprints.iter().copied().collect(),
+                    Vec::new(),
+                ),
                 one("zmp_ref", status.zmp_ref_w(), colour(0.1, 0.8, 0.2)),
                 one("zmp_meas", status.zmp_meas_w(), colour(0.9, 0.1, 0.1)),
                 one("com", status.com_w().map(|[x, y, _]| [x, y]), colour(0.1, 0.3, 0.9)),
@@ -166,20 +200,41 @@ mod tests {
             known: loch_msg::status_known::ZMP_REF,
             ..PlannerStatus::default()
         };
+        let mut viz = viz;
         let scene = viz.scene(3, 7, &w_from_pv, &q, &status);
-        let soles = &scene.entities[0];
+        let entity = |id: &str| scene.entities.iter().find(|e| e.id == id).unwrap();
+        let soles = entity("soles");
         assert_eq!((soles.id.as_str(), soles.cubes.len()), ("soles", 2));
         // Straight legs: the soles' tops a leg length below the pelvis, left at +y.
         assert!(soles.cubes[0].pose.position.y > 0.0 && soles.cubes[1].pose.position.y < 0.0);
-        let zmp = &scene.entities[1].spheres;
+        let zmp = &entity("zmp_ref").spheres;
         assert_eq!(zmp.len(), 1);
         assert_eq!((zmp[0].pose.position.x, zmp[0].pose.position.y), (0.12, 0.01));
         let top =
             soles.cubes.iter().map(|c| c.pose.position.z + 0.5 * c.size.z).fold(f64::INFINITY, f64::min);
         assert!((zmp[0].pose.position.z - top).abs() < 1e-12, "on the lower sole");
         // Unknown estimates are left out, not drawn at 0.
-        assert!(scene.entities[2].spheres.is_empty() && scene.entities[3].spheres.is_empty());
+        assert!(entity("zmp_meas").spheres.is_empty() && entity("com").spheres.is_empty());
+        assert!(entity("footprints").cubes.is_empty(), "no base foot yet");
         assert!(scene.validate().is_ok());
+        // A footprint where each foot stood when it became the base foot, the latest 20.
+        let mut prints = |side: loch_msg::Side| {
+            let mut on = status;
+            on.base_foot = side.code();
+            let scene = viz.scene(4, 8, &w_from_pv, &q, &on);
+            let footprints = scene.entities.into_iter().find(|e| e.id == "footprints").unwrap();
+            footprints.cubes
+        };
+        assert_eq!(prints(loch_msg::Side::Left).len(), 1);
+        let left = prints(loch_msg::Side::Left);
+        assert_eq!(left.len(), 1, "the same base foot: no new footprint");
+        assert!(left[0].pose.position.y > 0.0, "the left sole");
+        assert_eq!(prints(loch_msg::Side::Right).len(), 2);
+        for k in 0..40 {
+            let side = if k % 2 == 0 { loch_msg::Side::Left } else { loch_msg::Side::Right };
+            assert!(prints(side).len() <= FOOTPRINTS);
+        }
+        assert_eq!(prints(loch_msg::Side::Left).len(), FOOTPRINTS);
         let frames = viz.transforms(3, 7, &w_from_pv, &q, true);
         assert_eq!(frames.transforms[0].parent_frame_id, WORLD_FRAME);
         assert_eq!(frames.transforms[0].translation.z, 0.8);

@@ -363,9 +363,13 @@ fn check_view(path: &std::path::Path) -> (u64, u64, u64) {
     }
     assert!(scenes.iter().any(|s| s.entities.iter().any(|e| e.id == "zmp_meas" && e.spheres.len() == 1)));
     // Both demos walk two steps: the first base foot and each landed one leave a footprint.
-    let last = scenes.last().expect("a scene");
-    let footprints = last.entities.iter().find(|e| e.id == "footprints").expect("footprints");
-    assert!(footprints.cubes.len() >= 3, "{} footprints after two steps", footprints.cubes.len());
+    let footprints: Vec<usize> = scenes
+        .iter()
+        .filter_map(|s| s.entities.iter().find(|e| e.id == "footprints").map(|e| e.cubes.len()))
+        .collect();
+    let last = footprints.last().copied().unwrap_or(0);
+    assert!(last >= 3, "{last} footprints after two steps");
+    assert!(footprints.len() < scenes.len(), "the footprints go out when they change, not every tick");
     // A frame stays where it was last put: the fixed links' frames come at the first message
     // and then once a second, the moving ones every time.
     let mut parents: std::collections::HashMap<String, String> = std::collections::HashMap::new();

@@ -57,6 +57,8 @@ pub struct Viz {
     footprints: std::collections::VecDeque<ShapeRecord>,
     /// The base foot of the last scene (a `Side` code).
     base_foot: Option<u8>,
+    /// When the footprints last went out (ns).
+    footprints_at_ns: Option<u64>,
 }
 
 impl Viz {
@@ -71,6 +73,7 @@ impl Viz {
             soles,
             footprints: std::collections::VecDeque::with_capacity(FOOTPRINTS),
             base_foot: None,
+            footprints_at_ns: None,
         })
     }
 
@@ -109,7 +112,8 @@ impl Viz {
     /// while a foot carries load) and the planned centre of mass projected on the floor
     /// (blue), each dot at the height of the lower sole. An estimate the status does not know
     /// is left out. `footprints`: the sole of each foot that became the base foot, where it
-    /// stood then (the latest [`FOOTPRINTS`]).
+    /// stood then (the latest [`FOOTPRINTS`]); the entity goes out when a footprint is added
+    /// and otherwise once a second ([`FIXED_EVERY_NS`]), and the panel keeps it in between.
     pub fn scene(
         &mut self,
         seq: u64,
@@ -142,6 +146,7 @@ impl Viz {
             Ok(loch_msg::Side::Right) => Some(1),
             Err(_) => None,
         };
+        let mut added = false;
         if self.base_foot != Some(status.base_foot)
             && soles.len() == 2
             && let Some(sole) = base.and_then(|k| soles.get(k))
@@ -151,7 +156,13 @@ impl Viz {
             }
             self.footprints.push_back(ShapeRecord { color: colour(0.2, 0.25, 0.35), ..*sole });
             self.base_foot = Some(status.base_foot);
+            added = true;
         }
+        let footprints = (added || fixed_due(self.footprints_at_ns, t_ns)).then(|| {
+            self.footprints_at_ns = Some(t_ns);
+            let cubes = self.footprints.iter().copied().collect();
+            SceneEntityRecord::new(t_ns, WORLD_FRAME, "footprints", cubes, Vec::new())
+        });
         let floor_z =
             soles.iter().map(|s| s.pose.position.z).fold(f64::INFINITY, f64::min) + 0.5 * SOLE_THICKNESS_M;
         let dot = |[x, y]: [f64; 2], color| ShapeRecord {
@@ -166,23 +177,14 @@ impl Viz {
             let spheres = point.map(|p| dot(p, color)).into_iter().collect();
             SceneEntityRecord::new(t_ns, WORLD_FRAME, id, Vec::new(), spheres)
         };
-        SceneUpdateRecord {
-            seq,
-            deletions: Vec::new(),
-            entities: vec![
-                SceneEntityRecord::new(t_ns, WORLD_FRAME, "soles", soles, Vec::new()),
-                SceneEntityRecord::new(
-                    t_ns,
-                    WORLD_FRAME,
-                    "footprints",
-                    self.footprints.iter().copied().collect(),
-                    Vec::new(),
-                ),
-                one("zmp_ref", status.zmp_ref_w(), colour(0.1, 0.8, 0.2)),
-                one("zmp_meas", status.zmp_meas_w(), colour(0.9, 0.1, 0.1)),
-                one("com", status.com_w().map(|[x, y, _]| [x, y]), colour(0.1, 0.3, 0.9)),
-            ],
-        }
+        let mut entities = vec![
+            SceneEntityRecord::new(t_ns, WORLD_FRAME, "soles", soles, Vec::new()),
+            one("zmp_ref", status.zmp_ref_w(), colour(0.1, 0.8, 0.2)),
+            one("zmp_meas", status.zmp_meas_w(), colour(0.9, 0.1, 0.1)),
+            one("com", status.com_w().map(|[x, y, _]| [x, y]), colour(0.1, 0.3, 0.9)),
+        ];
+        entities.extend(footprints);
+        SceneUpdateRecord { seq, deletions: Vec::new(), entities }
     }
 }
 
@@ -215,26 +217,31 @@ mod tests {
         assert!((zmp[0].pose.position.z - top).abs() < 1e-12, "on the lower sole");
         // Unknown estimates are left out, not drawn at 0.
         assert!(entity("zmp_meas").spheres.is_empty() && entity("com").spheres.is_empty());
-        assert!(entity("footprints").cubes.is_empty(), "no base foot yet");
+        assert!(entity("footprints").cubes.is_empty(), "no base foot yet (the first scene has it)");
         assert!(scene.validate().is_ok());
-        // A footprint where each foot stood when it became the base foot, the latest 20.
-        let mut prints = |side: loch_msg::Side| {
+        // A footprint where each foot stood when it became the base foot, the latest 20; the
+        // entity goes out when one is added, else once a second.
+        let mut prints = |side: loch_msg::Side, t_ns: u64| {
             let mut on = status;
             on.base_foot = side.code();
-            let scene = viz.scene(4, 8, &w_from_pv, &q, &on);
-            let footprints = scene.entities.into_iter().find(|e| e.id == "footprints").unwrap();
-            footprints.cubes
+            let scene = viz.scene(4, t_ns, &w_from_pv, &q, &on);
+            scene.entities.into_iter().find(|e| e.id == "footprints").map(|e| e.cubes)
         };
-        assert_eq!(prints(loch_msg::Side::Left).len(), 1);
-        let left = prints(loch_msg::Side::Left);
-        assert_eq!(left.len(), 1, "the same base foot: no new footprint");
+        let left = prints(loch_msg::Side::Left, 10).unwrap();
+        assert_eq!(left.len(), 1);
         assert!(left[0].pose.position.y > 0.0, "the left sole");
-        assert_eq!(prints(loch_msg::Side::Right).len(), 2);
+        assert_eq!(prints(loch_msg::Side::Left, 20), None, "nothing new: not sent");
+        assert_eq!(
+            prints(loch_msg::Side::Left, 10 + FIXED_EVERY_NS).map(|c| c.len()),
+            Some(1),
+            "a second on"
+        );
+        assert_eq!(prints(loch_msg::Side::Right, 30 + FIXED_EVERY_NS).map(|c| c.len()), Some(2));
         for k in 0..40 {
             let side = if k % 2 == 0 { loch_msg::Side::Left } else { loch_msg::Side::Right };
-            assert!(prints(side).len() <= FOOTPRINTS);
+            assert!(prints(side, 2 * FIXED_EVERY_NS + k).is_some_and(|c| c.len() <= FOOTPRINTS));
         }
-        assert_eq!(prints(loch_msg::Side::Left).len(), FOOTPRINTS);
+        assert_eq!(prints(loch_msg::Side::Left, 3 * FIXED_EVERY_NS).map(|c| c.len()), Some(FOOTPRINTS));
         let frames = viz.transforms(3, 7, &w_from_pv, &q, true);
         assert_eq!(frames.transforms[0].parent_frame_id, WORLD_FRAME);
         assert_eq!(frames.transforms[0].translation.z, 0.8);

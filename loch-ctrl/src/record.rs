@@ -178,12 +178,10 @@ pub fn record_until(
         if let (Some(viz), Some(st), Some(f), Some(j), Some(sim)) =
             (&mut viz, newest_status, &latest_frame, &latest_joints, &latest_sim)
         {
-            let [x, y, z] = sim.pelvis_w_m;
             let [roll_rad, pitch_rad, yaw_rad] = f.gyro_rpy_w_rad;
-            let rotation = loch_model::rot_from_rpy(loch_model::Rpy { roll_rad, pitch_rad, yaw_rad });
-            let w_from_pv = nalgebra::Isometry3::from_parts(
-                nalgebra::Translation3::new(x, y, z),
-                nalgebra::UnitQuaternion::from_rotation_matrix(&rotation),
+            let w_from_pv = loch_model::iso_from_xyz_rpy(
+                sim.pelvis_w_m.into(),
+                loch_model::Rpy { roll_rad, pitch_rad, yaw_rad },
             );
             let fixed = loch_sim::viz::fixed_due(fixed_at_ns, st.t_ns);
             let frames = viz.transforms(st.seq, st.t_ns, &w_from_pv, &j.q_rad, fixed);

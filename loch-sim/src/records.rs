@@ -4,7 +4,7 @@
 
 use loch_msg::{
     InvalidCode, JointCommand, JointState, PlannerStatus, SensorFrame, SensorSource, Side, SimState,
-    WalkParam, WalkRequest,
+    WalkRequest,
 };
 use loch_trace::{
     CommandRecord, JointStateRecord, SensorRecord, SimStateRecord, StatusRecord, WalkParamsRecord, WalkRecord,
@@ -140,7 +140,8 @@ pub fn walk(w: &WalkRequest) -> Result<WalkRecord, InvalidCode> {
         seq: w.seq,
         t_ns: w.t_ns,
         action: w.kind()?,
-        params: WalkParamsRecord::from_fn(|param| w.param(param).unwrap_or(f64::NAN)),
+        // NaN on the wire and in the record alike: not given.
+        params: WalkParamsRecord(w.params),
         steps: w.steps,
     })
 }
@@ -150,16 +151,14 @@ pub fn walk(w: &WalkRequest) -> Result<WalkRecord, InvalidCode> {
 pub fn walk_request(r: &WalkRecord) -> WalkRequest {
     let mut req = WalkRequest::new(r.seq, r.t_ns, r.action);
     req.steps = r.steps;
-    WalkParam::ALL
-        .into_iter()
-        .filter(|&param| !r.params.get(param).is_nan())
-        .fold(req, |req, param| req.with_param(param, r.params.get(param)))
+    req.params = r.params.0;
+    req
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use loch_msg::WalkKind;
+    use loch_msg::{WalkKind, WalkParam};
 
     #[test]
     fn every_request_kind_and_parameter_comes_back() {

@@ -3,7 +3,7 @@
 //! (`foxglove.SceneUpdate` on `loch/viz/scene`). One builder for every recorder: the lockstep
 //! run's, and `loch-ctrl record`'s of the running processes.
 
-use loch_model::{JOINT_COUNT, LinkTree, ModelError, RobotModel, SoleModel};
+use loch_model::{JOINT_COUNT, LinkTree, ModelError, SoleModel};
 use loch_msg::PlannerStatus;
 use loch_trace::{
     FrameTransformRecord, FrameTransformsRecord, PoseRecord, Rgba, SceneEntityRecord, SceneUpdateRecord,
@@ -65,12 +65,12 @@ impl Viz {
     /// From the URDF text (`file` names it in errors).
     ///
     /// # Errors
-    /// A URDF that [`RobotModel::from_urdf_str`] refuses.
+    /// A URDF that [`loch_model::RobotModel::from_urdf_str`] refuses.
     pub fn from_urdf_str(urdf: &str, file: &str) -> Result<Self, ModelError> {
-        let soles = RobotModel::from_urdf_str(urdf, file)?.soles;
+        let (model, links) = LinkTree::with_model(urdf, file)?;
         Ok(Self {
-            links: LinkTree::from_urdf_str(urdf, file)?,
-            soles,
+            links,
+            soles: model.soles,
             footprints: std::collections::VecDeque::with_capacity(FOOTPRINTS),
             base_foot: None,
             footprints_at_ns: None,

@@ -49,14 +49,15 @@ impl LinkTree {
     /// # Errors
     /// [`ModelError`] as [`RobotModel::from_urdf_str`] gives it.
     pub fn from_urdf_str(text: &str, file: impl AsRef<Path>) -> Result<Self, ModelError> {
-        RobotModel::from_urdf_str(text, file.as_ref())?;
-        let robot = std::panic::catch_unwind(|| urdf_rs::read_from_string(text))
-            .ok()
-            .and_then(Result::ok)
-            .ok_or_else(|| ModelError::Parse {
-                file: file.as_ref().to_path_buf(),
-                message: "re-read".into(),
-            })?;
+        Self::with_model(text, file).map(|(_, tree)| tree)
+    }
+
+    /// The model and the tree of a URDF, from one parse.
+    ///
+    /// # Errors
+    /// [`ModelError`] as [`RobotModel::from_urdf_str`] gives it.
+    pub fn with_model(text: &str, file: impl AsRef<Path>) -> Result<(RobotModel, Self), ModelError> {
+        let (model, robot) = RobotModel::from_urdf_str_parsed(text, file.as_ref())?;
         let root = "pelvis".to_string();
         // Parents before children: from the root down.
         let mut joints = Vec::with_capacity(robot.joints.len());
@@ -83,7 +84,7 @@ impl LinkTree {
                 frontier.push(j.child.link.clone());
             }
         }
-        Ok(Self { root, joints })
+        Ok((model, Self { root, joints }))
     }
 
     /// Every link but the root, with its parent and parent <- link at `q_rad`.

@@ -149,16 +149,18 @@ impl RobotModel {
     /// Loads and validates URDF text; `file` names it in errors.
     pub fn from_urdf_str(text: &str, file: impl AsRef<Path>) -> Result<Self, ModelError> {
         let file = file.as_ref().to_path_buf();
-        // The parser is third-party code: a panic inside it must not take the daemon down.
-        let parsed = std::panic::catch_unwind(|| urdf_rs::read_from_string(text));
-        let robot = match parsed {
-            Ok(Ok(robot)) => robot,
-            Ok(Err(e)) => return Err(ModelError::Parse { file, message: e.to_string() }),
-            Err(_) => {
-                return Err(ModelError::Parse { file, message: "the URDF parser failed".into() });
-            }
-        };
+        let robot = parse_urdf(text, &file)?;
         Builder::new(&robot, file)?.build()
+    }
+
+    /// The model and the parsed URDF it was made from, from one parse (for [`crate::LinkTree`]).
+    pub(crate) fn from_urdf_str_parsed(
+        text: &str,
+        file: &Path,
+    ) -> Result<(Self, urdf_rs::Robot), ModelError> {
+        let robot = parse_urdf(text, file)?;
+        let model = Builder::new(&robot, file.to_path_buf())?.build()?;
+        Ok((model, robot))
     }
 
     /// The leg of a side.
@@ -181,6 +183,18 @@ struct Builder<'a> {
     links: HashMap<&'a str, &'a urdf_rs::Link>,
     /// For each link, the joint whose child it is.
     parent_joint: HashMap<&'a str, &'a urdf_rs::Joint>,
+}
+
+/// URDF text parsed; the parser is third-party code: a panic inside it must not take the
+/// daemon down.
+fn parse_urdf(text: &str, file: &Path) -> Result<urdf_rs::Robot, ModelError> {
+    match std::panic::catch_unwind(|| urdf_rs::read_from_string(text)) {
+        Ok(Ok(robot)) => Ok(robot),
+        Ok(Err(e)) => Err(ModelError::Parse { file: file.to_path_buf(), message: e.to_string() }),
+        Err(_) => {
+            Err(ModelError::Parse { file: file.to_path_buf(), message: "the URDF parser failed".into() })
+        }
+    }
 }
 
 fn iso_from_pose(pose: &urdf_rs::Pose) -> Isometry3<f64> {

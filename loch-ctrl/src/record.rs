@@ -119,15 +119,16 @@ pub fn record_until(
         };
         loch_sim::viz::LiveView::new(viz, options.view)
     });
+    let mut n = Recorded::default();
     // The URDF for the 3D panel, once, before the first view.
     if view.is_some() {
         let data = urdf.to_string();
         let t = monotonic_ns();
         w.write(Topic::RobotDescription, t, t, &loch_trace::RobotDescriptionRecord { seq: 0, data })?;
+        n.messages += 1;
     }
     ready();
     let start = Instant::now();
-    let mut n = Recorded::default();
     let mut last_log = 0u64;
     let mut failed = None;
     while !stop.load(Ordering::Relaxed) && seconds.is_none_or(|s| start.elapsed().as_secs_f64() < s) {

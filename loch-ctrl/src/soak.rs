@@ -110,6 +110,14 @@ pub fn proc_kib(pid: u32, key: &str) -> Option<u64> {
         .and_then(|v| v.parse().ok())
 }
 
+/// CPU time `pid` has used so far (s): the first field of `/proc/<pid>/schedstat`, in ns, if
+/// the process exists.
+pub fn proc_cpu_s(pid: u32) -> Option<f64> {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/schedstat")).ok()?;
+    let ns: u64 = text.split_whitespace().next()?.parse().ok()?;
+    Some(ns as f64 * 1e-9)
+}
+
 /// A small xorshift generator for the jitter threads.
 struct Rng(u64);
 
@@ -147,10 +155,10 @@ pub fn trace_gaps(path: &Path) -> anyhow::Result<(BTreeMap<String, u64>, u64)> {
     for m in reader.messages()? {
         let m = m?;
         n += 1;
-        let name = m.topic.to_string();
-        if name == loch_msg::WALK_SERVICE {
-            continue; // each loch-ctrl request is a publisher of its own
+        if !m.topic.counts_one_publisher() {
+            continue;
         }
+        let name = m.topic.to_string();
         let gap = gaps.entry(name.clone()).or_insert(0);
         if let Some(prev) = last.insert(name, m.sequence)
             && m.sequence != prev.wrapping_add(1)
@@ -354,4 +362,57 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<String> {
         bail!("soak failed: {}; see {}/soak.json", report.failures.join("; "), args.out.display());
     }
     Ok(json)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use loch_trace::{LogRecord, RobotDescriptionRecord, Topic};
+
+    #[test]
+    fn a_gap_is_a_loss_only_in_one_publishers_count() {
+        let dir = std::env::temp_dir().join(format!("loch-soak-gaps-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("trace.mcap");
+        let options = loch_trace::TraceOptions { overwrite: true, ..Default::default() };
+        let mut w = loch_trace::TraceWriter::create(&path, options).unwrap();
+        let t = |k: u64| 1_000_000 * k;
+        w.write(
+            Topic::RobotDescription,
+            t(0),
+            t(0),
+            &RobotDescriptionRecord { seq: 0, data: "<robot/>".into() },
+        )
+        .unwrap();
+        // Frame 3 lost: one gap.
+        for seq in [1, 2, 4] {
+            let frame = loch_msg::SensorFrame {
+                seq,
+                t_ns: t(seq),
+                source: loch_msg::SensorSource::Sim as u8,
+                ..Default::default()
+            };
+            w.write(Topic::Sensor, t(seq), t(seq), &loch_sim::records::sensor(&frame).unwrap()).unwrap();
+        }
+        // Two daemons' lines, each counted by its own publisher: no gap.
+        for (k, (seq, name)) in
+            [(1, "loch-planner"), (1, "loch-can"), (2, "loch-planner")].into_iter().enumerate()
+        {
+            let line = LogRecord {
+                seq,
+                timestamp: loch_trace::FoxgloveTime::from_ns(t(10 + k as u64)),
+                level: 2,
+                message: "state walking".into(),
+                name: name.into(),
+                file: String::new(),
+                line: 0,
+            };
+            w.write(Topic::Log, t(10 + k as u64), t(10 + k as u64), &line).unwrap();
+        }
+        w.finish().unwrap();
+        let (gaps, n) = trace_gaps(&path).unwrap();
+        assert_eq!(n, 7, "every message read back");
+        assert_eq!(gaps, BTreeMap::from([("loch/sensor".to_string(), 1)]), "only the lost frame");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -248,6 +248,16 @@ impl Topic {
         }
     }
 
+    /// Whether the messages' sequence numbers count one publisher's messages, one apart, so
+    /// that a gap is a message lost. Not so for the walk requests (each `loch-ctrl` request
+    /// is a publisher of its own), the log lines (one publisher per daemon), and what a
+    /// recorder makes itself: the 3D view (at its own pace, numbered by the status it shows)
+    /// and the URDF (once).
+    #[must_use]
+    pub fn counts_one_publisher(&self) -> bool {
+        !matches!(self, Topic::Walk | Topic::Log | Topic::Transforms | Topic::Scene | Topic::RobotDescription)
+    }
+
     /// The kind of record this topic carries.
     #[must_use]
     pub fn kind(&self) -> RecordKind {
@@ -289,6 +299,38 @@ pub enum TopicError {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_a_single_publishers_count_has_gaps_that_are_losses() {
+        let counted: Vec<Topic> = [
+            Topic::Sensor,
+            Topic::Command,
+            Topic::JointState,
+            Topic::Walk,
+            Topic::Status,
+            Topic::SimState,
+            Topic::can("can0").unwrap(),
+            Topic::Transforms,
+            Topic::Scene,
+            Topic::RobotDescription,
+            Topic::Log,
+        ]
+        .into_iter()
+        .filter(Topic::counts_one_publisher)
+        .collect();
+        let names: Vec<String> = counted.iter().map(ToString::to_string).collect();
+        assert_eq!(
+            names,
+            [
+                "loch/sensor",
+                "loch/command",
+                "loch/joint_state",
+                "loch/status",
+                "loch/sim/state",
+                "loch/can/can0"
+            ]
+        );
+    }
 
     #[test]
     fn channel_names_round_trip() {

@@ -1,7 +1,8 @@
 //! End to end on the simulated robot as separate processes (loch-sim, loch-can on the
 //! simulator's bus, loch-sensor, loch-planner), walking 6 steps on the flat floor:
 //!
-//! - latency from a sensor sample (the time loch-sim sensed it, kept in `SensorFrame::t_ns`)
+//! - latency from a sensor sample (the time loch-sim sent it, as the hardware source stamps a
+//!   packet when it reads it, kept in `SensorFrame::t_ns`)
 //!   to the command that used it (`JointCommand::sensor_seq`; the planner's tick time
 //!   `JointCommand::t_ns`), and from that command to the CAN frames that carry it (its target
 //!   in the RPDO1 of the knee's drive on `loch/can/can0`, stamped by loch-can when sent; the
@@ -14,14 +15,18 @@
 //!   standard deviation, p99 and largest interval, and the intervals shorter than 0.9 of the
 //!   shortest period the adaptive buffer may set (none, with the cycles on a fixed grid);
 //! - each daemon's loop lateness since its start, as it publishes it on `loch/health`;
-//! - resident memory of each daemon (VmRSS, and the peak VmHWM) after the walk.
+//! - resident memory of each daemon (VmRSS, and the peak VmHWM) after the walk, and the CPU
+//!   time each used while walking.
 //!
 //! Run with `cargo bench --bench e2e`; it builds the release binaries first. With
 //! `LOCH_E2E_VIEW=1` the live view (`loch-ctrl view`) runs beside the daemons with a Foxglove
 //! client subscribed to every channel (scripts/foxglove_ws_client.py on the `websockets` of
 //! scripts/setup, at `SCHED_IDLE` as a stand-in for a viewer on another machine; or on the
 //! comma-separated channels of `LOCH_E2E_VIEW_TOPICS`): the same figures, to compare with a run
-//! without it.
+//! without it. With `LOCH_E2E_APART=1` the daemons run on CPU 1 (`[realtime.*] cpus`) and the
+//! live view with its client on CPU 0 (`[view] cpus`), as on a robot whose viewer is kept off
+//! the control CPUs. With `LOCH_E2E_FIFO=1` they run at `SCHED_FIFO` as on the robot (needs
+//! CAP_SYS_NICE; refused, they run on the normal scheduler and say so in their logs).
 
 use loch_can::ipc_bus;
 use loch_canopen::CanConfig;
@@ -67,6 +72,28 @@ fn main() {
 
     let out = std::env::temp_dir().join(format!("loch-e2e-{}", std::process::id()));
     let config_file = loch_ctrl::sim::write_config(None, &out).expect("the configuration");
+    if std::env::var("LOCH_E2E_FIFO").as_deref() == Ok("1") {
+        // As on the robot (docs/operating.md): SCHED_FIFO, the simulated robot above the
+        // daemons as the hardware is.
+        let mut config = loch_config::load(Some(&config_file)).expect("the configuration").config;
+        let r = &mut config.realtime;
+        for (d, p) in [(&mut r.sim, 90), (&mut r.can, 80), (&mut r.planner, 70), (&mut r.sensor, 60)] {
+            d.fifo_priority = p;
+        }
+        std::fs::write(&config_file, toml::to_string(&config).expect("toml")).expect("the configuration");
+        println!("the daemons at SCHED_FIFO: loch-sim 90, loch-can 80, loch-planner 70, loch-sensor 60");
+    }
+    if apart() {
+        // The daemons on CPU 1, the live view on CPU 0 ([realtime.*] cpus, [view] cpus).
+        let mut config = loch_config::load(Some(&config_file)).expect("the configuration").config;
+        let r = &mut config.realtime;
+        for d in [&mut r.sim, &mut r.sensor, &mut r.planner, &mut r.can] {
+            d.cpus = vec![1];
+        }
+        config.view.cpus = vec![0];
+        std::fs::write(&config_file, toml::to_string(&config).expect("toml")).expect("the configuration");
+        println!("the daemons on CPU 1, the live view and its client on CPU 0");
+    }
     let ipc = IpcConfig::new(format!("loch_e2e_{}_", std::process::id()), out.join("ipc")).expect("ipc");
     let spec = loch_ctrl::sim::Spec {
         engine: loch_sim::Engine::Kinematic,
@@ -97,6 +124,10 @@ fn main() {
     let mut frames = node.subscriber::<CanFrameMsg>(&bus).expect("can");
     std::thread::sleep(Duration::from_millis(300));
     let client = view.then(|| viewer(&out));
+    let cpu_at = |pids: &[(&str, u32)]| -> Vec<f64> {
+        pids.iter().map(|(_, pid)| loch_ctrl::soak::proc_cpu_s(*pid).unwrap_or(f64::NAN)).collect()
+    };
+    let (cpu_start, walk_start) = (cpu_at(&daemons.pids()), Instant::now());
     loch_ctrl::ops::request(&node, &WalkRequest::walk(1, monotonic_ns(), 6)).expect("walk");
 
     let mut sensed_ns: BTreeMap<u64, u64> = BTreeMap::new();
@@ -175,18 +206,24 @@ fn main() {
                 break;
             }
         }
-        std::thread::sleep(Duration::from_micros(200));
+        // The subscribers' queues hold far more than 2 ms of their messages: this process
+        // wakes seldom, so as not to compete with the daemons for the CPUs it measures.
+        std::thread::sleep(Duration::from_millis(2));
     }
+    let walk_s = walk_start.elapsed().as_secs_f64();
+    let cpu_end = cpu_at(&daemons.pids());
     // Each daemon's loop lateness since its start, as `loch-ctrl status --json` reports it.
     let loops = loch_ctrl::ops::loop_health(&node).expect("loop health");
-    let memory: Vec<(String, u64, u64)> = daemons
+    let memory: Vec<(String, u64, u64, f64)> = daemons
         .pids()
         .iter()
-        .map(|(name, pid)| {
+        .zip(cpu_start.iter().zip(&cpu_end))
+        .map(|((name, pid), (c0, c1))| {
             (
                 (*name).to_string(),
                 loch_ctrl::soak::proc_kib(*pid, "VmRSS:").unwrap_or(0),
                 loch_ctrl::soak::proc_kib(*pid, "VmHWM:").unwrap_or(0),
+                (c1 - c0) / walk_s * 100.0,
             )
         })
         .collect();
@@ -247,10 +284,15 @@ fn main() {
             l.iterations
         );
     }
-    println!("resident memory (VmRSS now / VmHWM peak, MiB):");
-    for (name, rss, hwm) in memory {
-        println!("  {name:14} {:6.1} / {:6.1}", rss as f64 / 1024.0, hwm as f64 / 1024.0);
+    println!("resident memory (VmRSS now / VmHWM peak, MiB) and CPU while walking (% of one CPU):");
+    for (name, rss, hwm, cpu) in memory {
+        println!("  {name:14} {:6.1} / {:6.1}   {cpu:5.1} %", rss as f64 / 1024.0, hwm as f64 / 1024.0);
     }
+}
+
+/// `LOCH_E2E_APART=1`: the daemons on one CPU and the live view with its client on the other.
+fn apart() -> bool {
+    std::env::var("LOCH_E2E_APART").as_deref() == Ok("1")
 }
 
 /// The Foxglove client on every channel of the live view that `sim::start` put beside the
@@ -273,8 +315,8 @@ fn viewer(dir: &std::path::Path) -> std::process::Child {
     let every = "loch/sensor,loch/command,loch/joint_state,loch/status,loch/walk,loch/sim/state,loch/viz/transforms,loch/viz/scene,/robot_description,loch/log";
     let topics = std::env::var("LOCH_E2E_VIEW_TOPICS").unwrap_or_else(|_| every.to_string());
     println!("live view on port {port}, a client on {topics}");
-    Command::new("chrt")
-        .args(["--idle", "0", "python3"])
+    Command::new("taskset")
+        .args(["-c", if apart() { "0" } else { "0,1" }, "chrt", "--idle", "0", "python3"])
         .arg(root.join("scripts/foxglove_ws_client.py"))
         .arg(format!("ws://127.0.0.1:{port}"))
         .args(["--topics", &topics, "--seconds", "40"])

@@ -102,9 +102,13 @@ fn realtime_summary(config: &LochConfig) -> String {
             format!("CPUs {}", d.cpus.iter().map(i64::to_string).collect::<Vec<_>>().join(","))
         };
         let memory = if d.lock_memory { ", memory locked" } else { "" };
-        format!("{name} {sched}, {cpus}{memory}")
+        let slack = match d.timer_slack_ns {
+            0 => "the kernel's timer slack".to_string(),
+            ns => format!("timer slack {ns} ns"),
+        };
+        format!("{name} {sched}, {cpus}{memory}, {slack}")
     };
-    [one("sensor", &r.sensor), one("planner", &r.planner), one("can", &r.can)].join("; ")
+    [one("sensor", &r.sensor), one("planner", &r.planner), one("can", &r.can), one("sim", &r.sim)].join("; ")
 }
 
 fn model_summary(model: &RobotModel, urdf: &Path) -> String {

@@ -41,8 +41,8 @@ pub struct ViewArgs {
     /// or a height-map CSV file (default: none drawn).
     #[arg(long)]
     pub floor: Option<String>,
-    /// The configuration whose walking parameters place the floor, as the simulated robot's
-    /// (default: the built-in configs/loch.toml).
+    /// The configuration whose walking parameters place the floor, as the simulated robot's,
+    /// and whose `[view] cpus` the view runs on (default: the built-in configs/loch.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Also serve loch/sim/state, the simulated robot's ground truth, which then places the
@@ -68,6 +68,8 @@ pub struct ViewOptions {
     pub sim_state: bool,
     /// The floor to draw.
     pub floor: Option<loch_sim::Floor>,
+    /// The CPUs to run on (`[view] cpus`); empty: all.
+    pub cpus: Vec<usize>,
 }
 
 /// What a [`serve`] sent.
@@ -128,6 +130,12 @@ pub fn serve(
     if let Err(errno) = loch_runtime::realtime::run_when_idle() {
         eprintln!("the live view runs at the normal priority: SCHED_IDLE refused, errno {errno}");
     }
+    // Away from the daemons' CPUs, where it delays no control loop at all.
+    let settings =
+        loch_runtime::realtime::RealtimeSettings { cpus: options.cpus.clone(), ..Default::default() };
+    let rt = loch_runtime::realtime::apply(&settings);
+    rt.applied.iter().for_each(|a| eprintln!("the live view: {a}"));
+    rt.warnings.iter().for_each(|w| eprintln!("the live view: {w}"));
     let node = loch_msg::open_node(ipc, &format!("loch-view-{}", std::process::id()))?;
     let mut live = crate::record::LiveTopics::open(&node, options.sim_state)?;
     // The pelvis from the ground truth where there is one, else from the planned base foot.
@@ -248,9 +256,10 @@ pub fn run(args: &ViewArgs) -> anyhow::Result<String> {
     loch_runtime::init_logging();
     let ipc = IpcConfig::resolve(args.ipc.ipc_prefix.as_deref(), args.ipc.ipc_root.as_deref())?;
     let urdf = crate::urdf_text(args.urdf.as_deref())?;
+    let config = loch_config::load(args.config.as_deref())?.config;
     let floor = match &args.floor {
         Some(name) => {
-            let params = loch_config::load(args.config.as_deref())?.config.walk.params;
+            let params = config.walk.params;
             Some(loch_sim::Floor::by_name(name, params.step_length_m, params.step_width_m)?)
         }
         None => None,
@@ -261,6 +270,7 @@ pub fn run(args: &ViewArgs) -> anyhow::Result<String> {
         seconds: args.seconds,
         sim_state: args.sim_state,
         floor,
+        cpus: config.view.cpus(),
     };
     let stop = AtomicBool::new(false);
     let host = args.host.clone();

@@ -33,14 +33,20 @@ pub trait FrameSource {
     fn arrivals(&self) -> Option<&loch_msg::Arrivals> {
         None
     }
+    /// For a source with [`arrivals`](Self::arrivals): whether a sample is waiting to be read,
+    /// for a loop that polls for the next one around the time it is expected.
+    fn pending(&self) -> bool {
+        false
+    }
 }
 
 /// The simulated robot's sensors: the raw frames `loch-sim run` synthesises and publishes on
 /// `loch/sim/sensor`, read as the hardware source reads the sensor hub. Each frame keeps the
-/// time it was sensed and each is published once (numbered by this source): a simulator that
+/// time the simulator sent it and each is published once (numbered by this source): a simulator that
 /// stops shows up as no new frames (the planner's staleness check), never as fresh copies; a
 /// frame that fails validation is refused. The simulator announces each frame, so the loop reads
-/// it as it arrives ([`FrameSource::arrivals`]).
+/// it as it arrives ([`FrameSource::arrivals`]), polling for it around the time it is expected
+/// ([`FrameSource::pending`]).
 pub struct SimLinkSource {
     raw: Subscriber<SensorFrame>,
     arrivals: loch_msg::Arrivals,
@@ -79,5 +85,9 @@ impl FrameSource for SimLinkSource {
 
     fn arrivals(&self) -> Option<&loch_msg::Arrivals> {
         Some(&self.arrivals)
+    }
+
+    fn pending(&self) -> bool {
+        self.raw.has_samples()
     }
 }

@@ -103,12 +103,17 @@ fn run(args: &Args) -> anyhow::Result<()> {
     let mut refused = 0u64;
     let mut last_frame = Instant::now();
     let mut silent_logged = false;
+    let mut last_sensed_ns: Option<u64> = None;
+    let period_ns = u64::try_from(period.as_nanos()).unwrap_or(u64::MAX);
+    let wait_ns = u64::try_from((period * SOURCE_WAIT_PERIODS).as_nanos()).unwrap_or(u64::MAX);
+    let (poll_before_ns, poll_after_ns) = loaded.config.timing.sensor_poll_ns();
     while node.wait(Duration::ZERO).is_ok() {
         notify.watchdog();
         let now_s = monotonic_ns() as f64 * 1e-9;
         match source.read(now_s) {
             Ok(Some(frame)) => {
                 frames.publish_copy(&frame)?;
+                last_sensed_ns = Some(frame.t_ns);
                 // Woken by the frame's arrival: late by the time since it was sensed.
                 if source.arrivals().is_some() {
                     lateness.record(monotonic_ns().saturating_sub(frame.t_ns));
@@ -139,7 +144,19 @@ fn run(args: &Args) -> anyhow::Result<()> {
             // The next sample as soon as it arrives; a source silent for longer than this is
             // polled again (and logged above).
             Some(arrivals) => {
-                arrivals.wait(period * SOURCE_WAIT_PERIODS)?;
+                let deadline_ns = monotonic_ns().saturating_add(wait_ns);
+                // Polled for around the time it is expected (`sensor_poll_before_s`,
+                // `sensor_poll_after_s`): a sensor period after the last.
+                let window = match last_sensed_ns {
+                    Some(t) if poll_before_ns > 0 || poll_after_ns > 0 => loch_msg::PollWindow::around(
+                        t.saturating_add(period_ns),
+                        poll_before_ns,
+                        poll_after_ns,
+                        deadline_ns,
+                    ),
+                    _ => loch_msg::PollWindow::none(deadline_ns),
+                };
+                arrivals.wait_expecting(window, || source.pending())?;
             }
             None => {
                 pacer.wait();

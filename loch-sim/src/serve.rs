@@ -86,7 +86,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let floor = Floor::by_name(&args.floor, params.step_length_m, params.step_width_m)?;
     let (ipc, node) = loch_runtime::start_daemon(
         "loch-sim",
-        &loch_runtime::realtime::RealtimeSettings::default(),
+        &loaded.config.realtime.sim.settings(),
         args.ipc_prefix.as_deref(),
         args.ipc_root.as_deref(),
     )?;
@@ -162,13 +162,17 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
                 info!("the master is back (SYNC and heartbeat)");
             }
         }
-        // The robot is sensed after the drives took this period's frames: the time the frame
-        // carries is the time its state is of.
+        // The robot is sensed after the drives took this period's frames.
         let now_s = monotonic_ns() as f64 * 1e-9;
         if let Some(out) = core.step(now_s, support, phase) {
             if let Some(mut frame) = out.sensors {
                 seq += 1;
                 frame.seq = seq;
+                // Stamped as it leaves, as the hardware source stamps a packet when it reads
+                // it: the simulator's computing (the drives, the plant, the sensors: p50 23 µs,
+                // p99 123 µs on the kinematic engine) is the sensor hub's latency, not the
+                // control's.
+                frame.t_ns = monotonic_ns();
                 sensors.publish_copy(&frame)?;
             }
             states.publish_copy(&out.state)?;

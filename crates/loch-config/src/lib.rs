@@ -95,6 +95,11 @@ pub struct TimingSection {
     /// ... and until this long after that time (s). Both 0: it sleeps until the frame is
     /// announced.
     pub tick_poll_after_s: f64,
+    /// loch-sensor polls for the next sample of a source that announces its samples (the
+    /// simulator's) from this long before it is expected, a sensor period after the last (s).
+    pub sensor_poll_before_s: f64,
+    /// ... and until this long after (s). Both 0: it sleeps until the sample is announced.
+    pub sensor_poll_after_s: f64,
 }
 
 impl Default for TimingSection {
@@ -104,6 +109,8 @@ impl Default for TimingSection {
             sensor_rate_hz: 1000.0,
             tick_poll_before_s: 0.0002,
             tick_poll_after_s: 0.0002,
+            sensor_poll_before_s: 0.00005,
+            sensor_poll_after_s: 0.00005,
         }
     }
 }
@@ -122,6 +129,15 @@ impl TimingSection {
         (ns(self.tick_poll_before_s), ns(self.tick_poll_after_s))
     }
 
+    /// loch-sensor's poll before and after the time its source's next sample is expected (ns),
+    /// each cut to half a sensor period as [`tick_poll_ns`](Self::tick_poll_ns).
+    #[must_use]
+    pub fn sensor_poll_ns(&self) -> (u64, u64) {
+        let half_period_s = 0.5 / self.sensor_rate_hz;
+        let ns = |s: f64| (s.min(half_period_s) * 1e9).round() as u64;
+        (ns(self.sensor_poll_before_s), ns(self.sensor_poll_after_s))
+    }
+
     /// The control period (s).
     #[must_use]
     pub fn control_period_s(&self) -> f64 {
@@ -136,14 +152,15 @@ impl TimingSection {
     }
 }
 
-/// `[realtime.sensor]`, `[realtime.planner]`, `[realtime.can]`: the real-time set-up of one
-/// daemon, applied by [`loch_runtime::realtime::apply`] first thing in its `main`. The default
-/// asks for nothing (the normal scheduler, all CPUs, pageable memory), so the simulator and
-/// CI runs do not depend on privileges.
+/// `[realtime.sensor]`, `[realtime.planner]`, `[realtime.can]`, `[realtime.sim]`: the real-time
+/// set-up of one daemon, applied by [`loch_runtime::realtime::apply`] first thing in its
+/// `main`. The default asks for nothing that needs a privilege (the normal scheduler, all
+/// CPUs, pageable memory), so the simulator and CI runs do not depend on privileges, and for a
+/// timer slack of [`DEFAULT_TIMER_SLACK_NS`], which needs none.
 ///
 /// The numbers are TOML integers of any size here so that a value out of range is refused by
 /// [`LochConfig::from_toml`] with the key, the value and the range, not by the parser.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DaemonRealtime {
     /// `SCHED_FIFO` priority, 1..=99; 0 leaves the daemon on the normal scheduler.
@@ -152,6 +169,23 @@ pub struct DaemonRealtime {
     pub cpus: Vec<i64>,
     /// Lock all the daemon's memory (`mlockall(MCL_CURRENT | MCL_FUTURE)`).
     pub lock_memory: bool,
+    /// The timer slack (ns), 1..=1 ms; 0 leaves the kernel's 50 µs.
+    pub timer_slack_ns: i64,
+}
+
+/// The default `timer_slack_ns` of every daemon (ns): its timed waits end when asked, not up
+/// to the kernel's 50 µs later.
+pub const DEFAULT_TIMER_SLACK_NS: i64 = 1;
+
+impl Default for DaemonRealtime {
+    fn default() -> Self {
+        Self {
+            fifo_priority: 0,
+            cpus: Vec::new(),
+            lock_memory: false,
+            timer_slack_ns: DEFAULT_TIMER_SLACK_NS,
+        }
+    }
 }
 
 impl DaemonRealtime {
@@ -161,8 +195,9 @@ impl DaemonRealtime {
     pub fn settings(&self) -> loch_runtime::realtime::RealtimeSettings {
         loch_runtime::realtime::RealtimeSettings {
             fifo_priority: u8::try_from(self.fifo_priority).unwrap_or(u8::MAX),
-            cpus: self.cpus.iter().map(|&c| usize::try_from(c).unwrap_or(usize::MAX)).collect(),
+            cpus: cpu_indices(&self.cpus),
             lock_memory: self.lock_memory,
+            timer_slack_ns: u64::try_from(self.timer_slack_ns).unwrap_or(u64::MAX),
         }
     }
 
@@ -179,20 +214,43 @@ impl DaemonRealtime {
                 unit: "(0: the normal scheduler)",
             });
         }
-        let max_cpu = loch_runtime::realtime::MAX_CPUS as i64 - 1;
-        if let Some(&cpu) = self.cpus.iter().find(|&&c| !(0..=max_cpu).contains(&c)) {
+        validate_cpus(&self.cpus, section, file)?;
+        let max_slack = i64::try_from(loch_runtime::realtime::MAX_TIMER_SLACK_NS).unwrap_or(i64::MAX);
+        if !(0..=max_slack).contains(&self.timer_slack_ns) {
             return Err(ConfigError::OutOfRange {
                 file: file.to_path_buf(),
                 section,
-                key: "cpus",
-                value: cpu as f64,
+                key: "timer_slack_ns",
+                value: self.timer_slack_ns as f64,
                 min: 0.0,
-                max: max_cpu as f64,
-                unit: "(a CPU index)",
+                max: max_slack as f64,
+                unit: "ns (0: the kernel's)",
             });
         }
         Ok(())
     }
+}
+
+/// Each of `cpus` is a CPU index the kernel interface takes.
+fn validate_cpus(cpus: &[i64], section: &'static str, file: &Path) -> Result<(), ConfigError> {
+    let max_cpu = loch_runtime::realtime::MAX_CPUS as i64 - 1;
+    match cpus.iter().find(|&&c| !(0..=max_cpu).contains(&c)) {
+        Some(&cpu) => Err(ConfigError::OutOfRange {
+            file: file.to_path_buf(),
+            section,
+            key: "cpus",
+            value: cpu as f64,
+            min: 0.0,
+            max: max_cpu as f64,
+            unit: "(a CPU index)",
+        }),
+        None => Ok(()),
+    }
+}
+
+/// The CPU indices of a validated list (an index out of range becomes one `apply` refuses).
+fn cpu_indices(cpus: &[i64]) -> Vec<usize> {
+    cpus.iter().map(|&c| usize::try_from(c).unwrap_or(usize::MAX)).collect()
 }
 
 /// `[realtime]`: the real-time set-up of each daemon.
@@ -205,6 +263,8 @@ pub struct RealtimeSection {
     pub planner: DaemonRealtime,
     /// `[realtime.can]`: loch-can.
     pub can: DaemonRealtime,
+    /// `[realtime.sim]`: loch-sim, the simulated robot.
+    pub sim: DaemonRealtime,
 }
 
 impl RealtimeSection {
@@ -212,22 +272,25 @@ impl RealtimeSection {
     pub fn validate(&self, file: &Path) -> Result<(), ConfigError> {
         self.sensor.validate("realtime.sensor", file)?;
         self.planner.validate("realtime.planner", file)?;
-        self.can.validate("realtime.can", file)
+        self.can.validate("realtime.can", file)?;
+        self.sim.validate("realtime.sim", file)
     }
 }
 
-/// `[view]`: what the recorders write for Foxglove's 3D panel.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// `[view]`: what the recorders write for Foxglove's 3D panel, and where the live view runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ViewSection {
     /// How often a trace carries the 3D view (`loch/viz/*`), at most once a control tick
     /// (Hz); 0: traces carry no view.
     pub trace_rate_hz: f64,
+    /// The CPUs the live view (`loch-ctrl view`) may run on (indices 0..=1023); empty: all.
+    pub cpus: Vec<i64>,
 }
 
 impl Default for ViewSection {
     fn default() -> Self {
-        Self { trace_rate_hz: DEFAULT_VIEW_TRACE_RATE_HZ }
+        Self { trace_rate_hz: DEFAULT_VIEW_TRACE_RATE_HZ, cpus: Vec::new() }
     }
 }
 
@@ -235,8 +298,15 @@ impl Default for ViewSection {
 pub const DEFAULT_VIEW_TRACE_RATE_HZ: f64 = 25.0;
 
 impl ViewSection {
-    /// `trace_rate_hz` is 0 or within [1 Hz, the control rate].
+    /// The live view's CPU affinity, for [`loch_runtime::realtime::apply`].
+    #[must_use]
+    pub fn cpus(&self) -> Vec<usize> {
+        cpu_indices(&self.cpus)
+    }
+
+    /// `trace_rate_hz` is 0 or within [1 Hz, the control rate]; `cpus` are CPU indices.
     pub fn validate(&self, timing: &TimingSection, file: &Path) -> Result<(), ConfigError> {
+        validate_cpus(&self.cpus, "view", file)?;
         let rate = self.trace_rate_hz;
         if rate == 0.0 || (1.0..=timing.control_rate_hz).contains(&rate) {
             return Ok(());
@@ -418,11 +488,14 @@ impl LochConfig {
                 control_rate_hz: t.control_rate_hz,
             });
         }
-        // Each side of the planner's poll: at most MAX_TICK_POLL_S (the planner cuts it to half a
-        // sensor period, see `tick_poll_ns`).
-        for (key, value) in
-            [("tick_poll_before_s", t.tick_poll_before_s), ("tick_poll_after_s", t.tick_poll_after_s)]
-        {
+        // Each side of the planner's and loch-sensor's polls: at most MAX_TICK_POLL_S (cut to half
+        // a sensor period, see `tick_poll_ns`).
+        for (key, value) in [
+            ("tick_poll_before_s", t.tick_poll_before_s),
+            ("tick_poll_after_s", t.tick_poll_after_s),
+            ("sensor_poll_before_s", t.sensor_poll_before_s),
+            ("sensor_poll_after_s", t.sensor_poll_after_s),
+        ] {
             if !(0.0..=MAX_TICK_POLL_S).contains(&value) {
                 return Err(ConfigError::OutOfRange {
                     file: file.to_path_buf(),
@@ -638,6 +711,10 @@ mod tests {
         assert_eq!(fast.timing.tick_poll_ns(), (100_000, 100_000));
         let c = LochConfig::from_toml(DEFAULT_TOML, Path::new("x.toml")).unwrap();
         assert_eq!(c.timing.tick_poll_ns(), (200_000, 200_000));
+        assert_eq!(c.timing.sensor_poll_ns(), (50_000, 50_000));
+        let text = DEFAULT_TOML.replace("sensor_poll_before_s = 0.00005", "sensor_poll_before_s = 0.001");
+        let err = LochConfig::from_toml(&text, Path::new("x.toml")).expect_err("window").to_string();
+        assert!(err.contains("[timing] sensor_poll_before_s = 0.001 is outside [0, 0.0005] s"), "{err}");
         let text = DEFAULT_TOML.replace("ssp_s = 0.9", "ssp_s = \"slow\"");
         let err = LochConfig::from_toml(&text, Path::new("x.toml")).expect_err("type").to_string();
         assert!(err.contains("ssp_s") || err.contains("invalid type"), "{err}");
@@ -652,6 +729,11 @@ mod tests {
         assert_eq!(rate("[view]\ntrace_rate_hz = 200").ok(), Some(200.0), "every tick");
         let more = "[timing]\ncontrol_rate_hz = 500\n[view]\ntrace_rate_hz = 500";
         assert_eq!(rate(more).ok(), Some(500.0), "the control rate is the limit");
+        let cpus = LochConfig::from_toml("[view]\ncpus = [0]", Path::new("x.toml")).expect("CPU 0");
+        assert_eq!(cpus.view.cpus(), vec![0]);
+        let err =
+            LochConfig::from_toml("[view]\ncpus = [1024]", Path::new("x.toml")).expect_err("CPU").to_string();
+        assert!(err.starts_with("x.toml: [view] cpus = 1024 is outside [0, 1023] (a CPU index)"), "{err}");
         for (text, value) in [("0.5", "0.5"), ("201", "201"), ("-50", "-50"), ("nan", "NaN")] {
             let err = rate(&format!("[view]\ntrace_rate_hz = {text}")).expect_err(text).to_string();
             let expected = format!("x.toml: [view] trace_rate_hz = {value} is outside [1, 200] Hz");
@@ -662,15 +744,25 @@ mod tests {
     #[test]
     fn realtime_is_off_by_default_and_checked() {
         let c = LochConfig::default();
-        for d in [&c.realtime.sensor, &c.realtime.planner, &c.realtime.can] {
-            assert!(d.settings().is_empty(), "{d:?}");
+        let nothing_but_the_slack = |s: loch_runtime::realtime::RealtimeSettings| {
+            s == loch_runtime::realtime::RealtimeSettings { timer_slack_ns: 1, ..Default::default() }
+        };
+        for d in [&c.realtime.sensor, &c.realtime.planner, &c.realtime.can, &c.realtime.sim] {
+            assert!(nothing_but_the_slack(d.settings()), "{d:?}");
         }
+        let shipped = LochConfig::from_toml(DEFAULT_TOML, Path::new("x.toml")).unwrap();
+        assert_eq!(shipped.realtime, c.realtime, "the shipped file holds the defaults");
         // Every key left out takes its default: a file of one section is a whole config.
         let text = "[realtime.planner]\nfifo_priority = 50\ncpus = [0, 1]\nlock_memory = true\n";
         let c = LochConfig::from_toml(text, Path::new("x.toml")).expect("in range");
         let s = c.realtime.planner.settings();
         assert_eq!((s.fifo_priority, s.cpus.as_slice(), s.lock_memory), (50, [0, 1].as_slice(), true));
-        assert!(c.realtime.can.settings().is_empty() && c.realtime.sensor.settings().is_empty());
+        assert!(
+            nothing_but_the_slack(c.realtime.can.settings())
+                && nothing_but_the_slack(c.realtime.sim.settings())
+        );
+        let c = LochConfig::from_toml("[realtime.sim]\ntimer_slack_ns = 0", Path::new("x.toml")).expect("0");
+        assert!(c.realtime.sim.settings().is_empty(), "0 asks for nothing");
         let bad = [
             (
                 "[realtime.planner]\nfifo_priority = 120",
@@ -689,6 +781,14 @@ mod tests {
                 "x.toml: [realtime.sensor] cpus = 1024 is outside [0, 1023]",
             ),
             ("[realtime.sensor]\ncpus = [-3]", "x.toml: [realtime.sensor] cpus = -3 is outside [0, 1023]"),
+            (
+                "[realtime.sim]\ntimer_slack_ns = 2000000",
+                "x.toml: [realtime.sim] timer_slack_ns = 2000000 is outside [0, 1000000] ns (0: the kernel's)",
+            ),
+            (
+                "[realtime.planner]\ntimer_slack_ns = -1",
+                "x.toml: [realtime.planner] timer_slack_ns = -1 is outside",
+            ),
         ];
         for (text, want) in bad {
             let err = LochConfig::from_toml(text, Path::new("x.toml")).expect_err(want).to_string();

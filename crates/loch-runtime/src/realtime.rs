@@ -1,5 +1,5 @@
-//! The real-time set-up of a daemon: a `SCHED_FIFO` priority, a CPU affinity and locked
-//! memory, each optional, and none of them ever fatal.
+//! The real-time set-up of a daemon: a `SCHED_FIFO` priority, a CPU affinity, locked memory
+//! and the timer slack, each optional, and none of them ever fatal.
 //!
 //! [`apply`] asks the kernel for what [`RealtimeSettings`] name and reports, item by item,
 //! what it got ([`RealtimeReport::applied`]) and what it was refused, with the reason and how
@@ -16,7 +16,12 @@
 //! Called on another thread it changes that thread (and the threads it starts) only, which
 //! is what the tests use to leave the test runner's threads alone.
 //!
-//! Order: the affinity first, then the memory lock (which faults in every mapped page and can
+//! The timer slack (`prctl(PR_SET_TIMERSLACK)`) is how much later than asked the kernel may
+//! end a timed sleep of a thread on the normal scheduler, to group wake-ups: 50 µs unless set,
+//! which a loop on a 1 ms period sees as its lateness. It needs no privilege; a `SCHED_FIFO`
+//! thread has none anyway.
+//!
+//! Order: the affinity first, then the timer slack, then the memory lock (which faults in every mapped page and can
 //! take a while: better not at a real-time priority), then the priority.
 
 use std::fmt;
@@ -28,6 +33,9 @@ pub const MAX_CPUS: usize = 1024;
 /// The highest `SCHED_FIFO` priority on Linux (the lowest is 1).
 pub const MAX_FIFO_PRIORITY: u8 = 99;
 
+/// The longest timer slack a daemon may ask for (ns): a millisecond.
+pub const MAX_TIMER_SLACK_NS: u64 = 1_000_000;
+
 /// What one daemon asks for. The default asks for nothing.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct RealtimeSettings {
@@ -38,13 +46,16 @@ pub struct RealtimeSettings {
     /// `mlockall(MCL_CURRENT | MCL_FUTURE)`: no page of the daemon is ever swapped out or
     /// faulted in late.
     pub lock_memory: bool,
+    /// The timer slack (ns), 1..=[`MAX_TIMER_SLACK_NS`]; 0 leaves the kernel's (50 µs on the
+    /// normal scheduler).
+    pub timer_slack_ns: u64,
 }
 
 impl RealtimeSettings {
     /// Whether nothing is asked for.
     #[must_use]
     pub fn is_empty(&self) -> bool {
-        self.fifo_priority == 0 && self.cpus.is_empty() && !self.lock_memory
+        self.requested().is_empty()
     }
 
     /// The items asked for, in the order [`apply`] applies them.
@@ -53,6 +64,9 @@ impl RealtimeSettings {
         let mut items = Vec::new();
         if !self.cpus.is_empty() {
             items.push(RealtimeItem::Affinity);
+        }
+        if self.timer_slack_ns != 0 {
+            items.push(RealtimeItem::TimerSlack);
         }
         if self.lock_memory {
             items.push(RealtimeItem::LockMemory);
@@ -69,6 +83,8 @@ impl RealtimeSettings {
 pub enum RealtimeItem {
     /// The CPU affinity.
     Affinity,
+    /// The timer slack.
+    TimerSlack,
     /// Locked memory.
     LockMemory,
     /// The `SCHED_FIFO` priority.
@@ -138,6 +154,7 @@ pub fn apply(settings: &RealtimeSettings) -> RealtimeReport {
     for item in settings.requested() {
         let result = match item {
             RealtimeItem::Affinity => set_affinity(&settings.cpus),
+            RealtimeItem::TimerSlack => set_timer_slack(settings.timer_slack_ns),
             RealtimeItem::LockMemory => lock_memory(),
             RealtimeItem::FifoPriority => set_fifo_priority(settings.fifo_priority),
         };
@@ -198,6 +215,10 @@ pub fn warning(item: RealtimeItem, asked: String, errno: i32) -> RealtimeWarning
             online_cpus()
         ),
         (RealtimeItem::Affinity, _) => "running on all allowed CPUs".to_string(),
+        (RealtimeItem::TimerSlack, _) => format!(
+            "a timer slack is 1..={MAX_TIMER_SLACK_NS} ns; keeping the kernel's (50 µs on the \
+             normal scheduler)"
+        ),
         (RealtimeItem::LockMemory, _) => format!(
             "locking the memory needs CAP_IPC_LOCK or an RLIMIT_MEMLOCK above the daemon's \
              size (now {} bytes): the systemd units grant it with \
@@ -231,6 +252,31 @@ fn set_affinity(cpus: &[usize]) -> Result<String, RealtimeWarning> {
         return Err(warning(RealtimeItem::Affinity, asked, last_errno()));
     }
     Ok(asked)
+}
+
+#[allow(unsafe_code)]
+fn set_timer_slack(ns: u64) -> Result<String, RealtimeWarning> {
+    let asked = format!("timer slack {ns} ns");
+    let Some(slack) =
+        (1..=MAX_TIMER_SLACK_NS).contains(&ns).then(|| libc::c_ulong::try_from(ns).ok()).flatten()
+    else {
+        return Err(warning(RealtimeItem::TimerSlack, asked, libc::EINVAL));
+    };
+    // SAFETY: PR_SET_TIMERSLACK takes a number and touches no memory of ours.
+    let rc = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, slack, 0, 0, 0) };
+    if rc != 0 {
+        return Err(warning(RealtimeItem::TimerSlack, asked, last_errno()));
+    }
+    Ok(asked)
+}
+
+/// The calling thread's timer slack (ns), `None` if the call fails.
+#[must_use]
+#[allow(unsafe_code)]
+pub fn current_timer_slack_ns() -> Option<u64> {
+    // SAFETY: PR_GET_TIMERSLACK takes no pointer; it returns the slack.
+    let rc = unsafe { libc::prctl(libc::PR_GET_TIMERSLACK, 0, 0, 0, 0) };
+    u64::try_from(rc).ok()
 }
 
 #[allow(unsafe_code)]
@@ -406,6 +452,36 @@ mod tests {
             assert!(text.starts_with(&format!("CPU affinity {} not applied: ", cpus[0])), "{text}");
             assert!(text.contains("running on all allowed CPUs"), "{text}");
             assert_eq!(before, after, "a refused affinity leaves the thread's CPUs as they were");
+        }
+    }
+
+    #[test]
+    fn a_timer_slack_of_1_ns_applies_and_threads_inherit_it() {
+        let settings = RealtimeSettings { timer_slack_ns: 1, ..RealtimeSettings::default() };
+        let s = settings.clone();
+        let (report, before, now, child) = on_own_thread(move || {
+            let before = current_timer_slack_ns();
+            let r = apply(&s);
+            let child = std::thread::spawn(current_timer_slack_ns).join().expect("joins");
+            (r, before, current_timer_slack_ns(), child)
+        });
+        assert_accounted(&settings, &report);
+        assert_eq!(report.applied[0].to_string(), "timer slack 1 ns");
+        assert_ne!(before, Some(1), "a new thread has the kernel's slack");
+        assert_eq!((now, child), (Some(1), Some(1)));
+        // Out of range: refused without a call, the thread's slack unchanged.
+        for ns in [MAX_TIMER_SLACK_NS + 1, u64::MAX] {
+            let settings = RealtimeSettings { timer_slack_ns: ns, ..RealtimeSettings::default() };
+            let s = settings.clone();
+            let (report, before, after) = on_own_thread(move || {
+                let before = current_timer_slack_ns();
+                let r = apply(&s);
+                (r, before, current_timer_slack_ns())
+            });
+            assert_accounted(&settings, &report);
+            assert_eq!(report.warnings[0].errno, libc::EINVAL);
+            assert!(report.warnings[0].to_string().contains("1..=1000000 ns"), "{}", report.warnings[0]);
+            assert_eq!(before, after);
         }
     }
 

@@ -89,6 +89,8 @@ fn simulate(seconds: u64, with_can: bool) -> Vec<Msg> {
                 base_foot_w_m: [0.3 * (cycle / 64) as f64, 0.09, 0.1],
                 base_foot_w_rpy_rad: [0.0, 0.0, signal(t, 57, 0.01, 0.0)],
                 other_foot_w_m: [signal(t, 58, 0.15, 0.3), -0.09, signal(t, 59, 0.02, 0.12)],
+                target_foot_w_m: [0.3 * (cycle / 64 + 1) as f64, -0.09, 0.1],
+                target_foot_w_rpy_rad: [0.0, 0.0, signal(t, 64, 0.01, 0.0)],
                 balance_offset_m: [signal(t, 60, 0.01, 0.0), signal(t, 61, 0.01, 0.0)],
                 landing_rad: [signal(t, 62, 0.02, 0.0), signal(t, 63, 0.02, 0.0)],
             };

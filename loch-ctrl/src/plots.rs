@@ -2094,6 +2094,8 @@ mod tests {
             base_foot_w_m: [0.0, -0.09, 0.07],
             base_foot_w_rpy_rad: [0.0; 3],
             other_foot_w_m: [0.0, 0.09, 0.07],
+            target_foot_w_m: [0.3, 0.09, 0.07],
+            target_foot_w_rpy_rad: [0.0; 3],
             balance_offset_m: [out, -out],
             landing_rad: [out * 0.1, out],
         }

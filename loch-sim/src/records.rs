@@ -113,6 +113,8 @@ pub fn status(s: &PlannerStatus) -> Result<StatusRecord, InvalidCode> {
         base_foot_w_m: s.base_foot_w_m,
         base_foot_w_rpy_rad: s.base_foot_w_rpy_rad,
         other_foot_w_m: s.other_foot_w_m,
+        target_foot_w_m: s.target_foot_w_m,
+        target_foot_w_rpy_rad: s.target_foot_w_rpy_rad,
         balance_offset_m: s.balance_offset_m,
         landing_rad: s.landing_rad,
     })

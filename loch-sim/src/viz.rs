@@ -384,6 +384,9 @@ impl Viz {
     ///   it then (the status's base foot in {W}), both sent when one is added and otherwise
     ///   once a second ([`FIXED_EVERY_NS`]); the panel keeps an entity until it is replaced;
     /// - `support`: the support polygon (the soles on the floor as the plan has them);
+    /// - `target_footprint`: in single support, the swing foot's sole outlined where the plan
+    ///   lands it (the status's `target_foot_w_m`, `target_foot_w_rpy_rad`): the footprint
+    ///   ahead of the robot, the only one the on-line planner has planned; empty otherwise;
     /// - with `fixed` (as for [`Viz::transforms`]): `left_sole` and `right_sole`, thin boxes
     ///   in the feet's frames that move with them (`frame_locked`).
     pub fn scene(
@@ -397,7 +400,7 @@ impl Viz {
     ) -> SceneUpdateRecord {
         let colour = |r, g, b| Rgba { r, g, b, a: 0.9 };
         let w_from_feet = self.feet(w_from_pv, q_rad);
-        let mut entities = Vec::with_capacity(4);
+        let mut entities = Vec::with_capacity(5);
         let base = match loch_msg::Side::try_from(status.base_foot) {
             Ok(loch_msg::Side::Left) => Some(0),
             Ok(loch_msg::Side::Right) => Some(1),
@@ -493,6 +496,20 @@ impl Viz {
             support.lines.push(LineRecord::closed(points, SUPPORT_LINE_M, colour(0.95, 0.75, 0.1)));
         }
         entities.push(support);
+        let mut ahead = SceneEntityRecord::new(t_ns, WORLD_FRAME, "target_footprint", Vec::new(), Vec::new());
+        if let (2 | 4, Some(k)) = (status.phase, base) {
+            let w_from_target = xyz_rpy(status.target_foot_w_m, status.target_foot_w_rpy_rad);
+            let corners =
+                self.sole_corners(1 - k, &w_from_target, 0.002).map(|p| Xyz { x: p.x, y: p.y, z: p.z });
+            if corners.iter().all(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+                ahead.lines.push(LineRecord::closed(
+                    corners.to_vec(),
+                    SUPPORT_LINE_M,
+                    colour(0.3, 0.85, 0.95),
+                ));
+            }
+        }
+        entities.push(ahead);
         if fixed {
             entities.extend(
                 self.floor
@@ -683,6 +700,47 @@ mod tests {
         assert!(frames.transforms.len() > moving.transforms.len());
         assert!(fixed_due(None, 0) && !fixed_due(Some(10), 10 + FIXED_EVERY_NS - 1));
         assert!(fixed_due(Some(10), 10 + FIXED_EVERY_NS));
+    }
+
+    #[test]
+    fn the_footprint_ahead_is_drawn_in_single_support_only() {
+        let mut viz = Viz::from_urdf_str(loch_model::NOMINAL_URDF, "loch.urdf").unwrap();
+        let w_from_pv = Isometry3::translation(0.0, 0.0, 0.8);
+        let q = [0.0; JOINT_COUNT];
+        let status = PlannerStatus {
+            base_foot: loch_msg::Side::Right.code(),
+            target_foot_w_m: [0.3, 0.09, 0.1],
+            target_foot_w_rpy_rad: [0.0, 0.0, 0.2],
+            ..PlannerStatus::default()
+        };
+        let ahead = |viz: &mut Viz, phase: u8| {
+            let mut at = status;
+            at.phase = phase;
+            let scene = viz.scene(1, 1, &w_from_pv, &q, &at, false);
+            scene.entities.into_iter().find(|e| e.id == "target_footprint").expect("always sent").lines
+        };
+        for phase in [0, 1, 3] {
+            assert!(ahead(&mut viz, phase).is_empty(), "phase {phase}: no swing, no footprint ahead");
+        }
+        let lines = ahead(&mut viz, 2);
+        assert_eq!(lines.len(), 1, "the swing's target");
+        // The left sole (the swing foot's), around its ankle's target, turned by its yaw.
+        let left = &viz.soles[0];
+        let points = &lines[0].points;
+        let (cx, cy) = (
+            points[..4].iter().map(|p| p.x).sum::<f64>() / 4.0,
+            points[..4].iter().map(|p| p.y).sum::<f64>() / 4.0,
+        );
+        let [ox, oy] = left.centre_in_foot_m;
+        let (sin, cos) = 0.2f64.sin_cos();
+        assert!((cx - (0.3 + cos * ox - sin * oy)).abs() < 1e-9, "centre x {cx}");
+        assert!((cy - (0.09 + sin * ox + cos * oy)).abs() < 1e-9, "centre y {cy}");
+        let edge = (points[1].x - points[0].x, points[1].y - points[0].y);
+        assert!((edge.1.atan2(edge.0) - 0.2).abs() < 1e-9, "turned with the target: {edge:?}");
+        assert!(
+            points.iter().all(|p| (p.z - (0.1 + left.sole_in_foot_m.z + 0.002)).abs() < 1e-9),
+            "on the target's floor: {points:?}"
+        );
     }
 
     #[test]

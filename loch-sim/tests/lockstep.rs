@@ -146,7 +146,8 @@ fn sweep_behind_the_buffer() {
 /// tick, over steps that move the plan frame 0.15 m each (in the plan frame they would be off
 /// by whole step lengths). The measured ZMP is unknown (not 0) while no foot carries load.
 /// The planned base foot and the joint angles place the pelvis (the 3D view of the robot,
-/// which has no ground truth) near the true one, and the controllers' outputs are there.
+/// which has no ground truth) near the true one, and the controllers' outputs are there. The
+/// footprint ahead (the swing's target) is where the foot then lands.
 #[test]
 fn the_status_is_in_the_world_frame() {
     let opts = options("flat", ControlConfig::default(), LandingConfig::default(), true);
@@ -154,6 +155,7 @@ fn the_status_is_in_the_world_frame() {
     let viz = loch_sim::viz::Viz::from_urdf_str(loch_model::NOMINAL_URDF, "loch.urdf").expect("urdf");
     let (mut com_err, mut zmp_err, mut walking_ticks, mut frames_apart) = (0.0f64, 0.0f64, 0, 0.0f64);
     let (mut pelvis_err, mut base_err, mut swing_top_m, mut offset_max) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let (mut aiming, mut target_err, mut landings) = (None::<(usize, [f64; 3])>, 0.0f64, 0);
     let s = run(&model, &opts, |log| {
         let st = &log.status;
         assert!(st.validate().is_ok(), "{:?}", st.validate());
@@ -161,7 +163,16 @@ fn the_status_is_in_the_world_frame() {
             return;
         }
         let base = loch_msg::Side::try_from(st.base_foot).expect("a base foot");
-        let truth_base = log.truth.w_from_foot[usize::from(base == loch_msg::Side::Right)].translation.vector;
+        let base_k = usize::from(base == loch_msg::Side::Right);
+        let truth_base = log.truth.w_from_foot[base_k].translation.vector;
+        // The swing's target, then the foot where it landed (at the next double support).
+        if matches!(st.phase, 2 | 4) {
+            aiming = Some((1 - base_k, st.target_foot_w_m));
+        } else if let Some((k, target)) = aiming.take() {
+            let landed = log.truth.w_from_foot[k].translation.vector;
+            target_err = target_err.max((nalgebra::Vector3::from(target) - landed).norm());
+            landings += 1;
+        }
         base_err = base_err.max((nalgebra::Vector3::from(st.base_foot_w_m) - truth_base).norm());
         let pelvis = viz.pelvis_on_base_foot(st, &log.joint_state.q_rad).expect("the pelvis");
         pelvis_err =
@@ -189,6 +200,9 @@ fn the_status_is_in_the_world_frame() {
         "base foot within {base_err:.4} m, pelvis within {pelvis_err:.4} m, swing up to {swing_top_m:.3} m"
     );
     assert!(base_err < 0.02, "the planned base foot is {base_err} m from the true one");
+    eprintln!("{landings} landings within {target_err:.4} m of their targets");
+    assert!(landings >= 5, "the swings' targets checked: {landings}");
+    assert!(target_err < 0.02, "a foot landed {target_err} m from the footprint ahead");
     assert!(pelvis_err < 0.03, "the pelvis on the planned base foot is {pelvis_err} m from the true one");
     assert!(swing_top_m > 0.5 * opts.params.step_height_m, "the swing foot rises {swing_top_m} m");
     assert!(offset_max > 0.0, "the balance controller's offset is in the status");

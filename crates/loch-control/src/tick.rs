@@ -74,6 +74,9 @@ pub struct ControlStatus {
     pub plan_from_base: Isometry3<f64>,
     /// The other foot (swinging in single support) in the plan frame, as planned.
     pub plan_from_other: Isometry3<f64>,
+    /// Where the plan lands the other foot, in the plan frame: the swing's target in single
+    /// support, where it stands otherwise ([`loch_gait::GaitSample::plan_from_target`]).
+    pub plan_from_target: Isometry3<f64>,
     /// Signed distance of the measured ZMP to the support polygon's edge (m); NaN if unknown.
     pub zmp_margin_m: f64,
     /// Balance controller output (m).
@@ -167,6 +170,7 @@ impl Controller {
             w_from_plan: sample.w_from_plan,
             plan_from_base: sample.plan_from_base,
             plan_from_other: sample.plan_from_other,
+            plan_from_target: sample.plan_from_target,
             zmp_margin_m: f64::NAN,
             balance_offset_m: Vector2::zeros(),
             landing_rad: [0.0; 2],
@@ -471,6 +475,7 @@ impl Controller {
             w_from_plan: s.w_from_plan,
             plan_from_base: s.plan_from_base,
             plan_from_other: s.plan_from_other,
+            plan_from_target: s.plan_from_target,
             zmp_margin_m: margin,
             balance_offset_m: offset,
             landing_rad: correction,

@@ -351,7 +351,11 @@ impl PlannerCore {
         }
         let w_from_base = st.w_from_plan * st.plan_from_base;
         let w_from_other = st.w_from_plan * st.plan_from_other;
-        let rpy = loch_model::rpy_from_rot(&w_from_base.rotation.to_rotation_matrix());
+        let w_from_target = st.w_from_plan * st.plan_from_target;
+        let rpy_of = |w_from: &nalgebra::Isometry3<f64>| {
+            let rpy = loch_model::rpy_from_rot(&w_from.rotation.to_rotation_matrix());
+            [rpy.roll_rad, rpy.pitch_rad, rpy.yaw_rad]
+        };
         if margin.is_some() {
             known |= status_known::ZMP_MARGIN;
         }
@@ -363,8 +367,10 @@ impl PlannerCore {
             com_w_m: com.into(),
             zmp_margin_m: margin.unwrap_or(0.0),
             base_foot_w_m: finite(w_from_base.translation.vector.into()),
-            base_foot_w_rpy_rad: finite([rpy.roll_rad, rpy.pitch_rad, rpy.yaw_rad]),
+            base_foot_w_rpy_rad: finite(rpy_of(&w_from_base)),
             other_foot_w_m: finite(w_from_other.translation.vector.into()),
+            target_foot_w_m: finite(w_from_target.translation.vector.into()),
+            target_foot_w_rpy_rad: finite(rpy_of(&w_from_target)),
             balance_offset_m: finite(st.balance_offset_m.into()),
             landing_rad: finite(st.landing_rad),
             known,

@@ -66,6 +66,10 @@ pub struct GaitSample {
     pub plan_from_base: Isometry3<f64>,
     /// The other foot in the plan frame (swinging in single support).
     pub plan_from_other: Isometry3<f64>,
+    /// Where the other foot is planned to land, in the plan frame: in single support the
+    /// step's target (the end of the swing, the landing approach included); otherwise where
+    /// it stands, as `plan_from_other`.
+    pub plan_from_target: Isometry3<f64>,
     /// The plan frame in {W}.
     pub w_from_plan: Isometry3<f64>,
     /// Single support past its planned end, the foot still descending for contact.
@@ -379,9 +383,9 @@ impl GaitPlanner {
         let tau = (now_s - self.phase_t0_s).max(0.0);
         let overdue = self.phase.kind() == PhaseKind::Ssp && tau > self.phase_duration_s;
         let pelvis = self.pelvis_at(now_s);
-        let plan_from_other = match self.phase.kind() {
-            PhaseKind::Ssp => self.swing_pose(tau),
-            PhaseKind::Dsp => self.plan_from_other,
+        let (plan_from_other, plan_from_target) = match self.phase.kind() {
+            PhaseKind::Ssp => (self.swing_pose(tau), self.swing_pose(self.phase_duration_s)),
+            PhaseKind::Dsp => (self.plan_from_other, self.plan_from_other),
         };
         GaitSample {
             t_s: now_s,
@@ -394,6 +398,7 @@ impl GaitPlanner {
             pelvis,
             plan_from_base: self.plan_from_base,
             plan_from_other,
+            plan_from_target,
             w_from_plan: self.w_from_plan,
             landing_overdue: overdue,
         }

@@ -188,6 +188,40 @@ fn turning_changes_the_heading_per_step() {
     }
 }
 
+#[test]
+fn the_target_is_where_each_swing_lands_and_holds_through_it() {
+    let mut p = planner(WalkParams { turn_rad: 0.1, ..WalkParams::default() });
+    p.start_walk(0.0, Some(4), None).expect("start");
+    let samples = run(&mut p, 0.0, 60.0);
+    let mut swings = 0;
+    for pair in samples.windows(2) {
+        let (s, next) = (&pair[0], &pair[1]);
+        let target = |s: &GaitSample| s.w_from_plan * s.plan_from_target;
+        if s.phase.kind() == loch_gait::PhaseKind::Dsp {
+            assert_eq!(s.plan_from_target, s.plan_from_other, "in double support the foot stands");
+            continue;
+        }
+        if next.phase == s.phase {
+            let moved = (target(next).translation.vector - target(s).translation.vector).norm();
+            assert!(moved < 1e-9, "the target moved by {moved} m within a swing at t = {} s", s.t_s);
+            continue;
+        }
+        // The swing's last sample: the foot is where its target was, turned as it was.
+        swings += 1;
+        let (foot, aim) = (s.w_from_plan * s.plan_from_other, target(s));
+        let off = (foot.translation.vector - aim.translation.vector).norm();
+        let turn = foot.rotation.angle_to(&aim.rotation);
+        assert!(off < 1e-3 && turn < 1e-3, "swing {swings}: landed {off} m, {turn} rad from its target");
+        // And it starts the next phase there.
+        let landed = next.w_from_foot(s.base().other()).translation.vector;
+        assert!(
+            (landed - aim.translation.vector).norm() < 1e-3,
+            "swing {swings}: the next phase has it elsewhere"
+        );
+    }
+    assert_eq!(swings, 4, "every swing checked");
+}
+
 /// A contact-landing walk of `steps` swings sampled every [`DT`] into its first single support
 /// phase: the time reached and the phase's planned end.
 fn into_first_swing(p: &mut GaitPlanner, steps: u32) -> (f64, f64) {

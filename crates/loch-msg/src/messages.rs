@@ -585,13 +585,15 @@ impl WalkRequest {
 /// - `base_foot_w_m`, `base_foot_w_rpy_rad`: where the plan has the base foot (its ankle frame)
 ///   in {W}, from which the pelvis follows by the measured joint angles (the 3D view of the
 ///   robot without a simulator); `other_foot_w_m`: the other foot's planned ankle in {W} (its
-///   height is the swing foot's); `balance_offset_m`: the balance controller's pelvis offset
+///   height is the swing foot's); `target_foot_w_m`, `target_foot_w_rpy_rad`: where the plan
+///   lands the other foot (in single support the step's target, else where it stands), the
+///   footprint ahead of the robot; `balance_offset_m`: the balance controller's pelvis offset
 ///   x, y (m); `landing_rad`: the landing controller's ankle corrections (Δγ, Δβ) (rad).
 ///
-/// 624 bytes.
+/// 672 bytes.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("loch::PlannerStatus.v4")]
+#[type_name("loch::PlannerStatus.v5")]
 pub struct PlannerStatus {
     /// The publisher's sequence number.
     pub seq: u64,
@@ -619,6 +621,10 @@ pub struct PlannerStatus {
     pub base_foot_w_rpy_rad: [f64; 3],
     /// The other foot's ankle in {W}, as planned (m).
     pub other_foot_w_m: [f64; 3],
+    /// Where the plan lands the other foot's ankle, in {W} (m).
+    pub target_foot_w_m: [f64; 3],
+    /// The landed other foot's orientation in {W}, as planned: roll, pitch, yaw (rad).
+    pub target_foot_w_rpy_rad: [f64; 3],
     /// The balance controller's pelvis offset x, y (m).
     pub balance_offset_m: [f64; 2],
     /// The landing controller's ankle corrections (Δγ roll, Δβ pitch) (rad).
@@ -647,7 +653,7 @@ pub struct PlannerStatus {
 
 impl_message!(
     PlannerStatus,
-    "loch::PlannerStatus.v4",
+    "loch::PlannerStatus.v5",
     Qos { history: 1, buffer: 128, max_publishers: 2, max_subscribers: 8, max_nodes: 16 }
 );
 
@@ -668,6 +674,8 @@ impl Default for PlannerStatus {
             base_foot_w_m: [0.0; 3],
             base_foot_w_rpy_rad: [0.0; 3],
             other_foot_w_m: [0.0; 3],
+            target_foot_w_m: [0.0; 3],
+            target_foot_w_rpy_rad: [0.0; 3],
             balance_offset_m: [0.0; 2],
             landing_rad: [0.0; 2],
             steps_done: 0,
@@ -753,6 +761,8 @@ impl PlannerStatus {
         c.all_within("base_foot_w_m", &self.base_foot_w_m, MAX_POSITION_M)?;
         c.all_within("base_foot_w_rpy_rad", &self.base_foot_w_rpy_rad, MAX_ANGLE_RAD)?;
         c.all_within("other_foot_w_m", &self.other_foot_w_m, MAX_POSITION_M)?;
+        c.all_within("target_foot_w_m", &self.target_foot_w_m, MAX_POSITION_M)?;
+        c.all_within("target_foot_w_rpy_rad", &self.target_foot_w_rpy_rad, MAX_ANGLE_RAD)?;
         c.all_within("balance_offset_m", &self.balance_offset_m, MAX_POSITION_M)?;
         c.all_within("landing_rad", &self.landing_rad, MAX_ANGLE_RAD)?;
         if self.request_refused > 1 {
@@ -1313,7 +1323,7 @@ mod tests {
         assert_eq!(size_of::<JointCommand>(), 176);
         assert_eq!(size_of::<JointState>(), 192);
         assert_eq!(size_of::<WalkRequest>(), 88);
-        assert_eq!(size_of::<PlannerStatus>(), 624);
+        assert_eq!(size_of::<PlannerStatus>(), 672);
         assert_eq!(size_of::<CanFrameMsg>(), 88);
         assert_eq!(size_of::<SimState>(), 8 + 8 + 16 + 24 + 24 + 8 * 3 + 1 + 7 + 64);
         assert_eq!(size_of::<SimState>(), 176);
@@ -1324,7 +1334,7 @@ mod tests {
         // Sum of the field sizes equals the struct size: no hidden padding bytes.
         assert_eq!(8 + 8 + 6 * 8 * 2 + 4 * 8 * 2 + 3 * 8 * 2 + 1 + 3 + 4, 232);
         assert_eq!(8 + 8 + 14 * 8 + 8 + 8 + 14 * 2 + 14 + 2 + 4, 192);
-        assert_eq!(8 + 8 + 16 + 16 + 24 + 8 * 5 + 8 * 13 + 4 + 4 + 3 + 1 + 4 + 8 + FAULT_TEXT_LEN, 624);
+        assert_eq!(8 + 8 + 16 + 16 + 24 + 8 * 5 + 8 * 19 + 4 + 4 + 3 + 1 + 4 + 8 + FAULT_TEXT_LEN, 672);
     }
 
     #[test]

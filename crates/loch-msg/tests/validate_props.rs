@@ -114,7 +114,7 @@ proptest! {
         seq in any::<u64>(), t_ns in any::<u64>(), zmp_ref in f64s::<2>(), zmp_meas in f64s::<2>(),
         com in f64s::<3>(), scalars in f64s::<3>(), counters in any::<(u64, u64, u32, u32)>(),
         state in code(), phase in code(), support in code(), known in any::<u8>(), reserved in bytes::<3>(),
-        request in any::<(u64, u8)>(), feet in f64s::<9>(), controllers in f64s::<4>(),
+        request in any::<(u64, u8)>(), feet in f64s::<15>(), controllers in f64s::<4>(),
         last_fault in prop_oneof![bytes::<{ loch_msg::FAULT_TEXT_LEN }>(), "[ -~é]{0,400}".prop_map(|s| {
             let mut m = PlannerStatus::default();
             m.set_last_fault(&s);
@@ -128,7 +128,8 @@ proptest! {
             buffer_fill: counters.3, state, phase, base_foot: support, known, reserved, last_fault,
             request_t_ns: request.0, request_refused: request.1,
             base_foot_w_m: [feet[0], feet[1], feet[2]], base_foot_w_rpy_rad: [feet[3], feet[4], feet[5]],
-            other_foot_w_m: [feet[6], feet[7], feet[8]], balance_offset_m: [controllers[0], controllers[1]],
+            other_foot_w_m: [feet[6], feet[7], feet[8]], target_foot_w_m: [feet[9], feet[10], feet[11]],
+            target_foot_w_rpy_rad: [feet[12], feet[13], feet[14]], balance_offset_m: [controllers[0], controllers[1]],
             landing_rad: [controllers[2], controllers[3]],
         };
         let _ = m.last_fault();

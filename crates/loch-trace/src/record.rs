@@ -246,6 +246,13 @@ pub struct StatusRecord {
     /// older traces.
     #[serde(with = "json_f64_array", default = "unknown")]
     pub other_foot_w_m: [f64; 3],
+    /// Where the plan lands the other foot's ankle, in {W} (m): in single support the step's
+    /// target, else where it stands; NaN in older traces.
+    #[serde(with = "json_f64_array", default = "unknown")]
+    pub target_foot_w_m: [f64; 3],
+    /// The landed other foot's roll, pitch, yaw in {W}, as planned (rad); NaN in older traces.
+    #[serde(with = "json_f64_array", default = "unknown")]
+    pub target_foot_w_rpy_rad: [f64; 3],
     /// The balance controller's pelvis offset x, y (m); NaN in older traces.
     #[serde(with = "json_f64_array", default = "unknown")]
     pub balance_offset_m: [f64; 2],

@@ -147,6 +147,8 @@ const STATUS_TEXT: &str = r#"{
     "base_foot_w_m": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "The base foot's ankle x, y, z in {W}, as planned (m; absent in older traces)" },
     "base_foot_w_rpy_rad": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "The base foot's roll, pitch, yaw in {W}, as planned (rad; absent in older traces)" },
     "other_foot_w_m": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "The other foot's ankle x, y, z in {W}, as planned: z is the swing foot's height (m; absent in older traces)" },
+    "target_foot_w_m": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "Where the plan lands the other foot's ankle, x, y, z in {W}: the step's target in single support, else where it stands (m; absent in older traces)" },
+    "target_foot_w_rpy_rad": { "type": "array", "items": { "type": "number" }, "minItems": 3, "maxItems": 3, "description": "The landed other foot's roll, pitch, yaw in {W}, as planned (rad; absent in older traces)" },
     "balance_offset_m": { "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "The balance controller's pelvis offset x, y (m; absent in older traces)" },
     "landing_rad": { "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2, "description": "The landing controller's ankle corrections, roll and pitch (rad; absent in older traces)" }
   },

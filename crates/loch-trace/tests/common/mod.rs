@@ -144,6 +144,8 @@ pub fn status(n: &mut Numbers, seq: u64, t_ns: u64) -> StatusRecord {
         base_foot_w_m: n.array(),
         base_foot_w_rpy_rad: n.array(),
         other_foot_w_m: n.array(),
+        target_foot_w_m: n.array(),
+        target_foot_w_rpy_rad: n.array(),
         balance_offset_m: n.array(),
         landing_rad: n.array(),
     }

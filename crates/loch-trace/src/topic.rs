@@ -300,9 +300,9 @@ pub enum TopicError {
 mod tests {
     use super::*;
 
-    #[test]
-    fn only_a_single_publishers_count_has_gaps_that_are_losses() {
-        let counted: Vec<Topic> = [
+    /// One topic of each kind, a CAN bus's as `can0`.
+    fn one_of_each() -> [Topic; 11] {
+        [
             Topic::Sensor,
             Topic::Command,
             Topic::JointState,
@@ -315,9 +315,11 @@ mod tests {
             Topic::RobotDescription,
             Topic::Log,
         ]
-        .into_iter()
-        .filter(Topic::counts_one_publisher)
-        .collect();
+    }
+
+    #[test]
+    fn only_a_single_publishers_count_has_gaps_that_are_losses() {
+        let counted: Vec<Topic> = one_of_each().into_iter().filter(Topic::counts_one_publisher).collect();
         let names: Vec<String> = counted.iter().map(ToString::to_string).collect();
         assert_eq!(
             names,
@@ -334,17 +336,7 @@ mod tests {
 
     #[test]
     fn channel_names_round_trip() {
-        let topics = [
-            Topic::Sensor,
-            Topic::Command,
-            Topic::JointState,
-            Topic::Walk,
-            Topic::Status,
-            Topic::SimState,
-            Topic::can("can0").unwrap(),
-            Topic::can("left_leg-2").unwrap(),
-        ];
-        for t in topics {
+        for t in one_of_each().into_iter().chain([Topic::can("left_leg-2").unwrap()]) {
             assert_eq!(Topic::from_channel(&t.channel()), Some(t), "{t}");
         }
         assert_eq!(Topic::Sensor.channel(), "loch/sensor");

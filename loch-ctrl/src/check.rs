@@ -111,6 +111,29 @@ fn realtime_summary(config: &LochConfig) -> String {
     [one("sensor", &r.sensor), one("planner", &r.planner), one("can", &r.can), one("sim", &r.sim)].join("; ")
 }
 
+/// Where the live view runs against the daemons: apart from every daemon's CPUs, or beside
+/// whose loops it would delay (an empty list is every CPU).
+fn view_cpus_summary(config: &LochConfig) -> String {
+    let list = |cpus: &[i64]| cpus.iter().map(i64::to_string).collect::<Vec<_>>().join(",");
+    let view = &config.view.cpus;
+    let r = &config.realtime;
+    let beside: Vec<&str> =
+        [("sensor", &r.sensor), ("planner", &r.planner), ("can", &r.can), ("sim", &r.sim)]
+            .into_iter()
+            .filter(|(_, d)| view.is_empty() || d.cpus.is_empty() || d.cpus.iter().any(|c| view.contains(c)))
+            .map(|(name, _)| name)
+            .collect();
+    let on = if view.is_empty() { "all CPUs".to_string() } else { format!("CPUs {}", list(view)) };
+    if beside.is_empty() {
+        format!("the live view on {on}, apart from every daemon's")
+    } else {
+        format!(
+            "the live view on {on}, shared with {}: with a client it delays their loops (keep it apart with [view] cpus)",
+            beside.join(", ")
+        )
+    }
+}
+
 fn model_summary(model: &RobotModel, urdf: &Path) -> String {
     format!("{}: robot `{}`, 14 walking joints, {} kg", urdf.display(), model.name, model.total_mass_kg)
 }
@@ -210,9 +233,12 @@ pub fn check(args: &CheckArgs) -> Report {
     report.push_result("[realtime]", config.realtime.validate(&file).map(|()| realtime_summary(&config)));
     report.push_result(
         "[view]",
-        config.view.validate(&t, &file).map(|()| match config.view.trace_rate_hz {
-            0.0 => "traces carry no 3D view".to_string(),
-            hz => format!("traces carry the 3D view at {hz} Hz"),
+        config.view.validate(&t, &file).map(|()| {
+            let traces = match config.view.trace_rate_hz {
+                0.0 => "traces carry no 3D view".to_string(),
+                hz => format!("traces carry the 3D view at {hz} Hz"),
+            };
+            format!("{traces}; {}", view_cpus_summary(&config))
         }),
     );
     let model = match &args.file {
@@ -268,4 +294,28 @@ pub fn run(args: &CheckArgs) -> anyhow::Result<String> {
         failed.len(),
         report.checks.len()
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_view_is_said_to_share_the_cpus_of_the_daemons_it_would_delay() {
+        let mut config = LochConfig::default();
+        let summary = view_cpus_summary(&config);
+        assert!(summary.contains("all CPUs, shared with sensor, planner, can, sim"), "{summary}");
+        for d in [&mut config.realtime.sensor, &mut config.realtime.planner, &mut config.realtime.can] {
+            d.cpus = vec![1];
+        }
+        config.realtime.sim.cpus = vec![1, 2];
+        config.view.cpus = vec![0];
+        assert_eq!(view_cpus_summary(&config), "the live view on CPUs 0, apart from every daemon's");
+        config.view.cpus = vec![0, 2];
+        let summary = view_cpus_summary(&config);
+        assert!(summary.starts_with("the live view on CPUs 0,2, shared with sim: "), "{summary}");
+        config.realtime.can.cpus.clear();
+        let summary = view_cpus_summary(&config);
+        assert!(summary.contains("shared with can, sim"), "an empty list is every CPU: {summary}");
+    }
 }

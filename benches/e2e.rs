@@ -72,26 +72,31 @@ fn main() {
 
     let out = std::env::temp_dir().join(format!("loch-e2e-{}", std::process::id()));
     let config_file = loch_ctrl::sim::write_config(None, &out).expect("the configuration");
+    let edit_config = |edit: &dyn Fn(&mut loch_config::LochConfig)| {
+        let mut config = loch_config::load(Some(&config_file)).expect("the configuration").config;
+        edit(&mut config);
+        std::fs::write(&config_file, toml::to_string(&config).expect("toml")).expect("the configuration");
+    };
     if std::env::var("LOCH_E2E_FIFO").as_deref() == Ok("1") {
         // As on the robot (docs/operating.md): SCHED_FIFO, the simulated robot above the
         // daemons as the hardware is.
-        let mut config = loch_config::load(Some(&config_file)).expect("the configuration").config;
-        let r = &mut config.realtime;
-        for (d, p) in [(&mut r.sim, 90), (&mut r.can, 80), (&mut r.planner, 70), (&mut r.sensor, 60)] {
-            d.fifo_priority = p;
-        }
-        std::fs::write(&config_file, toml::to_string(&config).expect("toml")).expect("the configuration");
+        edit_config(&|c| {
+            let r = &mut c.realtime;
+            for (d, p) in [(&mut r.sim, 90), (&mut r.can, 80), (&mut r.planner, 70), (&mut r.sensor, 60)] {
+                d.fifo_priority = p;
+            }
+        });
         println!("the daemons at SCHED_FIFO: loch-sim 90, loch-can 80, loch-planner 70, loch-sensor 60");
     }
     if apart() {
         // The daemons on CPU 1, the live view on CPU 0 ([realtime.*] cpus, [view] cpus).
-        let mut config = loch_config::load(Some(&config_file)).expect("the configuration").config;
-        let r = &mut config.realtime;
-        for d in [&mut r.sim, &mut r.sensor, &mut r.planner, &mut r.can] {
-            d.cpus = vec![1];
-        }
-        config.view.cpus = vec![0];
-        std::fs::write(&config_file, toml::to_string(&config).expect("toml")).expect("the configuration");
+        edit_config(&|c| {
+            let r = &mut c.realtime;
+            for d in [&mut r.sim, &mut r.sensor, &mut r.planner, &mut r.can] {
+                d.cpus = vec![1];
+            }
+            c.view.cpus = vec![0];
+        });
         println!("the daemons on CPU 1, the live view and its client on CPU 0");
     }
     let ipc = IpcConfig::new(format!("loch_e2e_{}_", std::process::id()), out.join("ipc")).expect("ipc");

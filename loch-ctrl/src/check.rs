@@ -108,7 +108,7 @@ fn realtime_summary(config: &LochConfig) -> String {
         };
         format!("{name} {sched}, {cpus}{memory}, {slack}")
     };
-    [one("sensor", &r.sensor), one("planner", &r.planner), one("can", &r.can), one("sim", &r.sim)].join("; ")
+    r.daemons().map(|(name, d)| one(name, d)).join("; ")
 }
 
 /// Where the live view runs against the daemons: apart from every daemon's CPUs, or beside
@@ -116,13 +116,13 @@ fn realtime_summary(config: &LochConfig) -> String {
 fn view_cpus_summary(config: &LochConfig) -> String {
     let list = |cpus: &[i64]| cpus.iter().map(i64::to_string).collect::<Vec<_>>().join(",");
     let view = &config.view.cpus;
-    let r = &config.realtime;
-    let beside: Vec<&str> =
-        [("sensor", &r.sensor), ("planner", &r.planner), ("can", &r.can), ("sim", &r.sim)]
-            .into_iter()
-            .filter(|(_, d)| view.is_empty() || d.cpus.is_empty() || d.cpus.iter().any(|c| view.contains(c)))
-            .map(|(name, _)| name)
-            .collect();
+    let beside: Vec<&str> = config
+        .realtime
+        .daemons()
+        .into_iter()
+        .filter(|(_, d)| view.is_empty() || d.cpus.is_empty() || d.cpus.iter().any(|c| view.contains(c)))
+        .map(|(name, _)| name)
+        .collect();
     let on = if view.is_empty() { "all CPUs".to_string() } else { format!("CPUs {}", list(view)) };
     if beside.is_empty() {
         format!("the live view on {on}, apart from every daemon's")

@@ -159,10 +159,8 @@ fn run(args: &Args) -> anyhow::Result<()> {
                 let deadline_ns =
                     monotonic_ns().saturating_add(u64::try_from((due - now).as_nanos()).unwrap_or(u64::MAX));
                 let window = match last_sensor.and_then(|f| grid.expected_ns(f.t_ns)) {
-                    Some(t) if poll_before_ns > 0 || poll_after_ns > 0 => {
-                        loch_msg::PollWindow::around(t, poll_before_ns, poll_after_ns, deadline_ns)
-                    }
-                    _ => loch_msg::PollWindow::none(deadline_ns),
+                    Some(t) => loch_msg::PollWindow::around(t, poll_before_ns, poll_after_ns, deadline_ns),
+                    None => loch_msg::PollWindow::none(deadline_ns),
                 };
                 arrivals.wait_expecting(window, || sensors.has_samples())?;
                 if node.wait(Duration::ZERO).is_err() {

@@ -148,13 +148,13 @@ fn run(args: &Args) -> anyhow::Result<()> {
                 // Polled for around the time it is expected (`sensor_poll_before_s`,
                 // `sensor_poll_after_s`): a sensor period after the last.
                 let window = match last_sensed_ns {
-                    Some(t) if poll_before_ns > 0 || poll_after_ns > 0 => loch_msg::PollWindow::around(
+                    Some(t) => loch_msg::PollWindow::around(
                         t.saturating_add(period_ns),
                         poll_before_ns,
                         poll_after_ns,
                         deadline_ns,
                     ),
-                    _ => loch_msg::PollWindow::none(deadline_ns),
+                    None => loch_msg::PollWindow::none(deadline_ns),
                 };
                 arrivals.wait_expecting(window, || source.pending())?;
             }

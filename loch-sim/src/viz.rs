@@ -360,6 +360,17 @@ impl Viz {
             .map(|(dx, dy)| w_from_foot * nalgebra::Point3::new(cx + dx, cy + dy, z))
     }
 
+    /// The sole of `foot` (0 left, 1 right) outlined just above its face, the ankle at `xyz_m`
+    /// turned by `rpy_rad` in {W} (a planned pose of the status); `None` for a pose that is
+    /// not finite.
+    fn outline(&self, foot: usize, xyz_m: [f64; 3], rpy_rad: [f64; 3], color: Rgba) -> Option<LineRecord> {
+        let corners = self.sole_corners(foot, &xyz_rpy(xyz_m, rpy_rad), 0.002);
+        corners.iter().all(|p| p.iter().all(|v| v.is_finite())).then(|| {
+            let points = corners.iter().map(|p| Xyz { x: p.x, y: p.y, z: p.z }).collect();
+            LineRecord::closed(points, SUPPORT_LINE_M, color)
+        })
+    }
+
     /// The sole of `foot` (0 left, 1 right) as a thin box in the foot's frame.
     fn sole_in_foot(&self, foot: usize, color: Rgba) -> ShapeRecord {
         let sole = &self.soles[foot];
@@ -425,14 +436,12 @@ impl Viz {
                 ..in_foot
             });
             // The same sole where the plan has it, as an outline.
-            let w_from_plan = xyz_rpy(status.base_foot_w_m, status.base_foot_w_rpy_rad);
-            let corners = self.sole_corners(k, &w_from_plan, 0.002).map(|p| Xyz { x: p.x, y: p.y, z: p.z });
-            if corners.iter().all(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+            let white = colour(0.95, 0.95, 0.95);
+            if let Some(outline) = self.outline(k, status.base_foot_w_m, status.base_foot_w_rpy_rad, white) {
                 if self.planned.len() == FOOTPRINTS {
                     self.planned.pop_front();
                 }
-                let colour = Rgba { r: 0.95, g: 0.95, b: 0.95, a: 0.9 };
-                self.planned.push_back(LineRecord::closed(corners.to_vec(), SUPPORT_LINE_M, colour));
+                self.planned.push_back(outline);
             }
             self.base_foot = Some(status.base_foot);
             added = true;
@@ -498,16 +507,13 @@ impl Viz {
         entities.push(support);
         let mut ahead = SceneEntityRecord::new(t_ns, WORLD_FRAME, "target_footprint", Vec::new(), Vec::new());
         if let (2 | 4, Some(k)) = (status.phase, base) {
-            let w_from_target = xyz_rpy(status.target_foot_w_m, status.target_foot_w_rpy_rad);
-            let corners =
-                self.sole_corners(1 - k, &w_from_target, 0.002).map(|p| Xyz { x: p.x, y: p.y, z: p.z });
-            if corners.iter().all(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
-                ahead.lines.push(LineRecord::closed(
-                    corners.to_vec(),
-                    SUPPORT_LINE_M,
-                    colour(0.3, 0.85, 0.95),
-                ));
-            }
+            let cyan = colour(0.3, 0.85, 0.95);
+            ahead.lines.extend(self.outline(
+                1 - k,
+                status.target_foot_w_m,
+                status.target_foot_w_rpy_rad,
+                cyan,
+            ));
         }
         entities.push(ahead);
         if fixed {

@@ -124,18 +124,21 @@ impl TimingSection {
     /// planner polls for one frame at a time.
     #[must_use]
     pub fn tick_poll_ns(&self) -> (u64, u64) {
-        let half_period_s = 0.5 / self.sensor_rate_hz;
-        let ns = |s: f64| (s.min(half_period_s) * 1e9).round() as u64;
-        (ns(self.tick_poll_before_s), ns(self.tick_poll_after_s))
+        self.poll_ns(self.tick_poll_before_s, self.tick_poll_after_s)
     }
 
     /// loch-sensor's poll before and after the time its source's next sample is expected (ns),
     /// each cut to half a sensor period as [`tick_poll_ns`](Self::tick_poll_ns).
     #[must_use]
     pub fn sensor_poll_ns(&self) -> (u64, u64) {
+        self.poll_ns(self.sensor_poll_before_s, self.sensor_poll_after_s)
+    }
+
+    /// A poll's two sides (s) in ns, each cut to half a sensor period.
+    fn poll_ns(&self, before_s: f64, after_s: f64) -> (u64, u64) {
         let half_period_s = 0.5 / self.sensor_rate_hz;
         let ns = |s: f64| (s.min(half_period_s) * 1e9).round() as u64;
-        (ns(self.sensor_poll_before_s), ns(self.sensor_poll_after_s))
+        (ns(before_s), ns(after_s))
     }
 
     /// The control period (s).
@@ -268,6 +271,12 @@ pub struct RealtimeSection {
 }
 
 impl RealtimeSection {
+    /// Each daemon's set-up with its name: sensor, planner, can, sim.
+    #[must_use]
+    pub fn daemons(&self) -> [(&'static str, &DaemonRealtime); 4] {
+        [("sensor", &self.sensor), ("planner", &self.planner), ("can", &self.can), ("sim", &self.sim)]
+    }
+
     /// Checks every daemon's priority and CPU indices.
     pub fn validate(&self, file: &Path) -> Result<(), ConfigError> {
         self.sensor.validate("realtime.sensor", file)?;
@@ -747,8 +756,8 @@ mod tests {
         let nothing_but_the_slack = |s: loch_runtime::realtime::RealtimeSettings| {
             s == loch_runtime::realtime::RealtimeSettings { timer_slack_ns: 1, ..Default::default() }
         };
-        for d in [&c.realtime.sensor, &c.realtime.planner, &c.realtime.can, &c.realtime.sim] {
-            assert!(nothing_but_the_slack(d.settings()), "{d:?}");
+        for (name, d) in c.realtime.daemons() {
+            assert!(nothing_but_the_slack(d.settings()), "{name}: {d:?}");
         }
         let shipped = LochConfig::from_toml(DEFAULT_TOML, Path::new("x.toml")).unwrap();
         assert_eq!(shipped.realtime, c.realtime, "the shipped file holds the defaults");

@@ -308,9 +308,14 @@ pub enum PollPhase {
 
 impl PollWindow {
     /// Polling from `before_ns` before `expected_ns` to `after_ns` after it, cut at
-    /// `deadline_ns` (all on [`monotonic_ns`](crate::monotonic_ns)'s clock).
+    /// `deadline_ns` (all on [`monotonic_ns`](crate::monotonic_ns)'s clock). Both 0 is no
+    /// window ([`none`](Self::none)): the wait sleeps on the event alone, without waking at
+    /// the expected time.
     #[must_use]
     pub fn around(expected_ns: u64, before_ns: u64, after_ns: u64, deadline_ns: u64) -> Self {
+        if before_ns == 0 && after_ns == 0 {
+            return Self::none(deadline_ns);
+        }
         let end_ns = expected_ns.saturating_add(after_ns).min(deadline_ns);
         Self { start_ns: expected_ns.saturating_sub(before_ns).min(end_ns), end_ns, deadline_ns }
     }

@@ -162,6 +162,9 @@ fn the_poll_window_sleeps_polls_and_sleeps_up_to_the_deadline() {
     assert_eq!(w.phase(5000), PollPhase::Done);
     // No window: sleep to the deadline; a window past the deadline is cut at it.
     assert_eq!(PollWindow::none(5000).phase(0), PollPhase::SleepUntil(5000));
+    // An empty window is none: no wake-up at the expected time.
+    assert_eq!(PollWindow::around(1000, 0, 0, 5000), PollWindow::none(5000));
+    assert_eq!(PollWindow::around(1000, 0, 0, 5000).phase(0), PollPhase::SleepUntil(5000));
     let cut = PollWindow::around(4950, 100, 100, 5000);
     assert_eq!(cut.phase(4800), PollPhase::SleepUntil(4850));
     assert_eq!(cut.phase(4900), PollPhase::Poll);
